@@ -1,0 +1,67 @@
+cmake_minimum_required(VERSION 3.25)
+project(adm VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Adaptive deformable models: deformation fields over (u,v) and a dynamic 4-8 mesh")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+option(ADM_BUILD_TESTS "Build adm's tests" ${PROJECT_IS_TOP_LEVEL})
+option(ADM_BUILD_APPS "Build the adm command-line tool" ${PROJECT_IS_TOP_LEVEL})
+option(ADM_BUILD_BENCHMARKS "Build adm-bench with the OpenMesh and CGAL baselines" OFF)
+option(ADM_WARNINGS_AS_ERRORS "Treat warnings in adm's own code as errors" ${PROJECT_IS_TOP_LEVEL})
+option(ADM_INTERNAL_CHECKS "Enable internal assertions (ADM_ASSERT)" OFF)
+option(ADM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(PROJECT_IS_TOP_LEVEL)
+  set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+  set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
+include(AdmModule)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+# tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
+find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
+
+# ---- modules, strictly downward -------------------------------------------------------
+adm_add_module(core
+  SOURCES src/core/error.cpp
+  PUBLIC_DEPS Eigen3::Eigen)
+adm_add_module(mesh
+  SOURCES src/mesh/mesh.cpp src/mesh/attributes.cpp src/mesh/build.cpp src/mesh/validate.cpp
+  PUBLIC_DEPS adm::core)
+adm_add_module(io
+  SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
+  PUBLIC_DEPS adm::mesh)
+target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
+target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
+
+if(ADM_BUILD_APPS)
+  add_subdirectory(apps/adm)
+endif()
+
+if(ADM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(ADM_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()
+
+# ---- install and package config ------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(DIRECTORY include/adm TYPE INCLUDE)
+install(EXPORT admTargets NAMESPACE adm:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/adm)
+configure_package_config_file(cmake/admConfig.cmake.in ${PROJECT_BINARY_DIR}/admConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/adm)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/admConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/admConfig.cmake ${PROJECT_BINARY_DIR}/admConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/adm)

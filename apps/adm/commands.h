@@ -1,0 +1,35 @@
+// The adm command-line tool: each subcommand registers itself on the CLI11 app and returns
+// the function that runs it. Exit codes: 0 success, 1 runtime failure, 2 bad input.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+
+namespace adm::cli {
+
+enum ExitCode : int { kSuccess = 0, kRuntimeFailure = 1, kBadInput = 2 };
+
+using Command = std::function<int()>;
+
+Command add_info(CLI::App& app);
+Command add_split(CLI::App& app);
+
+}  // namespace adm::cli
+
+#include <filesystem>
+
+#include "adm/io/mesh_io.h"
+
+namespace adm::cli {
+
+/// Reads a mesh given on the command line; a file that cannot be opened is bad input.
+inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report = nullptr,
+                      const io::ReadOptions& options = {}) {
+  try {
+    return io::read_mesh(path, options, report);
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());
+  }
+}
+
+}  // namespace adm::cli

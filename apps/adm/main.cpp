@@ -1,0 +1,40 @@
+#include <exception>
+#include <iostream>
+#include <map>
+
+#include "adm/core/error.h"
+#include "commands.h"
+
+int main(int argc, char** argv) {
+  using namespace adm::cli;
+  CLI::App app{"adm: adaptive deformable models — meshes, 4-8 refinement, deformation fields"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "adm 0.1.0");
+  std::map<CLI::App*, Command> commands;
+  Command info = add_info(app);
+  commands[app.get_subcommand("info")] = std::move(info);
+  Command split = add_split(app);
+  commands[app.get_subcommand("split")] = std::move(split);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kSuccess : kBadInput;
+  }
+  for (auto& [sub, run] : commands) {
+    if (!sub->parsed()) continue;
+    try {
+      return run();
+    } catch (const adm::InvalidInput& e) {
+      std::cerr << "adm " << sub->get_name() << ": error: " << e.what() << "\n";
+      return kBadInput;
+    } catch (const adm::IOError& e) {
+      std::cerr << "adm " << sub->get_name() << ": error: " << e.what() << "\n";
+      return kRuntimeFailure;
+    } catch (const std::exception& e) {
+      std::cerr << "adm " << sub->get_name() << ": internal error: " << e.what() << "\n";
+      return kRuntimeFailure;
+    }
+  }
+  return kBadInput;
+}

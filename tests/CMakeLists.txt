@@ -1,0 +1,45 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(adm_test_support STATIC support/shapes.cpp support/fpe.cpp)
+target_include_directories(adm_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(adm_test_support PUBLIC adm::mesh GTest::gtest)
+adm_target_defaults(adm_test_support)
+
+add_executable(adm_tests
+  mesh/build_test.cpp mesh/queries_test.cpp mesh/operators_test.cpp mesh/attributes_test.cpp
+  mesh/property_test.cpp io/obj_test.cpp io/ply_test.cpp io/atomic_file_test.cpp)
+target_link_libraries(adm_tests PRIVATE adm_test_support adm::io GTest::gtest_main)
+target_compile_definitions(adm_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+adm_target_defaults(adm_tests)
+gtest_discover_tests(adm_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+if(TARGET adm)
+  add_executable(adm_cli_tests cli/cli_test.cpp)
+  target_link_libraries(adm_cli_tests PRIVATE adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(adm_cli_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
+                             ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+  adm_target_defaults(adm_cli_tests)
+  add_dependencies(adm_cli_tests adm)
+  gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
+endif()
+
+# find_package(adm) from an installed tree: install, configure and build a tiny consumer, run it.
+set(consumer_prefix ${CMAKE_BINARY_DIR}/consumer/prefix)
+set(consumer_build ${CMAKE_BINARY_DIR}/consumer/build)
+add_test(NAME consumer.install
+  COMMAND ${CMAKE_COMMAND} --install ${CMAKE_BINARY_DIR} --prefix ${consumer_prefix})
+add_test(NAME consumer.configure
+  COMMAND ${CMAKE_COMMAND} -S ${CMAKE_CURRENT_SOURCE_DIR}/consumer -B ${consumer_build} -G ${CMAKE_GENERATOR}
+          -DCMAKE_PREFIX_PATH=${consumer_prefix} -DCMAKE_BUILD_TYPE=${CMAKE_BUILD_TYPE}
+          -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER})
+add_test(NAME consumer.build COMMAND ${CMAKE_COMMAND} --build ${consumer_build})
+add_test(NAME consumer.run
+  COMMAND ${consumer_build}/adm_consumer ${PROJECT_SOURCE_DIR}/data/face/canonical_face_468.obj)
+set_tests_properties(consumer.install PROPERTIES FIXTURES_SETUP consumer_installed LABELS consumer)
+set_tests_properties(consumer.configure PROPERTIES FIXTURES_REQUIRED consumer_installed
+  FIXTURES_SETUP consumer_configured LABELS consumer)
+set_tests_properties(consumer.build PROPERTIES FIXTURES_REQUIRED consumer_configured
+  FIXTURES_SETUP consumer_built LABELS consumer)
+set_tests_properties(consumer.run PROPERTIES FIXTURES_REQUIRED consumer_built LABELS consumer
+  PASS_REGULAR_EXPRESSION "468 vertices, 898 faces")

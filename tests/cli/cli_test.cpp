@@ -1,0 +1,117 @@
+// The adm command as a user runs it: output, JSON, exit codes, error messages.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = std::string(ADM_CLI) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  Result r;
+  if (p == nullptr) return r;
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+const std::string kFace = std::string(ADM_DATA_DIR) + "/face/canonical_face_468.obj";
+
+std::filesystem::path temp(const std::string& name) {
+  return std::filesystem::temp_directory_path() / ("adm-cli-" + std::to_string(::getpid()) + "-" + name);
+}
+
+TEST(Cli, InfoPrintsCountsAndTopology) {
+  const Result r = run("info " + kFace);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("vertices              468"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("faces                 898"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("boundary loops        1"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("uv                    yes"), std::string::npos) << r.out;
+}
+
+TEST(Cli, InfoJsonIsOneObjectWithTheDocumentedKeys) {
+  const Result r = run("info --json " + kFace);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["vertices"], 468);
+  EXPECT_EQ(j["faces"], 898);
+  EXPECT_EQ(j["edges"], 1365);  // V - E + F = 1 for a disk
+  EXPECT_EQ(j["boundary_loops"], 1);
+  EXPECT_EQ(j["euler_characteristic"], 1);
+  EXPECT_EQ(j["has_uv"], true);
+  EXPECT_EQ(j["manifold"], true);
+}
+
+TEST(Cli, SplitRefinesAndWritesAFileInfoCanRead) {
+  const auto out = temp("split.ply");
+  const Result r = run("split " + kFace + " --rounds 2 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  // Each round splits every edge: F' = F + 2 E_interior + E_boundary = 4 F for a triangle mesh.
+  EXPECT_EQ(j["faces"], 16 * 898);
+  const Result info = run("info --json " + out.string());
+  ASSERT_EQ(info.code, 0) << info.out;
+  const auto k = nlohmann::json::parse(info.out);
+  EXPECT_EQ(k["faces"], 16 * 898);
+  EXPECT_EQ(k["euler_characteristic"], 1);
+  EXPECT_EQ(k["boundary_loops"], 1);
+  std::filesystem::remove(out);
+}
+
+TEST(Cli, BadInputExitsWithTwoAndAMessage) {
+  const auto bad = temp("bad.obj");
+  std::ofstream(bad) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n";
+  Result r = run("info " + bad.string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find(bad.string() + ":4: face refers to vertex 9"), std::string::npos) << r.out;
+  r = run("info /nonexistent/mesh.obj");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("cannot open '/nonexistent/mesh.obj'"), std::string::npos) << r.out;
+  r = run("info");
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = run("frobnicate");
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = run("split " + kFace + " --rounds 99 --out x.obj");
+  EXPECT_EQ(r.code, 2) << r.out;
+  std::filesystem::remove(bad);
+}
+
+TEST(Cli, AFailedSplitLeavesTheExistingOutputAlone) {
+  const auto out = temp("keep.obj");
+  std::ofstream(out) << "precious";
+  const Result r = run("split /nonexistent.obj --out " + out.string());
+  EXPECT_EQ(r.code, 2);
+  std::ifstream in(out);
+  std::string s;
+  in >> s;
+  EXPECT_EQ(s, "precious");
+  std::filesystem::remove(out);
+}
+
+TEST(Cli, HelpDocumentsTheSubcommands) {
+  const Result r = run("--help");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("info"), std::string::npos);
+  EXPECT_NE(r.out.find("split"), std::string::npos);
+  const Result s = run("split --help");
+  EXPECT_EQ(s.code, 0);
+  EXPECT_NE(s.out.find("Example"), std::string::npos) << s.out;
+}
+
+}  // namespace
