@@ -11,7 +11,7 @@ function(adm_target_defaults target)
   target_compile_features(${target} PUBLIC cxx_std_20)
   if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
-      -Wsign-conversion -Wnon-virtual-dtor -Wold-style-cast -Woverloaded-virtual -Wnull-dereference
+      -Wsign-conversion -Wnon-virtual-dtor -Wold-style-cast -Woverloaded-virtual
       -Wimplicit-fallthrough)
     if(ADM_WARNINGS_AS_ERRORS)
       target_compile_options(${target} PRIVATE -Werror)

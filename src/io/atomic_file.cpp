@@ -21,8 +21,14 @@ void write_atomically(const std::filesystem::path& path, const std::function<voi
     throw IOError("cannot write '" + path.string() + "': directory '" + dir.string() + "' does not exist");
   if (std::filesystem::is_directory(path))
     throw IOError("cannot write '" + path.string() + "': it is a directory");
-  const std::filesystem::path tmp =
-      dir / ("." + path.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+  // Built with += : GCC 12 reports a false -Wrestrict for "literal" + std::string at -O3.
+  std::string name(".");
+  name += path.filename().string();
+  name += ".tmp-";
+  name += std::to_string(::getpid());
+  name += '-';
+  name += std::to_string(counter++);
+  const std::filesystem::path tmp = dir / name;
   try {
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);

@@ -134,17 +134,20 @@ void Mesh::shrink_to_fit() {
 // Free lists are stacks: the last element deleted is the first reused, so an operator, its
 // inverse and the operator again give the same indices.
 
-std::uint32_t Mesh::new_vertex() {
+std::uint32_t Mesh::new_vertex(const Vec3& position) {
+  const Vec3 p = position;  // a copy: `position` may live in the points array itself
   std::uint32_t v;
   if (!free_vertices_.empty()) {
     v = free_vertices_.back();
     free_vertices_.pop_back();
     vattrs_.reset(v);
+    points_.vector()[v] = p;
   } else {
     ADM_CHECK(vh_.size() < kDeleted, "mesh is full: too many vertices");
     v = u32(vh_.size());
     vh_.push_back(kInvalid);
-    vattrs_.push_default();
+    points_.vector().push_back(p);  // written once, not defaulted and then overwritten
+    vattrs_.push_default_after(1);
   }
   vh_[v] = kInvalid;
   ++n_vertices_;
@@ -162,11 +165,13 @@ std::uint32_t Mesh::new_edge(std::uint32_t from, std::uint32_t to) {
   } else {
     ADM_CHECK(he_.size() + 2 <= kMaxHalfedges, "mesh is full: too many edges");
     e = u32(he_.size() / 2);
-    he_.push_back({});
-    he_.push_back({});
+    he_.push_back({to, kInvalid});
+    he_.push_back({from, kInvalid});
     eattrs_.push_default();
     hattrs_.push_default();
     hattrs_.push_default();
+    ++n_edges_;
+    return 2 * e;
   }
   he_[2 * e] = {to, kInvalid};
   he_[2 * e + 1] = {from, kInvalid};
@@ -210,9 +215,7 @@ void Mesh::delete_face(std::uint32_t f) {
 }
 
 Vertex Mesh::add_vertex(const Vec3& p) {
-  const std::uint32_t v = new_vertex();
-  points_.vector()[v] = p;
-  return Vertex(v);
+  return Vertex(new_vertex(p));
 }
 
 // ---- queries -----------------------------------------------------------------------------
@@ -294,14 +297,13 @@ Vertex Mesh::edge_split(Halfedge h0, const Vec3& p) {
   }
 
   // Allocate everything first: if the mesh is full, nothing has changed yet.
-  const std::uint32_t m = new_vertex();
+  const std::uint32_t m = new_vertex(p);
   const std::uint32_t r = new_edge(m, b);  // r: m->b
   const std::uint32_t s = new_edge(c, m);  // s: c->m
   const std::uint32_t q = interior ? new_edge(d, m) : kInvalid;  // q: d->m
   const std::uint32_t nf1 = new_face();
   const std::uint32_t nf2 = interior ? new_face() : kInvalid;
 
-  points_.vector()[m] = p;
   he_[h].to = m;  // h = a->m, t = m->a
   set_face(f, n1, s, r);             // (b, c, m)
   set_face(nf1, p1, h, s ^ 1u);      // (c, a, m)
@@ -325,35 +327,41 @@ Vertex Mesh::edge_split(Halfedge h) {
   return edge_split(h, 0.5 * (point(from_vertex(h)) + point(to_vertex(h))));
 }
 
-bool Mesh::can_edge_weld(Vertex w) const {
-  if (!is_live(w) || is_isolated(w)) return false;
-  // E[k] are w's incoming halfedges in star order, V[k] = from_vertex(E[k]).
-  std::array<std::uint32_t, 5> E{};
-  std::size_t n = 0;
-  std::uint32_t e = vh_[w.idx()] ^ 1u;
+std::size_t Mesh::weld_star(Vertex w, std::array<std::uint32_t, 4>& E) const noexcept {
+  if (!is_live(w) || is_isolated(w)) return 0;
   const bool boundary = is_boundary(w);
-  for (;;) {
-    if (n == 5) return false;
-    E[n++] = e;
-    if (he_[e].link & kBoundaryBit) break;
+  const std::size_t want = boundary ? 3 : 4;
+  std::uint32_t e = vh_[w.idx()] ^ 1u;  // E0: incoming from to_vertex(halfedge(w))
+  for (std::size_t n = 0;; ++n) {
+    E[n] = e;
+    if (he_[e].link & kBoundaryBit) return (boundary && n + 1 == want) ? want : 0;
     e = next(Halfedge(e)).idx() ^ 1u;
-    if (e == E[0]) break;
+    if (e == E[0]) return (!boundary && n + 1 == want) ? want : 0;
+    if (n + 1 == want) return 0;  // valence above what a weld takes
   }
-  if (boundary ? n != 3 : n != 4) return false;
+}
+
+bool Mesh::can_edge_weld(Vertex w) const {
+  std::array<std::uint32_t, 4> E{};
+  const std::size_t n = weld_star(w, E);
+  if (n == 0) return false;
   const Vertex v0(he_[E[0] ^ 1u].to), v1(he_[E[1] ^ 1u].to), v2(he_[E[2] ^ 1u].to);
   if (v0 == v2) return false;
-  if (!boundary && Vertex(he_[E[3] ^ 1u].to) == v1) return false;
+  if (n == 4 && Vertex(he_[E[3] ^ 1u].to) == v1) return false;
   return !find_halfedge(v0, v2).is_valid();
 }
 
 Halfedge Mesh::edge_weld(Vertex w) {
-  ADM_CHECK(can_edge_weld(w), "edge_weld: ", w, " cannot be welded (valence ", is_live(w) ? valence(w) : 0,
-            is_live(w) && is_boundary(w) ? ", boundary" : "", ")");
-  const bool boundary = is_boundary(w);
-  const std::uint32_t e0 = vh_[w.idx()] ^ 1u;                  // V0 -> w
-  const std::uint32_t e1 = next(Halfedge(e0)).idx() ^ 1u;      // V1 -> w
-  const std::uint32_t e2 = next(Halfedge(e1)).idx() ^ 1u;      // V2 -> w
-  const std::uint32_t e3 = boundary ? kInvalid : next(Halfedge(e2)).idx() ^ 1u;  // V3 -> w
+  std::array<std::uint32_t, 4> E{};
+  const std::size_t n = weld_star(w, E);
+  ADM_CHECK(n != 0, "edge_weld: ", w, " cannot be welded: ",
+            !is_live(w) ? std::string("not a live vertex")
+                        : detail::concat(is_boundary(w) ? "boundary" : "interior", " vertex of valence ", valence(w),
+                                         " (a weld needs ", is_boundary(w) ? 3 : 4, ")"));
+  ADM_ASSERT(can_edge_weld(w), w, ": its weld would duplicate an edge");
+  const bool boundary = n == 3;
+  const std::uint32_t e0 = E[0], e1 = E[1], e2 = E[2];  // V0 -> w, V1 -> w, V2 -> w
+  const std::uint32_t e3 = boundary ? kInvalid : E[3];   // V3 -> w
   const std::uint32_t v1 = he_[e1 ^ 1u].to, v2 = he_[e2 ^ 1u].to;
   const std::uint32_t f0 = he_[e0].link >> 2, f1 = he_[e1].link >> 2;
   const std::uint32_t p0 = prev(Halfedge(e0)).idx();           // V1 -> V0
@@ -400,13 +408,12 @@ Vertex Mesh::face_split(Face f0, const Vec3& p) {
   const std::uint32_t f = f0.idx();
   const auto [ha, hb, hc] = fh_[f];  // A->B, B->C, C->A
   const std::uint32_t A = he_[hc].to, B = he_[ha].to, C = he_[hb].to;
-  const std::uint32_t m = new_vertex();
+  const std::uint32_t m = new_vertex(p);
   const std::uint32_t sa = new_edge(A, m);  // A->m
   const std::uint32_t sb = new_edge(B, m);  // B->m
   const std::uint32_t sc = new_edge(C, m);  // C->m
   const std::uint32_t fb = new_face();
   const std::uint32_t fc = new_face();
-  points_.vector()[m] = p;
   set_face(f, ha, sb, sa ^ 1u);   // (A, B, m)
   set_face(fb, hb, sc, sb ^ 1u);  // (B, C, m)
   set_face(fc, hc, sa, sc ^ 1u);  // (C, A, m)
@@ -519,9 +526,10 @@ GarbageCollectionMaps Mesh::garbage_collection() {
   he_ = std::move(he);
   fh_ = std::move(fh);
   vh_ = std::move(vh);
-  free_vertices_.clear();
-  free_edges_.clear();
-  free_faces_.clear();
+  // Release, not just clear (`= {}` would pick the initializer-list assignment and keep capacity).
+  std::vector<std::uint32_t>().swap(free_vertices_);
+  std::vector<std::uint32_t>().swap(free_edges_);
+  std::vector<std::uint32_t>().swap(free_faces_);
   vattrs_.compact(keep_v);
   hattrs_.compact(keep_h);
   eattrs_.compact(keep_e);

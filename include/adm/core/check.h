@@ -18,18 +18,24 @@ std::string concat(const Args&... args) {
 }
 }  // namespace adm::detail
 
-#define ADM_CHECK(cond, ...)                                               \
-  do {                                                                     \
-    if (!(cond)) [[unlikely]]                                              \
-      ::adm::detail::throw_invalid_input(::adm::detail::concat(__VA_ARGS__)); \
+// The failing branch is an out-of-line cold lambda, so a check costs a compare and a
+// branch on the hot path and does not inflate the caller's stack frame.
+#define ADM_CHECK(cond, ...)                                                               \
+  do {                                                                                     \
+    if (!(cond)) [[unlikely]]                                                              \
+      [&]() __attribute__((noinline, cold)) {                                              \
+        ::adm::detail::throw_invalid_input(::adm::detail::concat(__VA_ARGS__));            \
+      }();                                                                                 \
   } while (false)
 
 #if defined(ADM_INTERNAL_CHECKS) && ADM_INTERNAL_CHECKS
-#define ADM_ASSERT(cond, ...)                                                           \
-  do {                                                                                  \
-    if (!(cond)) [[unlikely]]                                                           \
-      ::adm::detail::assertion_failed(#cond, __FILE__, __LINE__,                        \
-                                      ::adm::detail::concat("" __VA_OPT__(, ) __VA_ARGS__)); \
+#define ADM_ASSERT(cond, ...)                                                              \
+  do {                                                                                     \
+    if (!(cond)) [[unlikely]]                                                              \
+      [&]() __attribute__((noinline, cold)) {                                              \
+        ::adm::detail::assertion_failed(#cond, __FILE__, __LINE__,                         \
+                                        ::adm::detail::concat("" __VA_OPT__(, ) __VA_ARGS__)); \
+      }();                                                                                 \
   } while (false)
 #else
 #define ADM_ASSERT(cond, ...) \

@@ -40,7 +40,8 @@ class AttributeArrayBase {
   virtual void push_default() = 0;
   virtual void reset(std::size_t i) = 0;
   virtual void copy(std::size_t from, std::size_t to) = 0;
-  /// Keeps element old_of_new[i] at position i, for i < old_of_new.size().
+  /// Keeps element old_of_new[i] at position i, for i < old_of_new.size(), in storage of
+  /// exactly that size.
   virtual void compact(const std::vector<std::uint32_t>& old_of_new) = 0;
   virtual void shrink_to_fit() = 0;
 
@@ -69,10 +70,10 @@ class AttributeArray final : public AttributeArrayBase {
   void reset(std::size_t i) override { data_[i] = default_; }
   void copy(std::size_t from, std::size_t to) override { data_[to] = data_[from]; }
   void compact(const std::vector<std::uint32_t>& old_of_new) override {
-    for (std::size_t i = 0; i < old_of_new.size(); ++i) {
-      if (old_of_new[i] != i) data_[i] = std::move(data_[old_of_new[i]]);
-    }
-    data_.resize(old_of_new.size());
+    std::vector<T> out;
+    out.reserve(old_of_new.size());
+    for (std::uint32_t i : old_of_new) out.push_back(std::move(data_[i]));
+    data_ = std::move(out);
   }
   void shrink_to_fit() override { data_.shrink_to_fit(); }
 
@@ -103,6 +104,10 @@ class AttributeSet {
   void reserve(std::size_t n) { for (auto& a : arrays_) a->reserve(n); }
   void resize(std::size_t n) { for (auto& a : arrays_) a->resize(n); }
   void push_default() { for (auto& a : arrays_) a->push_default(); }
+  /// push_default() on every array but the first `skip` ones.
+  void push_default_after(std::size_t skip) {
+    for (std::size_t i = skip; i < arrays_.size(); ++i) arrays_[i]->push_default();
+  }
   void reset(std::size_t i) { for (auto& a : arrays_) a->reset(i); }
   void copy(std::size_t from, std::size_t to) { for (auto& a : arrays_) a->copy(from, to); }
   void compact(const std::vector<std::uint32_t>& old_of_new) {

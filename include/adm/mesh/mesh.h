@@ -357,7 +357,11 @@ class Mesh {
   /// to_vertex(halfedge(w)) to the opposite neighbour b, turning w's 4 (boundary: 2) faces
   /// into 2 (1). O(1) (plus O(valence) on the boundary).
   /// Name w's neighbours in star order (halfedges_in) V0 = a, V1 = c, V2 = b, V3 = d.
-  /// \pre can_edge_weld(w)
+  /// \pre can_edge_weld(w). The local part of it (w live, the valence, the shape of the
+  ///   star) is always checked and throws InvalidInput; the part that needs a walk around
+  ///   a (a and b not already joined, O(valence of a)) is checked only with internal checks
+  ///   on, as for CGAL's and OpenMesh's collapses: in a 4-8 hierarchy it holds by
+  ///   construction, elsewhere call can_edge_weld() first.
   /// \post The edge of a->w is reused as h = a->b. The face left of c->w is kept as
   ///   (a, b, c) starting with a->b; for interior w the face left of d->w is kept as
   ///   (b, a, d) starting with b->a. The faces left of a->w and b->w, the edges w-b, w-c,
@@ -396,7 +400,9 @@ class Mesh {
 
   // ---- maintenance -------------------------------------------------------------------
   /// Removes deleted elements, compacting all arrays and attributes while keeping the
-  /// order of the live ones. Invalidates every handle; returns the old -> new index maps.
+  /// order of the live ones, into storage of exactly the live size (so memory grown by
+  /// refinement is returned). Invalidates every handle; returns the old -> new index maps.
+  /// O(V + E + F).
   GarbageCollectionMaps garbage_collection();
   /// Releases unused capacity.
   void shrink_to_fit();
@@ -426,6 +432,9 @@ class Mesh {
   static std::uint32_t u32(std::size_t n) noexcept { return static_cast<std::uint32_t>(n); }
 
   [[nodiscard]] Halfedge boundary_prev(Halfedge h) const noexcept;
+  /// The local part of can_edge_weld: fills w's incoming halfedges in star order and
+  /// returns their count (3 boundary, 4 interior), or 0 if w's star has the wrong shape.
+  [[nodiscard]] std::size_t weld_star(Vertex w, std::array<std::uint32_t, 4>& E) const noexcept;
   void set_face(std::uint32_t f, std::uint32_t h0, std::uint32_t h1, std::uint32_t h2) noexcept {
     fh_[f] = {h0, h1, h2};
     he_[h0].link = f << 2;
@@ -434,7 +443,7 @@ class Mesh {
   }
   void set_boundary_next(std::uint32_t h, std::uint32_t next) noexcept { he_[h].link = kBoundaryBit | next; }
 
-  std::uint32_t new_vertex();
+  std::uint32_t new_vertex(const Vec3& p);  // "v:point" is vertex attribute 0
   std::uint32_t new_edge(std::uint32_t from, std::uint32_t to);  // returns halfedge from->to
   std::uint32_t new_face();
   void delete_vertex(std::uint32_t v);

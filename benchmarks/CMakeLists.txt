@@ -1,0 +1,12 @@
+# adm-bench: adm's workloads and the same workloads on OpenMesh and CGAL, in one binary so
+# they run side by side in the same process (release build only).
+find_package(benchmark REQUIRED)
+find_package(OpenMesh REQUIRED)
+find_package(CGAL REQUIRED)
+
+add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp
+  baselines/openmesh_bench.cpp baselines/cgal_bench.cpp)
+target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(adm-bench PRIVATE adm::mesh benchmark::benchmark OpenMeshCore CGAL::CGAL)
+target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES)
+adm_target_defaults(adm-bench)
