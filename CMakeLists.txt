@@ -38,6 +38,7 @@ adm_add_module(mesh
   PUBLIC_DEPS adm::core)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
+          src/io/svg.cpp
   PUBLIC_DEPS adm::mesh)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
 target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})

@@ -10,3 +10,7 @@ target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adm-bench PRIVATE adm::mesh benchmark::benchmark OpenMeshCore CGAL::CGAL)
 target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES)
 adm_target_defaults(adm-bench)
+
+# Smoke test: every workload runs once and passes its own result checks (no timing asserted).
+add_test(NAME bench.smoke COMMAND adm-bench --benchmark_min_time=0.001 --benchmark_repetitions=1)
+set_tests_properties(bench.smoke PROPERTIES LABELS bench FAIL_REGULAR_EXPRESSION "ERROR OCCURRED|error_message")

@@ -13,6 +13,7 @@ using Command = std::function<int()>;
 
 Command add_info(CLI::App& app);
 Command add_split(CLI::App& app);
+Command add_svg(CLI::App& app);
 
 }  // namespace adm::cli
 

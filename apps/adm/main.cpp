@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("info")] = std::move(info);
   Command split = add_split(app);
   commands[app.get_subcommand("split")] = std::move(split);
+  Command svg = add_svg(app);
+  commands[app.get_subcommand("svg")] = std::move(svg);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

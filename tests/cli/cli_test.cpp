@@ -115,3 +115,34 @@ TEST(Cli, HelpDocumentsTheSubcommands) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Cli, SvgDrawsEveryFaceAndEdge) {
+  const auto out = temp("face.svg");
+  const Result r = run("svg " + kFace + " --space uv --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream in(out);
+  const std::string svg{std::istreambuf_iterator<char>(in), {}};
+  std::size_t paths = 0;
+  for (std::size_t p = svg.find("<path"); p != std::string::npos; p = svg.find("<path", p + 1)) ++paths;
+  EXPECT_EQ(paths, 898u + 1365u);  // one per face, one per edge
+  EXPECT_EQ(svg.rfind("</svg>\n"), svg.size() - 7);
+  std::filesystem::remove(out);
+}
+
+TEST(Cli, SvgInUVNeedsTextureCoordinates) {
+  const auto mesh = temp("nouv.obj");
+  std::ofstream(mesh) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  Result r = run("svg " + mesh.string() + " --out " + temp("x.svg").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("no (u,v) coordinates"), std::string::npos) << r.out;
+  r = run("svg " + mesh.string() + " --space xy --out " + temp("x.svg").string());
+  EXPECT_EQ(r.code, 0) << r.out;
+  r = run("svg " + mesh.string() + " --space sideways --out " + temp("x.svg").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  std::filesystem::remove(mesh);
+  std::filesystem::remove(temp("x.svg"));
+}
+
+}  // namespace
