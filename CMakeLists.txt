@@ -26,6 +26,8 @@ include(AdmModule)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL is used only in tests and benchmarks
+find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
 
@@ -36,6 +38,10 @@ adm_add_module(core
 adm_add_module(mesh
   SOURCES src/mesh/mesh.cpp src/mesh/attributes.cpp src/mesh/build.cpp src/mesh/validate.cpp
   PUBLIC_DEPS adm::core)
+adm_add_module(hierarchy
+  SOURCES src/hierarchy/hierarchy.cpp src/hierarchy/rbmt.cpp src/hierarchy/adaptive_mesh.cpp
+  PUBLIC_DEPS adm::mesh
+  PRIVATE_DEPS $<BUILD_INTERFACE:Boost::headers>)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
           src/io/svg.cpp

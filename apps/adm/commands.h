@@ -14,6 +14,8 @@ using Command = std::function<int()>;
 Command add_info(CLI::App& app);
 Command add_split(CLI::App& app);
 Command add_svg(CLI::App& app);
+Command add_rbmt(CLI::App& app);
+Command add_refine(CLI::App& app);
 
 }  // namespace adm::cli
 

@@ -17,6 +17,10 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("split")] = std::move(split);
   Command svg = add_svg(app);
   commands[app.get_subcommand("svg")] = std::move(svg);
+  Command rbmt = add_rbmt(app);
+  commands[app.get_subcommand("rbmt")] = std::move(rbmt);
+  Command refine = add_refine(app);
+  commands[app.get_subcommand("refine")] = std::move(refine);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

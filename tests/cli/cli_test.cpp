@@ -146,3 +146,57 @@ TEST(Cli, SvgInUVNeedsTextureCoordinates) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Cli, RbmtThenUniformRefineGivesSixteenTimesTheFaces) {
+  const auto base = temp("rbmt.obj"), stats = temp("rbmt.json"), refined = temp("r4.obj"), rstats = temp("r4.json");
+  for (const char* method : {"greedy", "matching"}) {
+    Result r = run("rbmt " + kFace + " --method " + method + " --out " + base.string() + " --stats " + stats.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream sin(stats);
+    const auto s = nlohmann::json::parse(sin);
+    const std::size_t k = s["interior_splits"], b = s["boundary_splits"], u = s["face_splits"];
+    EXPECT_EQ(s["faces_in"], 898);
+    EXPECT_EQ(2 * k + b + u, 898u);
+    EXPECT_EQ(s["faces_out"], 4 * k + 2 * b + 3 * u);
+    EXPECT_EQ(s["vertices_out"], 468 + k + b + u);
+    r = run("refine " + base.string() + " --uniform 4 --out " + refined.string() + " --stats " + rstats.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::ifstream rin(rstats);
+    const auto t = nlohmann::json::parse(rin);
+    EXPECT_EQ(t["converted"], false) << "the RBMT file was converted again";
+    EXPECT_EQ(t["faces"], 16 * s["faces_out"].get<std::size_t>());
+    EXPECT_EQ(t["max_level"], 4);
+  }
+  for (const auto& p : {base, stats, refined, rstats}) std::filesystem::remove(p);
+}
+
+TEST(Cli, RefineConvertsAPlainMeshFirstAndRejectsBadDepths) {
+  const auto out = temp("plain.ply");
+  Result r = run("refine " + kFace + " --uniform 1 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["converted"], true);
+  EXPECT_EQ(j["faces"], 2 * j["conversion"]["faces_out"].get<std::size_t>());
+  EXPECT_EQ(run("refine " + kFace + " --uniform 99 --out " + out.string()).code, 2);
+  EXPECT_EQ(run("rbmt " + kFace + " --method magic --out " + out.string()).code, 2);
+  std::filesystem::remove(out);
+}
+
+TEST(Cli, ClosedMeshesWithoutUVConvertWithThreeDimensionalLengths) {
+  const auto cube = temp("cube.obj"), out = temp("cube-rbmt.obj");
+  std::ofstream(cube) << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+                         "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\nf 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\n"
+                         "f 4 1 5\nf 4 5 8\n";
+  const Result r = run("rbmt " + cube.string() + " --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["faces_out"], 24);  // 12 faces pair up: every face costs exactly 2
+  const Result info = run("info --json " + out.string());
+  EXPECT_EQ(nlohmann::json::parse(info.out)["euler_characteristic"], 2);
+  std::filesystem::remove(cube);
+  std::filesystem::remove(out);
+}
+
+}  // namespace

@@ -1,0 +1,123 @@
+// Surface-driven adaptation of a 4-8 mesh [GVV §5] (adaptive-mesh.md §3.3, §4).
+//
+// A Surface supplies the paper's four functions: the base polyhedron, the sampling function,
+// the refinement rank of an edge and the simplification rank of a vertex (A48's Surface).
+// An AdaptiveMesh keeps a Hierarchy built from the surface's base plus two fronts:
+//   RF — every subdivision edge (the edge of a block that refinement would split), and
+//   SF — every vertex that can be welded right now (§3.2 option B: no forced welds, so the
+//        simplification pass never undoes detail the refinement pass would rebuild),
+// each an indexed max-heap keyed by rank, ties broken by the smaller index, re-validated
+// lazily: a popped element's rank is recomputed and, if it changed, the element goes back
+// in with the new rank. Refinement of a front edge is restricted (forced splits of coarser
+// neighbours); welds are plain.
+#pragma once
+
+#include <cstddef>
+#include <limits>
+#include <memory>
+#include <string>
+
+#include "adm/hierarchy/hierarchy.h"
+#include "adm/hierarchy/indexed_heap.h"
+#include "adm/hierarchy/rbmt.h"
+
+namespace adm {
+
+class Surface : public Sampler {
+ public:
+  /// 1. The base polyhedron: positions and (u,v) ("v:uv"). Need not be in RBMT form:
+  ///    AdaptiveMesh converts it (new vertices are sampled through sample()).
+  [[nodiscard]] virtual Mesh base_mesh() = 0;
+  /// 2. sample(v, uv) — the position of a new vertex (from Sampler).
+  /// 3. Refinement rank of subdivision edge e; the edge is refined when rank >= threshold.
+  [[nodiscard]] virtual double refine_rank(const Hierarchy& h, Edge e) = 0;
+  /// 4. Simplification rank of weldable vertex w; it is welded when rank >= threshold.
+  [[nodiscard]] virtual double simplify_rank(const Hierarchy& h, Vertex w) = 0;
+};
+
+struct AdaptOptions {
+  /// No vertex gets a level above this (a front edge whose split would is never refined).
+  Level max_level = 24;
+  /// Refinement stops before the mesh would exceed this many faces (0: no limit).
+  std::size_t max_faces = 0;
+  /// How the base is converted if it is not in RBMT form.
+  RbmtOptions conversion;
+};
+
+enum class AdaptStop {
+  kConverged,   ///< no front element left with rank >= threshold (except at max_level)
+  kFaceBudget,  ///< stopped because the next refinement would exceed max_faces
+};
+
+struct AdaptStats {
+  AdaptStop stop = AdaptStop::kConverged;
+  /// Some front edges passed the test but were not refined because of max_level.
+  bool max_level_reached = false;
+  std::size_t refinements = 0;  ///< front edges refined
+  std::size_t splits = 0;       ///< edge splits, forced ones included
+  std::size_t welds = 0;
+  std::size_t rank_evaluations = 0;
+  double seconds = 0;
+  [[nodiscard]] std::string stop_reason() const;
+};
+
+class AdaptiveMesh : private HierarchyObserver {
+ public:
+  /// Builds the base from surface.base_mesh() (converted to RBMT form if needed) and fills
+  /// the refinement front. The surface must outlive the AdaptiveMesh.
+  explicit AdaptiveMesh(Surface& surface, const AdaptOptions& options = {});
+  AdaptiveMesh(const AdaptiveMesh&) = delete;
+  AdaptiveMesh& operator=(const AdaptiveMesh&) = delete;
+  ~AdaptiveMesh() override;
+
+  [[nodiscard]] const Hierarchy& hierarchy() const noexcept { return hierarchy_; }
+  [[nodiscard]] const Mesh& mesh() const noexcept { return hierarchy_.mesh(); }
+  [[nodiscard]] const RbmtReport& conversion() const noexcept { return conversion_; }
+  [[nodiscard]] const AdaptOptions& options() const noexcept { return options_; }
+  /// \throws InvalidInput if max_level is outside [0, kMaxLevel].
+  void set_options(const AdaptOptions& options);
+
+  /// Refines front edges with rank >= threshold, highest first, until none is left or the
+  /// face budget stops it.
+  AdaptStats adapt_refine(double threshold);
+  /// Welds weldable vertices with rank >= threshold, highest first, until none is left.
+  AdaptStats adapt_simplify(double threshold);
+  /// adapt_simplify(simplify_threshold), then adapt_refine(refine_threshold) [ADM].
+  AdaptStats adapt(double refine_threshold, double simplify_threshold);
+  /// The surface changed (new parameters): re-rank both fronts. Positions are the surface's
+  /// business (it re-evaluates its vertices before calling this).
+  void invalidate();
+  /// Re-samples every vertex's position from the surface (sample(v, uv)), then invalidate().
+  void resample();
+
+  /// Heap bytes of everything adaptation uses: mesh, hierarchy, fronts.
+  [[nodiscard]] std::size_t memory_bytes() const noexcept;
+  /// Checks the hierarchy and that both fronts hold exactly what they should.
+  void validate() const;
+
+ private:
+  void before_split(Edge e) override;
+  void after_split(Vertex m) override;
+  void before_weld(Vertex w) override;
+  void after_weld(Edge e) override;
+  [[nodiscard]] float rank_edge(Edge e);
+  [[nodiscard]] float rank_vertex(Vertex w);
+  void fill_fronts();
+  [[nodiscard]] bool too_deep(Edge e) const;
+
+  Surface& surface_;
+  AdaptOptions options_;
+  RbmtReport conversion_;
+  Hierarchy hierarchy_;
+  IndexedMaxHeap rf_, sf_;
+  std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
+  std::size_t n_welded_outer_ = 0;
+  std::size_t rank_evaluations_ = 0;
+};
+
+/// Refines every face to `depth` levels (a face's level is the largest of its vertices'):
+/// from an RBMT base of F faces, exactly 2^depth * F faces [GVV §5.2.1].
+/// \returns the number of splits.
+std::size_t refine_uniform(Hierarchy& hierarchy, Level depth);
+
+}  // namespace adm

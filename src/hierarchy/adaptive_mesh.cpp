@@ -1,0 +1,232 @@
+#include "adm/hierarchy/adaptive_mesh.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "adm/core/check.h"
+
+namespace adm {
+
+namespace {
+
+constexpr float kNever = -std::numeric_limits<float>::infinity();
+
+float to_key(double rank) {
+  if (std::isnan(rank)) return kNever;
+  return static_cast<float>(std::clamp(rank, double(-std::numeric_limits<float>::max()),
+                                       double(std::numeric_limits<float>::max())));
+}
+
+Mesh converted_base(Surface& surface, const AdaptOptions& options, RbmtReport& report) {
+  return to_rbmt(surface.base_mesh(), options.conversion, &report, &surface);
+}
+
+}  // namespace
+
+std::string AdaptStats::stop_reason() const {
+  switch (stop) {
+    case AdaptStop::kConverged: return max_level_reached ? "max_level" : "converged";
+    case AdaptStop::kFaceBudget: return "max_faces";
+  }
+  return "?";
+}
+
+AdaptiveMesh::AdaptiveMesh(Surface& surface, const AdaptOptions& options)
+    : surface_(surface), options_(options), hierarchy_(converted_base(surface, options, conversion_)) {
+  set_options(options);
+  hierarchy_.set_sampler(&surface_);
+  hierarchy_.set_observer(this);
+  fill_fronts();
+}
+
+AdaptiveMesh::~AdaptiveMesh() = default;
+
+void AdaptiveMesh::set_options(const AdaptOptions& options) {
+  ADM_CHECK(options.max_level >= 0 && options.max_level <= kMaxLevel, "max_level ", options.max_level,
+            " is outside [0, ", kMaxLevel, "]");
+  options_ = options;
+}
+
+bool AdaptiveMesh::too_deep(Edge e) const {
+  const Mesh& m = hierarchy_.mesh();
+  Level l = 0;
+  for (unsigned i = 0; i < 2; ++i)
+    if (!m.is_boundary(halfedge(e, i))) l = std::max(l, hierarchy_.level(m.face(halfedge(e, i))));
+  return l + 1 > options_.max_level;
+}
+
+float AdaptiveMesh::rank_edge(Edge e) {
+  ++rank_evaluations_;
+  return to_key(surface_.refine_rank(hierarchy_, e));
+}
+
+float AdaptiveMesh::rank_vertex(Vertex w) {
+  ++rank_evaluations_;
+  return to_key(surface_.simplify_rank(hierarchy_, w));
+}
+
+void AdaptiveMesh::fill_fronts() {
+  const Mesh& m = hierarchy_.mesh();
+  rf_.clear();
+  sf_.clear();
+  rf_.reserve(m.edges_size(), m.n_faces());
+  for (Edge e : m.edges())
+    if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
+  for (Vertex v : m.vertices())
+    if (hierarchy_.is_weldable(v)) sf_.insert(v.idx(), rank_vertex(v));
+}
+
+void AdaptiveMesh::invalidate() { fill_fronts(); }
+
+void AdaptiveMesh::resample() {
+  Mesh& m = const_cast<Mesh&>(hierarchy_.mesh());  // positions only; connectivity untouched
+  const bool uv = hierarchy_.has_uv();
+  for (Vertex v : m.vertices()) m.point(v) = surface_.sample(v, uv ? hierarchy_.uv(v) : Vec2::Zero());
+  invalidate();
+}
+
+// ---- front maintenance (adaptive-mesh.md §3.3, with SF = weldable vertices) ---------------
+
+void AdaptiveMesh::before_split(Edge e) {
+  rf_.remove(e.idx());
+  const Mesh& m = hierarchy_.mesh();
+  for (unsigned i = 0; i < 2; ++i) {
+    const Halfedge h = halfedge(e, i);
+    if (!m.is_boundary(h)) sf_.remove(hierarchy_.apex(m.face(h)).idx());  // its star grows
+  }
+}
+
+void AdaptiveMesh::after_split(Vertex v) {
+  const Mesh& m = hierarchy_.mesh();
+  sf_.insert(v.idx(), rank_vertex(v));
+  for (Face f : m.faces(v)) {
+    const Edge outer = edge(m.halfedge(f));
+    rf_.insert(outer.idx(), rank_edge(outer));
+  }
+}
+
+void AdaptiveMesh::before_weld(Vertex w) {
+  sf_.remove(w.idx());
+  const Mesh& m = hierarchy_.mesh();
+  n_welded_outer_ = 0;
+  for (Face f : m.faces(w)) welded_outer_[n_welded_outer_++] = edge(m.halfedge(f));
+}
+
+void AdaptiveMesh::after_weld(Edge e) {
+  const Mesh& m = hierarchy_.mesh();
+  // The outer edges are legs of the restored faces now: still in RF only if they are the
+  // subdivision edge of the face on their other side.
+  for (std::size_t i = 0; i < n_welded_outer_; ++i)
+    if (!hierarchy_.is_subdivision_edge(welded_outer_[i])) rf_.remove(welded_outer_[i].idx());
+  rf_.insert(e.idx(), rank_edge(e));
+  for (unsigned i = 0; i < 2; ++i) {
+    const Halfedge h = halfedge(e, i);
+    if (m.is_boundary(h)) continue;
+    const Vertex a = hierarchy_.apex(m.face(h));
+    if (hierarchy_.is_weldable(a)) sf_.insert(a.idx(), rank_vertex(a));
+  }
+}
+
+// ---- adaptation ----------------------------------------------------------------------------
+
+AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
+  const auto t0 = std::chrono::steady_clock::now();
+  AdaptStats s;
+  const std::size_t splits0 = hierarchy_.splits(), evals0 = rank_evaluations_;
+  const Mesh& m = hierarchy_.mesh();
+  std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
+  while (!rf_.empty()) {
+    const IndexedMaxHeap::Entry top = rf_.top();
+    if (!(double(top.key) >= threshold)) break;
+    const Edge e(top.id);
+    const float fresh = rank_edge(e);
+    if (fresh != top.key) {  // stale: the neighbourhood changed since it was ranked
+      rf_.insert(top.id, fresh);
+      continue;
+    }
+    if (too_deep(e)) {
+      s.max_level_reached = true;
+      rf_.remove(top.id);
+      deferred.push_back(e);
+      continue;
+    }
+    if (options_.max_faces != 0 && m.n_faces() + 2 > options_.max_faces) {
+      s.stop = AdaptStop::kFaceBudget;
+      break;
+    }
+    hierarchy_.refine(halfedge(e, 0));
+    ++s.refinements;
+  }
+  for (Edge e : deferred)
+    if (m.is_live(e) && hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
+  s.splits = hierarchy_.splits() - splits0;
+  s.rank_evaluations = rank_evaluations_ - evals0;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+AdaptStats AdaptiveMesh::adapt_simplify(double threshold) {
+  const auto t0 = std::chrono::steady_clock::now();
+  AdaptStats s;
+  const std::size_t welds0 = hierarchy_.welds(), evals0 = rank_evaluations_;
+  while (!sf_.empty()) {
+    const IndexedMaxHeap::Entry top = sf_.top();
+    if (!(double(top.key) >= threshold)) break;
+    const Vertex w(top.id);
+    const float fresh = rank_vertex(w);
+    if (fresh != top.key) {
+      sf_.insert(top.id, fresh);
+      continue;
+    }
+    hierarchy_.weld(w);
+  }
+  s.welds = hierarchy_.welds() - welds0;
+  s.rank_evaluations = rank_evaluations_ - evals0;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+AdaptStats AdaptiveMesh::adapt(double refine_threshold, double simplify_threshold) {
+  const AdaptStats a = adapt_simplify(simplify_threshold);
+  AdaptStats b = adapt_refine(refine_threshold);
+  b.welds = a.welds;
+  b.rank_evaluations += a.rank_evaluations;
+  b.seconds += a.seconds;
+  return b;
+}
+
+std::size_t AdaptiveMesh::memory_bytes() const noexcept {
+  return hierarchy_.mesh().memory_bytes() + rf_.bytes() + sf_.bytes();
+}
+
+void AdaptiveMesh::validate() const {
+  hierarchy_.validate_hierarchy();
+  const Mesh& m = hierarchy_.mesh();
+  for (Edge e : m.edges())
+    if (hierarchy_.is_subdivision_edge(e) != rf_.contains(e.idx()) && !too_deep(e))
+      detail::throw_topology_error(detail::concat("AdaptiveMesh: ", e, hierarchy_.is_subdivision_edge(e)
+                                                                           ? " is a subdivision edge missing from RF"
+                                                                           : " is in RF but not a subdivision edge"));
+  for (Vertex v : m.vertices())
+    if (hierarchy_.is_weldable(v) != sf_.contains(v.idx()))
+      detail::throw_topology_error(detail::concat("AdaptiveMesh: ", v, hierarchy_.is_weldable(v)
+                                                                           ? " is weldable but missing from SF"
+                                                                           : " is in SF but not weldable"));
+}
+
+std::size_t refine_uniform(Hierarchy& hierarchy, Level depth) {
+  ADM_CHECK(depth >= 0 && depth <= kMaxLevel, "uniform depth ", depth, " is outside [0, ", kMaxLevel, "]");
+  const std::size_t before = hierarchy.splits();
+  const Mesh& m = hierarchy.mesh();
+  for (;;) {
+    std::vector<Face> todo;
+    for (Face f : m.faces())
+      if (hierarchy.level(f) < depth) todo.push_back(f);
+    if (todo.empty()) break;
+    for (Face f : todo)
+      if (m.is_live(f) && hierarchy.level(f) < depth) hierarchy.refine(m.halfedge(f));
+  }
+  return hierarchy.splits() - before;
+}
+
+}  // namespace adm

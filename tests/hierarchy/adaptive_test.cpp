@@ -1,0 +1,136 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "adm/hierarchy/adaptive_mesh.h"
+#include "support/shapes.h"
+
+namespace adm {
+namespace {
+
+// A height field over the unit square with a sharp bump; the refinement rank of an edge is
+// its midpoint error, the simplification rank of a vertex how little its removal costs.
+class BumpSurface : public Surface {
+ public:
+  explicit BumpSurface(int cells = 8) : cells_(cells) {}
+  double centre_u = 0.35;
+
+  double height(const Vec2& uv) const {
+    const double du = uv.x() - centre_u, dv = uv.y() - 0.6;
+    return 0.2 * std::exp(-(du * du + dv * dv) / 0.004);
+  }
+  Mesh base_mesh() override {
+    Mesh m = test::grid(cells_, cells_);
+    for (Vertex v : m.vertices()) m.point(v) = sample(v, (*m.find_attribute<Vertex, Vec2>("v:uv"))[v]);
+    return m;  // listed from the first corner: not RBMT, so the AdaptiveMesh converts it
+  }
+  Vec3 sample(Vertex, const Vec2& uv) override { return {uv.x(), uv.y(), height(uv)}; }
+  double refine_rank(const Hierarchy& h, Edge e) override {
+    const auto [a, b] = h.mesh().vertices(e);
+    const Vec2 mid = 0.5 * (h.uv(a) + h.uv(b));
+    return std::abs(height(mid) - 0.5 * (h.mesh().point(a).z() + h.mesh().point(b).z()));
+  }
+  double simplify_rank(const Hierarchy& h, Vertex w) override {
+    // Weld when the vertex is close to the midpoint of its parents: rank = -error.
+    std::vector<Vertex> ring(h.mesh().vertices(w).begin(), h.mesh().vertices(w).end());
+    const Vec3 mid = 0.5 * (h.mesh().point(ring[0]) + h.mesh().point(ring[2]));
+    return -(h.mesh().point(w) - mid).norm();
+  }
+
+ private:
+  int cells_;
+};
+
+TEST(AdaptiveMesh, RefinesUntilEveryFrontEdgePassesOrIsTooDeep) {
+  BumpSurface s;
+  AdaptOptions o;
+  o.max_level = 10;
+  AdaptiveMesh am(s, o);
+  EXPECT_GT(am.conversion().faces_out, am.conversion().faces_in);
+  const double tau = 1e-3;
+  const AdaptStats st = am.adapt_refine(tau);
+  ASSERT_NO_THROW(am.validate());
+  EXPECT_EQ(st.stop, AdaptStop::kConverged);
+  EXPECT_GT(st.splits, 50u);
+  EXPECT_GE(st.splits, st.refinements);
+  for (Edge e : am.mesh().edges()) {
+    if (!am.hierarchy().is_subdivision_edge(e)) continue;
+    const double r = s.refine_rank(am.hierarchy(), e);
+    if (r >= tau) {
+      // Only allowed when the split would exceed max_level.
+      Level l = 0;
+      for (unsigned i = 0; i < 2; ++i)
+        if (!am.mesh().is_boundary(halfedge(e, i))) l = std::max(l, am.hierarchy().level(am.mesh().face(halfedge(e, i))));
+      EXPECT_EQ(l, o.max_level) << e << " rank " << r;
+    }
+  }
+  // Adapting again at the same threshold changes nothing.
+  const auto faces = am.mesh().n_faces();
+  const AdaptStats again = am.adapt(tau, -1e-12);
+  EXPECT_EQ(am.mesh().n_faces(), faces);
+  EXPECT_EQ(again.splits, 0u);
+}
+
+TEST(AdaptiveMesh, TheFaceBudgetStopsRefinementAndSaysSo) {
+  BumpSurface s;
+  AdaptOptions o;
+  o.max_faces = 600;
+  AdaptiveMesh am(s, o);
+  const AdaptStats st = am.adapt_refine(1e-6);
+  EXPECT_EQ(st.stop, AdaptStop::kFaceBudget);
+  EXPECT_EQ(st.stop_reason(), "max_faces");
+  // Forced splits of the last refinement may overshoot by a few faces.
+  EXPECT_LE(am.mesh().n_faces(), o.max_faces + 2 * std::size_t(o.max_level));
+  EXPECT_NO_THROW(am.validate());
+}
+
+TEST(AdaptiveMesh, TheMaximumLevelIsReported) {
+  BumpSurface s;
+  AdaptOptions o;
+  o.max_level = 3;
+  AdaptiveMesh am(s, o);
+  const AdaptStats st = am.adapt_refine(1e-9);
+  EXPECT_TRUE(st.max_level_reached);
+  EXPECT_EQ(st.stop_reason(), "max_level");
+  EXPECT_LE(am.hierarchy().max_level(), 3);
+  EXPECT_NO_THROW(am.validate());
+}
+
+TEST(AdaptiveMesh, SimplificationUndoesRefinementWhenTheSurfaceMoves) {
+  BumpSurface s;
+  AdaptiveMesh am(s);
+  am.adapt_refine(1e-3);
+  const auto base_faces = am.conversion().faces_out;
+  const auto refined = am.mesh().n_faces();
+  // Move the bump away: re-sample, re-rank, simplify what became flat, refine the new place.
+  s.centre_u = 0.75;
+  am.resample();
+  const AdaptStats st = am.adapt(1e-3, -1e-4);
+  ASSERT_NO_THROW(am.validate());
+  EXPECT_GT(st.welds, 0u);
+  EXPECT_GT(st.splits, 0u);
+  // The same detail at another place needs about as many faces.
+  EXPECT_NEAR(double(am.mesh().n_faces()), double(refined), 0.35 * double(refined));
+  // Welding everything with an accept-all rank goes back to the base.
+  am.adapt_simplify(-1e300);
+  EXPECT_EQ(am.mesh().n_faces(), base_faces);
+  EXPECT_NO_THROW(am.validate());
+}
+
+TEST(AdaptiveMesh, RunsAreDeterministic) {
+  BumpSurface s1, s2;
+  AdaptiveMesh a(s1), b(s2);
+  a.adapt_refine(5e-4);
+  b.adapt_refine(5e-4);
+  EXPECT_EQ(test::snapshot(a.mesh()), test::snapshot(b.mesh()));
+}
+
+TEST(AdaptiveMesh, OptionsAreChecked) {
+  BumpSurface s;
+  AdaptOptions o;
+  o.max_level = kMaxLevel + 1;
+  EXPECT_THROW(AdaptiveMesh(s, o), InvalidInput);
+}
+
+}  // namespace
+}  // namespace adm
