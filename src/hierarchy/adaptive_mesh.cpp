@@ -45,6 +45,13 @@ void AdaptiveMesh::set_options(const AdaptOptions& options) {
   ADM_CHECK(options.max_level >= 0 && options.max_level <= kMaxLevel, "max_level ", options.max_level,
             " is outside [0, ", kMaxLevel, "]");
   options_ = options;
+  if (options_.max_faces != 0) {
+    // Grow once, up front: refinement then never reallocates (first-touch page faults and
+    // copies of half-full arrays cost more than the splits themselves).
+    hierarchy_.reserve_faces(options_.max_faces);
+    rf_.reserve(options_.max_faces * 3 / 2 + 64, options_.max_faces * 3 / 4 + 64);
+    sf_.reserve(options_.max_faces / 2 + 64, options_.max_faces / 4 + 64);
+  }
 }
 
 bool AdaptiveMesh::too_deep(Edge e) const {
@@ -72,8 +79,15 @@ void AdaptiveMesh::fill_fronts() {
   rf_.reserve(m.edges_size(), m.n_faces());
   for (Edge e : m.edges())
     if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
+  if (sf_active_) fill_sf();
+}
+
+void AdaptiveMesh::fill_sf() {
+  const Mesh& m = hierarchy_.mesh();
+  sf_.clear();
   for (Vertex v : m.vertices())
     if (hierarchy_.is_weldable(v)) sf_.insert(v.idx(), rank_vertex(v));
+  sf_active_ = true;
 }
 
 void AdaptiveMesh::invalidate() { fill_fronts(); }
@@ -89,6 +103,7 @@ void AdaptiveMesh::resample() {
 
 void AdaptiveMesh::before_split(Edge e) {
   rf_.remove(e.idx());
+  if (!sf_active_) return;
   const Mesh& m = hierarchy_.mesh();
   for (unsigned i = 0; i < 2; ++i) {
     const Halfedge h = halfedge(e, i);
@@ -98,10 +113,12 @@ void AdaptiveMesh::before_split(Edge e) {
 
 void AdaptiveMesh::after_split(Vertex v) {
   const Mesh& m = hierarchy_.mesh();
-  sf_.insert(v.idx(), rank_vertex(v));
+  if (sf_active_) sf_.insert(v.idx(), rank_vertex(v));
   for (Face f : m.faces(v)) {
+    // An outer edge already in the front keeps its key: its endpoints did not move (a rank
+    // that depends on the neighbourhood is re-validated when the edge is popped).
     const Edge outer = edge(m.halfedge(f));
-    rf_.insert(outer.idx(), rank_edge(outer));
+    if (!rf_.contains(outer.idx())) rf_.insert(outer.idx(), rank_edge(outer));
   }
 }
 
@@ -169,6 +186,7 @@ AdaptStats AdaptiveMesh::adapt_simplify(double threshold) {
   const auto t0 = std::chrono::steady_clock::now();
   AdaptStats s;
   const std::size_t welds0 = hierarchy_.welds(), evals0 = rank_evaluations_;
+  if (!sf_active_) fill_sf();
   while (!sf_.empty()) {
     const IndexedMaxHeap::Entry top = sf_.top();
     if (!(double(top.key) >= threshold)) break;
@@ -195,6 +213,22 @@ AdaptStats AdaptiveMesh::adapt(double refine_threshold, double simplify_threshol
   return b;
 }
 
+std::size_t AdaptiveMesh::reset_to_base() {
+  // In bulk, without per-weld front maintenance; the fronts are rebuilt once at the end.
+  // Newest first (vertices are numbered in creation order, except reused slots, which
+  // simplify() handles by forcing finer neighbours first).
+  hierarchy_.set_observer(nullptr);
+  const std::size_t welds0 = hierarchy_.welds();
+  const Mesh& m = hierarchy_.mesh();
+  for (std::size_t i = m.vertices_size(); i-- > 0;) {
+    const Vertex v(static_cast<std::uint32_t>(i));
+    if (m.is_live(v) && !hierarchy_.is_base(v)) hierarchy_.simplify(v);
+  }
+  hierarchy_.set_observer(this);
+  fill_fronts();
+  return hierarchy_.welds() - welds0;
+}
+
 std::size_t AdaptiveMesh::memory_bytes() const noexcept {
   return hierarchy_.mesh().memory_bytes() + rf_.bytes() + sf_.bytes();
 }
@@ -207,6 +241,7 @@ void AdaptiveMesh::validate() const {
       detail::throw_topology_error(detail::concat("AdaptiveMesh: ", e, hierarchy_.is_subdivision_edge(e)
                                                                            ? " is a subdivision edge missing from RF"
                                                                            : " is in RF but not a subdivision edge"));
+  if (!sf_active_) return;
   for (Vertex v : m.vertices())
     if (hierarchy_.is_weldable(v) != sf_.contains(v.idx()))
       detail::throw_topology_error(detail::concat("AdaptiveMesh: ", v, hierarchy_.is_weldable(v)

@@ -5,7 +5,8 @@
 // An AdaptiveMesh keeps a Hierarchy built from the surface's base plus two fronts:
 //   RF — every subdivision edge (the edge of a block that refinement would split), and
 //   SF — every vertex that can be welded right now (§3.2 option B: no forced welds, so the
-//        simplification pass never undoes detail the refinement pass would rebuild),
+//        simplification pass never undoes detail the refinement pass would rebuild);
+//        built by the first adapt_simplify() (a refinement-only user never pays for it),
 // each an indexed max-heap keyed by rank, ties broken by the smaller index, re-validated
 // lazily: a popped element's rank is recomputed and, if it changed, the element goes back
 // in with the new rank. Refinement of a front edge is restricted (forced splits of coarser
@@ -90,6 +91,9 @@ class AdaptiveMesh : private HierarchyObserver {
   /// Re-samples every vertex's position from the surface (sample(v, uv)), then invalidate().
   void resample();
 
+  /// Welds every non-base vertex (forced welds included) and rebuilds the fronts: back to
+  /// the base mesh. \returns the number of welds. O(V log V).
+  std::size_t reset_to_base();
   /// Heap bytes of everything adaptation uses: mesh, hierarchy, fronts.
   [[nodiscard]] std::size_t memory_bytes() const noexcept;
   /// Checks the hierarchy and that both fronts hold exactly what they should.
@@ -103,6 +107,7 @@ class AdaptiveMesh : private HierarchyObserver {
   [[nodiscard]] float rank_edge(Edge e);
   [[nodiscard]] float rank_vertex(Vertex w);
   void fill_fronts();
+  void fill_sf();
   [[nodiscard]] bool too_deep(Edge e) const;
 
   Surface& surface_;
@@ -113,6 +118,7 @@ class AdaptiveMesh : private HierarchyObserver {
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;
   std::size_t rank_evaluations_ = 0;
+  bool sf_active_ = false;  // SF is built by the first adapt_simplify, then kept up to date
 };
 
 /// Refines every face to `depth` levels (a face's level is the largest of its vertices'):

@@ -1,0 +1,152 @@
+// adm's side of the adaptive 4-8 workloads (adaptive_workload.h; baselines in baselines/):
+//
+//   AdaptiveRefine1M/adm    heap-driven restricted refinement of the 100,352-face grid to 1M faces
+//   SimplifyAll/adm         weld the result back to the base, then garbage_collection()
+//   UniformPaperScale/adm   the 392-face grid refined uniformly to depth 4 (6,272 faces)
+//
+// All through the library's public API: an AdaptiveMesh driven by a Surface whose sampling
+// function is the stand-in field and whose refinement rank is the midpoint error.
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <limits>
+
+#include "adaptive_workload.h"
+#include "adm/hierarchy/adaptive_mesh.h"
+#include "adm/mesh/build.h"
+#include "alloc_counter.h"
+#include "grid.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// The grid as a 4-8 base: (u,v) = (x,y), z = height, each face listed from its diagonal.
+adm::Mesh grid_base(int cells) {
+  const adm::bench::Grid g = adm::bench::make_grid(cells);
+  std::vector<adm::Vec3> p;
+  p.reserve(g.points.size());
+  for (const auto& q : g.points) p.emplace_back(q[0], q[1], adm::bench::height(q[0], q[1]));
+  adm::Mesh m = adm::build_mesh(p, g.triangles);
+  auto uv = m.add_attribute<adm::Vertex, adm::Vec2>("v:uv");
+  for (adm::Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+  for (adm::Face f : m.faces())
+    for (adm::Halfedge h : m.halfedges(f)) {
+      const adm::Vec2 d = uv[m.to_vertex(h)] - uv[m.from_vertex(h)];
+      if (d.x() != 0 && d.y() != 0) {
+        m.set_halfedge(f, h);
+        break;
+      }
+    }
+  return m;
+}
+
+class FieldSurface final : public adm::Surface {
+ public:
+  explicit FieldSurface(int cells) : cells_(cells) {}
+  adm::Mesh base_mesh() override { return grid_base(cells_); }
+  adm::Vec3 sample(adm::Vertex, const adm::Vec2& uv) override { return {uv.x(), uv.y(), adm::bench::height(uv.x(), uv.y())}; }
+  double refine_rank(const adm::Hierarchy& h, adm::Edge e) override {
+    const auto [a, b] = h.mesh().vertices(e);
+    const adm::Vec3 &pa = h.mesh().point(a), &pb = h.mesh().point(b);
+    return adm::bench::midpoint_error(pa.x(), pa.y(), pa.z(), pb.x(), pb.y(), pb.z());
+  }
+  double simplify_rank(const adm::Hierarchy&, adm::Vertex) override { return 0; }
+
+ private:
+  int cells_;
+};
+
+constexpr double kEverything = -std::numeric_limits<double>::infinity();
+
+adm::AdaptOptions budget() {
+  adm::AdaptOptions o;
+  o.max_faces = adm::bench::kTargetFaces;
+  o.max_level = 40;
+  return o;
+}
+
+void adaptive_refine(benchmark::State& state) {
+  double bytes = 0, splits = 0, max_level = 0, faces = 0;
+  for (auto _ : state) {
+    FieldSurface surface(adm::bench::kGridCells);
+    const std::size_t heap_before = adm::bench::live_heap_bytes();
+    adm::AdaptiveMesh am(surface, budget());
+    const auto start = Clock::now();
+    const adm::AdaptStats s = am.adapt_refine(kEverything);
+    state.SetIterationTime(seconds_since(start));
+    bytes = (double(adm::bench::live_heap_bytes()) - double(heap_before)) / double(am.mesh().n_faces());
+    splits = double(s.splits);
+    faces = double(am.mesh().n_faces());
+    max_level = am.hierarchy().max_level();
+    if (am.mesh().n_faces() + 2 * 40 < adm::bench::kTargetFaces || s.stop != adm::AdaptStop::kFaceBudget) {
+      state.SkipWithError("AdaptiveRefine1M/adm: did not reach the face budget");
+      break;
+    }
+    state.PauseTiming();  // the restriction check is not part of the workload
+    for (adm::Edge e : am.mesh().edges()) {
+      if (am.mesh().is_boundary(e)) continue;
+      const auto& h = am.hierarchy();
+      if (std::abs(h.level(am.mesh().face(adm::halfedge(e, 0))) - h.level(am.mesh().face(adm::halfedge(e, 1)))) > 1) {
+        state.SkipWithError("AdaptiveRefine1M/adm: the mesh is not restricted");
+        break;
+      }
+    }
+    state.ResumeTiming();
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(splits) * state.iterations());
+  state.counters["bytes_per_face"] = bytes;
+  state.counters["splits"] = splits;
+  state.counters["faces"] = faces;
+  state.counters["max_level"] = max_level;
+}
+
+void simplify_all(benchmark::State& state) {
+  double welds = 0;
+  for (auto _ : state) {
+    FieldSurface surface(adm::bench::kGridCells);
+    adm::AdaptiveMesh am(surface, budget());
+    am.adapt_refine(kEverything);
+    const std::size_t base_faces = am.conversion().faces_out;
+    // Weld everything newest first, as the baselines do (adapt_simplify would also keep the
+    // fronts up to date weld by weld), then the cleanup the baselines do too.
+    const auto start = Clock::now();
+    welds = double(am.reset_to_base());
+    const_cast<adm::Mesh&>(am.mesh()).garbage_collection();
+    state.SetIterationTime(seconds_since(start));
+    if (am.mesh().n_faces() != base_faces) {
+      state.SkipWithError("SimplifyAll/adm: did not return to the base");
+      break;
+    }
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(welds) * state.iterations());
+  state.counters["welds"] = welds;
+}
+
+void uniform_paper_scale(benchmark::State& state) {
+  double splits = 0, faces = 0;
+  for (auto _ : state) {
+    FieldSurface surface(adm::bench::kPaperCells);
+    adm::Hierarchy h(grid_base(adm::bench::kPaperCells));
+    h.set_sampler(&surface);
+    h.reserve_faces(std::size_t(2 * adm::bench::kPaperCells * adm::bench::kPaperCells) << adm::bench::kPaperDepth);
+    const auto start = Clock::now();
+    splits = double(adm::refine_uniform(h, adm::bench::kPaperDepth));
+    state.SetIterationTime(seconds_since(start));
+    faces = double(h.mesh().n_faces());
+    if (h.mesh().n_faces() != (std::size_t(2 * adm::bench::kPaperCells * adm::bench::kPaperCells) << adm::bench::kPaperDepth)) {
+      state.SkipWithError("UniformPaperScale/adm: wrong face count");
+      break;
+    }
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(splits) * state.iterations());
+  state.counters["faces"] = faces;
+}
+
+BENCHMARK(adaptive_refine)->Name("AdaptiveRefine1M/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK(simplify_all)->Name("SimplifyAll/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK(uniform_paper_scale)->Name("UniformPaperScale/adm")->Unit(benchmark::kMicrosecond)->UseManualTime();
+
+}  // namespace
