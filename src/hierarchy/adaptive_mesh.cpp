@@ -55,10 +55,13 @@ void AdaptiveMesh::set_options(const AdaptOptions& options) {
 }
 
 bool AdaptiveMesh::too_deep(Edge e) const {
+  // The new vertex's level would be 1 + the finer of the faces beside e (I7).
   const Mesh& m = hierarchy_.mesh();
   Level l = 0;
-  for (unsigned i = 0; i < 2; ++i)
-    if (!m.is_boundary(halfedge(e, i))) l = std::max(l, hierarchy_.level(m.face(halfedge(e, i))));
+  for (unsigned i = 0; i < 2; ++i) {
+    const Halfedge h = halfedge(e, i);
+    if (!m.is_boundary(h)) l = std::max(l, hierarchy_.level(m.face(h)));
+  }
   return l + 1 > options_.max_level;
 }
 

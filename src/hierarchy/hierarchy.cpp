@@ -110,12 +110,18 @@ Vertex Hierarchy::split(Edge e) {
   // I7: the new vertex's level is one more than the finer of the faces being split.
   Level l = level(mesh_.face(h));
   if (!mesh_.is_boundary(twin(h))) l = std::max(l, level(mesh_.face(twin(h))));
+  return split_unchecked(h, l + 1);
+}
+
+Vertex Hierarchy::split_unchecked(Halfedge h, Level new_level) {
+  if (mesh_.is_boundary(h)) h = twin(h);
+  const Edge e = edge(h);
   const Vertex a = mesh_.from_vertex(h), b = mesh_.to_vertex(h);
   if (observer_ != nullptr) observer_->before_split(e);
   const Vec3 midpoint = 0.5 * (mesh_.point(a) + mesh_.point(b));
   const Vec2 uv = has_uv() ? Vec2(0.5 * (uv_[a] + uv_[b])) : Vec2::Zero();
   const Vertex m = mesh_.edge_split(h, midpoint);
-  level_[m] = static_cast<std::uint8_t>(l + 1);
+  level_[m] = static_cast<std::uint8_t>(new_level);
   if (has_uv()) uv_[m] = uv;
   if (sampler_ != nullptr) mesh_.point(m) = sampler_->sample(m, uv);
   ++splits_;
@@ -139,9 +145,13 @@ Vertex Hierarchy::refine(Halfedge h) {
     }
     if (!forced) break;
   }
+  // h is now the subdivision edge of both sides, so only the level needs checking (split()
+  // would repeat the whole test).
   const Edge e = edge(h);
-  ADM_CHECK(can_split(e), "Hierarchy::refine: splitting ", e, " would exceed the maximum level ", kMaxLevel);
-  return split(e);
+  Level l = mesh_.is_boundary(h) ? 0 : level(mesh_.face(h));
+  if (!mesh_.is_boundary(twin(h))) l = std::max(l, level(mesh_.face(twin(h))));
+  ADM_CHECK(l + 1 <= kMaxLevel, "Hierarchy::refine: splitting ", e, " would exceed the maximum level ", kMaxLevel);
+  return split_unchecked(h, l + 1);
 }
 
 bool Hierarchy::is_weldable(Vertex w) const {

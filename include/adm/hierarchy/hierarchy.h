@@ -128,6 +128,9 @@ class Hierarchy {
   void reserve_faces(std::size_t faces);
 
  private:
+  /// The 4-8 bisection of h's edge, which must be the subdivision edge of all its faces.
+  Vertex split_unchecked(Halfedge h, Level new_level);
+
   Mesh mesh_;
   VertexAttribute<std::uint8_t> level_;
   VertexAttribute<Vec2> uv_;
