@@ -50,7 +50,6 @@ void AdaptiveMesh::set_options(const AdaptOptions& options) {
     // copies of half-full arrays cost more than the splits themselves).
     hierarchy_.reserve_faces(options_.max_faces);
     rf_.reserve(options_.max_faces * 3 / 2 + 64, options_.max_faces * 3 / 4 + 64);
-    sf_.reserve(options_.max_faces / 2 + 64, options_.max_faces / 4 + 64);
   }
 }
 
@@ -88,6 +87,7 @@ void AdaptiveMesh::fill_fronts() {
 void AdaptiveMesh::fill_sf() {
   const Mesh& m = hierarchy_.mesh();
   sf_.clear();
+  if (options_.max_faces != 0) sf_.reserve(options_.max_faces / 2 + 64, options_.max_faces / 4 + 64);
   for (Vertex v : m.vertices())
     if (hierarchy_.is_weldable(v)) sf_.insert(v.idx(), rank_vertex(v));
   sf_active_ = true;
