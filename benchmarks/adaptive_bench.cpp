@@ -111,7 +111,8 @@ void simplify_all(benchmark::State& state) {
     am.adapt_refine(kEverything);
     const std::size_t base_faces = am.conversion().faces_out;
     // Weld everything newest first, as the baselines do (adapt_simplify would also keep the
-    // fronts up to date weld by weld), then the cleanup the baselines do too.
+    // fronts up to date weld by weld), then the cleanup the baselines do too. The
+    // AdaptiveMesh is not used after the garbage collection: its fronts hold old indices.
     const auto start = Clock::now();
     welds = double(am.reset_to_base());
     const_cast<adm::Mesh&>(am.mesh()).garbage_collection();

@@ -272,9 +272,12 @@ bool Mesh::is_closed() const noexcept {
 
 // ---- stellar operators ---------------------------------------------------------------------
 
-bool Mesh::can_edge_split(Edge e) const noexcept {
-  return is_live(e) && fh_.size() + 2 <= kMaxFaces && he_.size() + 6 <= kMaxHalfedges;
+bool Mesh::can_grow(std::size_t vertices, std::size_t edges, std::size_t faces) const noexcept {
+  // Conservative: as if no free slot could be reused.
+  return vh_.size() + vertices < kDeleted && he_.size() + 2 * edges <= kMaxHalfedges && fh_.size() + faces <= kMaxFaces;
 }
+
+bool Mesh::can_edge_split(Edge e) const noexcept { return is_live(e) && can_grow(1, 3, 2); }
 
 Vertex Mesh::edge_split(Halfedge h0, const Vec3& p) {
   ADM_CHECK(is_live(h0), "edge_split: ", h0, " is not a live halfedge");
@@ -296,7 +299,8 @@ Vertex Mesh::edge_split(Halfedge h0, const Vec3& p) {
     x = boundary_prev(Halfedge(t)).idx();  // the boundary halfedge entering b
   }
 
-  // Allocate everything first: if the mesh is full, nothing has changed yet.
+  // Capacity is checked before anything changes, so a full mesh throws with nothing modified.
+  ADM_CHECK(can_grow(1, 3, 2), "edge_split: the mesh is full");
   const std::uint32_t m = new_vertex(p);
   const std::uint32_t r = new_edge(m, b);  // r: m->b
   const std::uint32_t s = new_edge(c, m);  // s: c->m
@@ -399,15 +403,14 @@ Halfedge Mesh::edge_weld(Vertex w) {
   return Halfedge(e0);
 }
 
-bool Mesh::can_face_split(Face f) const noexcept {
-  return is_live(f) && fh_.size() + 2 <= kMaxFaces && he_.size() + 6 <= kMaxHalfedges;
-}
+bool Mesh::can_face_split(Face f) const noexcept { return is_live(f) && can_grow(1, 3, 2); }
 
 Vertex Mesh::face_split(Face f0, const Vec3& p) {
   ADM_CHECK(is_live(f0), "face_split: ", f0, " is not a live face");
   const std::uint32_t f = f0.idx();
   const auto [ha, hb, hc] = fh_[f];  // A->B, B->C, C->A
   const std::uint32_t A = he_[hc].to, B = he_[ha].to, C = he_[hb].to;
+  ADM_CHECK(can_grow(1, 3, 2), "face_split: the mesh is full");
   const std::uint32_t m = new_vertex(p);
   const std::uint32_t sa = new_edge(A, m);  // A->m
   const std::uint32_t sb = new_edge(B, m);  // B->m

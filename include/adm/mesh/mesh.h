@@ -432,6 +432,7 @@ class Mesh {
   static std::uint32_t u32(std::size_t n) noexcept { return static_cast<std::uint32_t>(n); }
 
   [[nodiscard]] Halfedge boundary_prev(Halfedge h) const noexcept;
+  [[nodiscard]] bool can_grow(std::size_t vertices, std::size_t edges, std::size_t faces) const noexcept;
   /// The local part of can_edge_weld: fills w's incoming halfedges in star order and
   /// returns their count (3 boundary, 4 interior), or 0 if w's star has the wrong shape.
   [[nodiscard]] std::size_t weld_star(Vertex w, std::array<std::uint32_t, 4>& E) const noexcept;
