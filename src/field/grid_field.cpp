@@ -1,0 +1,131 @@
+#include "adm/field/grid_field.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "adm/core/check.h"
+
+namespace adm {
+
+namespace {
+
+// Catmull-Rom weights for the samples at offsets -1, 0, 1, 2 and parameter t in [0, 1].
+std::array<double, 4> catmull_rom(double t) {
+  const double t2 = t * t, t3 = t2 * t;
+  return {0.5 * (-t3 + 2 * t2 - t), 0.5 * (3 * t3 - 5 * t2 + 2), 0.5 * (-3 * t3 + 4 * t2 + t), 0.5 * (t3 - t2)};
+}
+
+// The cell and the parameter inside it for coordinate x in [0,1] over n samples.
+void cell(double x, int n, int& i, double& t) {
+  const double s = std::clamp(x, 0.0, 1.0) * (n - 1);
+  i = std::min(static_cast<int>(std::floor(s)), n - 2);
+  t = s - i;
+}
+
+}  // namespace
+
+GridField::GridField(int height, int width, std::vector<Vec3> samples, Interpolation interpolation,
+                     std::vector<std::uint8_t> mask)
+    : h_(height), w_(width), s_(std::move(samples)), interp_(interpolation), mask_(std::move(mask)) {
+  ADM_CHECK(h_ >= 2 && w_ >= 2, "grid field: ", h_, " x ", w_, " samples; at least 2 x 2 are needed");
+  const std::size_t n = static_cast<std::size_t>(h_) * static_cast<std::size_t>(w_);
+  ADM_CHECK(s_.size() == n, "grid field: ", s_.size(), " samples for a ", h_, " x ", w_, " grid");
+  ADM_CHECK(mask_.empty() || mask_.size() == n, "grid field: a mask of ", mask_.size(), " entries for ", n, " samples");
+  for (int i = 0; i < h_; ++i)
+    for (int j = 0; j < w_; ++j)
+      ADM_CHECK(!sample_valid(i, j) || sample(i, j).allFinite(), "grid field: sample (row ", i, ", column ", j,
+                ") is not finite");
+}
+
+bool GridField::sample_valid(int i, int j) const {
+  return mask_.empty() || mask_[static_cast<std::size_t>(i) * static_cast<std::size_t>(w_) + static_cast<std::size_t>(j)] != 0;
+}
+
+Vec3 GridField::at_extended(int i, int j) const {
+  // Extrapolate one step beyond an edge: quadratically from the last three samples (which
+  // keeps the bicubic's third order), linearly when there are only two.
+  const auto extend = [](int k, int n, int& k0, int& k1, int& k2, int& mode) {
+    if (k < 0) { k0 = 0; k1 = 1; k2 = 2; mode = n >= 3 ? 2 : 1; }
+    else if (k >= n) { k0 = n - 1; k1 = n - 2; k2 = n - 3; mode = n >= 3 ? 2 : 1; }
+    else { k0 = k; mode = 0; }
+  };
+  int i0 = 0, i1 = 0, i2 = 0, mi = 0, j0 = 0, j1 = 0, j2 = 0, mj = 0;
+  extend(i, h_, i0, i1, i2, mi);
+  extend(j, w_, j0, j1, j2, mj);
+  const auto along_j = [&](int r) -> Vec3 {
+    if (mj == 0) return sample(r, j0);
+    if (mj == 1) return 2 * sample(r, j0) - sample(r, j1);
+    return 3 * sample(r, j0) - 3 * sample(r, j1) + sample(r, j2);
+  };
+  if (mi == 0) return along_j(i0);
+  if (mi == 1) return 2 * along_j(i0) - along_j(i1);
+  return 3 * along_j(i0) - 3 * along_j(i1) + along_j(i2);
+}
+
+bool GridField::is_valid(const Vec2& uv) const {
+  if (!std::isfinite(uv.x()) || !std::isfinite(uv.y())) return false;
+  if (mask_.empty()) return true;
+  int i, j;
+  double s, t;
+  cell(uv.y(), h_, i, t);
+  cell(uv.x(), w_, j, s);
+  // The samples eval() reads: the 2 x 2 cell, or the 4 x 4 stencil whose rows / columns past
+  // an edge are extrapolated from the three nearest the edge.
+  const auto range = [this](int k, int n, int& lo, int& hi) {
+    if (interp_ == Interpolation::kBilinear) { lo = k; hi = k + 1; return; }
+    lo = k - 1;
+    hi = k + 2;
+    if (lo < 0) { lo = 0; hi = std::max(hi, std::min(2, n - 1)); }
+    if (hi > n - 1) { hi = n - 1; lo = std::min(lo, std::max(0, n - 3)); }
+  };
+  int i0, i1, j0, j1;
+  range(i, h_, i0, i1);
+  range(j, w_, j0, j1);
+  for (int a = i0; a <= i1; ++a)
+    for (int b = j0; b <= j1; ++b)
+      if (!sample_valid(a, b)) return false;
+  return true;
+}
+
+Vec3 GridField::eval(const Vec2& uv) const {
+  ADM_CHECK(std::isfinite(uv.x()) && std::isfinite(uv.y()), "grid field evaluated at a non-finite (u,v)");
+  if (!mask_.empty()) ADM_CHECK(is_valid(uv), "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
+  int i, j;
+  double s, t;
+  cell(uv.y(), h_, i, t);
+  cell(uv.x(), w_, j, s);
+  if (interp_ == Interpolation::kBilinear) {
+    return (1 - t) * ((1 - s) * sample(i, j) + s * sample(i, j + 1)) + t * ((1 - s) * sample(i + 1, j) + s * sample(i + 1, j + 1));
+  }
+  const auto wi = catmull_rom(t), wj = catmull_rom(s);
+  Vec3 v = Vec3::Zero();
+  for (int a = 0; a < 4; ++a) {
+    Vec3 row = Vec3::Zero();
+    for (int b = 0; b < 4; ++b) row += wj[static_cast<std::size_t>(b)] * at_extended(i - 1 + a, j - 1 + b);
+    v += wi[static_cast<std::size_t>(a)] * row;
+  }
+  return v;
+}
+
+std::shared_ptr<const GridField> GridField::bake(const VectorField& field, int height, int width,
+                                                 Interpolation interpolation) {
+  ADM_CHECK(height >= 2 && width >= 2 && height <= 16384 && width <= 16384, "bake: a ", height, " x ", width,
+            " grid is outside 2 .. 16384 per side");
+  std::vector<Vec3> samples(static_cast<std::size_t>(height) * static_cast<std::size_t>(width), Vec3::Zero());
+  std::vector<std::uint8_t> mask(samples.size(), 1);
+  bool any_masked = false;
+  for (int i = 0; i < height; ++i)
+    for (int j = 0; j < width; ++j) {
+      const std::size_t k = static_cast<std::size_t>(i) * static_cast<std::size_t>(width) + static_cast<std::size_t>(j);
+      try {
+        samples[k] = field.eval(Vec2(double(j) / (width - 1), double(i) / (height - 1)));
+      } catch (const InvalidInput&) {
+        mask[k] = 0;
+        any_masked = true;
+      }
+    }
+  if (!any_masked) mask.clear();
+  return std::make_shared<GridField>(height, width, std::move(samples), interpolation, std::move(mask));
+}
+
+}  // namespace adm

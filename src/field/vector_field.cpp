@@ -1,0 +1,99 @@
+#include "adm/field/vector_field.h"
+
+#include <cmath>
+
+#include "adm/core/check.h"
+
+namespace adm {
+
+namespace {
+
+void check_uv(const Vec2& uv) {
+  ADM_CHECK(std::isfinite(uv.x()) && std::isfinite(uv.y()), "field evaluated at a non-finite (u,v) = (", uv.x(),
+            ", ", uv.y(), ")");
+}
+
+class ConstantField final : public VectorField {
+ public:
+  explicit ConstantField(const Vec3& v) : v_(v) {}
+  Vec3 eval(const Vec2& uv) const override {
+    check_uv(uv);
+    return v_;
+  }
+  std::string kind() const override { return "constant"; }
+
+ private:
+  Vec3 v_;
+};
+
+class AnalyticField final : public VectorField {
+ public:
+  AnalyticField(std::function<Vec3(const Vec2&)> f, std::string name) : f_(std::move(f)), name_(std::move(name)) {}
+  Vec3 eval(const Vec2& uv) const override {
+    check_uv(uv);
+    const Vec3 v = f_(uv);
+    ADM_CHECK(v.allFinite(), "analytic field '", name_, "' is not finite at (u,v) = (", uv.x(), ", ", uv.y(), ")");
+    return v;
+  }
+  std::string kind() const override { return "analytic"; }
+
+ private:
+  std::function<Vec3(const Vec2&)> f_;
+  std::string name_;
+};
+
+class ScaledField final : public VectorField {
+ public:
+  ScaledField(FieldPtr f, double s) : f_(std::move(f)), s_(s) {}
+  Vec3 eval(const Vec2& uv) const override { return s_ * f_->eval(uv); }
+  std::string kind() const override { return "scaled"; }
+
+ private:
+  FieldPtr f_;
+  double s_;
+};
+
+class SumField final : public VectorField {
+ public:
+  explicit SumField(std::vector<FieldPtr> fs) : fs_(std::move(fs)) {}
+  Vec3 eval(const Vec2& uv) const override {
+    Vec3 v = Vec3::Zero();
+    for (const auto& f : fs_) v += f->eval(uv);
+    return v;
+  }
+  std::string kind() const override { return "sum"; }
+
+ private:
+  std::vector<FieldPtr> fs_;
+};
+
+}  // namespace
+
+void VectorField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
+  ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
+  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = eval(uv[i]);
+}
+
+FieldPtr constant_field(const Vec3& value) {
+  ADM_CHECK(value.allFinite(), "constant_field: the value is not finite");
+  return std::make_shared<ConstantField>(value);
+}
+
+FieldPtr analytic_field(std::function<Vec3(const Vec2&)> f, std::string name) {
+  ADM_CHECK(static_cast<bool>(f), "analytic_field: no function given");
+  return std::make_shared<AnalyticField>(std::move(f), std::move(name));
+}
+
+FieldPtr scaled_field(FieldPtr field, double s) {
+  ADM_CHECK(field != nullptr, "scaled_field: no field given");
+  ADM_CHECK(std::isfinite(s), "scaled_field: the scale ", s, " is not finite");
+  return std::make_shared<ScaledField>(std::move(field), s);
+}
+
+FieldPtr sum_field(std::vector<FieldPtr> fields) {
+  ADM_CHECK(!fields.empty(), "sum_field: no fields given");
+  for (std::size_t i = 0; i < fields.size(); ++i) ADM_CHECK(fields[i] != nullptr, "sum_field: field ", i, " is null");
+  return std::make_shared<SumField>(std::move(fields));
+}
+
+}  // namespace adm
