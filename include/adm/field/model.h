@@ -1,0 +1,87 @@
+// Deformation fields and models [GVV §3.1–3.2]: p = F(q; u, v), a cascade (a DAG) of
+// operations fed by vector fields, with named parameters q.
+//
+// Node kinds (each gives its value and its derivative with respect to every parameter):
+//   Constant(V)                    p = V(u,v)
+//   AddVector(in, k, V)            p = in + q_k V(u,v)                               [GVV eq. 4]
+//   LinearCombination(in, ks, Vs)  p = in + sum_i q_{k_i} V_i(u,v)                   (a PCA face)
+//   RigidTransform(in, r, t)       p = R(q_rx, q_ry, q_rz) in + (q_tx, q_ty, q_tz)   (head pose;
+//                                  R = Rz Ry Rx, angles in radians)
+//   WeightedRotation(in, k, w, c, a)  p = c + Rot(a, q_k w(u,v)) (in - c)           (a jaw:
+//                                  rotation about the axis through c along unit a, by an angle
+//                                  that the weight field's first component scales)
+// Nodes are added in order and may only take earlier nodes as input, so a Model is a DAG by
+// construction; its output is the last node unless set otherwise.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "adm/field/vector_field.h"
+
+namespace adm {
+
+struct Parameter {
+  std::string name;
+  double default_value = 0;
+  double min = -1;
+  double max = 1;
+  std::string description;
+};
+
+/// 3 x P: column k is dp/dq_k.
+using Jacobian = Eigen::Matrix<double, 3, Eigen::Dynamic>;
+
+class Model {
+ public:
+  using NodeId = std::size_t;
+
+  /// \throws InvalidInput for an empty or duplicate name, min > max, a default outside
+  /// [min, max] or non-finite numbers. \returns the parameter's index.
+  std::size_t add_parameter(const Parameter& p);
+  [[nodiscard]] const std::vector<Parameter>& parameters() const noexcept { return params_; }
+  /// The index of a parameter. \throws InvalidInput naming an unknown one.
+  [[nodiscard]] std::size_t parameter(const std::string& name) const;
+  /// The default parameter vector.
+  [[nodiscard]] std::vector<double> defaults() const;
+
+  NodeId add_constant(FieldPtr field);
+  NodeId add_vector(NodeId input, std::size_t k, FieldPtr field);
+  NodeId add_linear_combination(NodeId input, std::vector<std::size_t> ks, std::vector<FieldPtr> fields);
+  /// rotation: the indices of (rx, ry, rz); translation: of (tx, ty, tz).
+  NodeId add_rigid_transform(NodeId input, std::array<std::size_t, 3> rotation, std::array<std::size_t, 3> translation);
+  NodeId add_weighted_rotation(NodeId input, std::size_t k, FieldPtr weight, const Vec3& centre, const Vec3& axis);
+  void set_output(NodeId node);
+  [[nodiscard]] std::size_t n_nodes() const noexcept { return nodes_.size(); }
+
+  /// p = F(q; uv). \throws InvalidInput if q has the wrong size, a value is non-finite or
+  /// outside its parameter's range (named), or a field is undefined at uv.
+  [[nodiscard]] Vec3 eval(std::span<const double> q, const Vec2& uv) const;
+  /// p and dp/dq (3 x P).
+  [[nodiscard]] Vec3 eval(std::span<const double> q, const Vec2& uv, Jacobian& jacobian) const;
+  /// eval() at every point (out.size() == uv.size()).
+  void eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const;
+
+ private:
+  enum class Kind { kConstant, kAddVector, kLinear, kRigid, kWeightedRotation };
+  struct Node {
+    Kind kind;
+    NodeId input = 0;
+    std::vector<std::size_t> ks;
+    std::vector<FieldPtr> fields;
+    Vec3 centre = Vec3::Zero(), axis = Vec3::UnitZ();
+  };
+  NodeId push(Node n);
+  void check_q(std::span<const double> q) const;
+  Vec3 run(std::span<const double> q, const Vec2& uv, Jacobian* jacobian) const;
+
+  std::vector<Parameter> params_;
+  std::vector<Node> nodes_;
+  NodeId output_ = 0;
+  bool output_set_ = false;
+};
+
+}  // namespace adm

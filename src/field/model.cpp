@@ -1,0 +1,188 @@
+#include "adm/field/model.h"
+
+#include <cmath>
+
+#include "adm/core/check.h"
+
+namespace adm {
+
+namespace {
+
+Eigen::Matrix3d rot_x(double a) {
+  Eigen::Matrix3d r;
+  r << 1, 0, 0, 0, std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a);
+  return r;
+}
+Eigen::Matrix3d rot_y(double a) {
+  Eigen::Matrix3d r;
+  r << std::cos(a), 0, std::sin(a), 0, 1, 0, -std::sin(a), 0, std::cos(a);
+  return r;
+}
+Eigen::Matrix3d rot_z(double a) {
+  Eigen::Matrix3d r;
+  r << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
+  return r;
+}
+Eigen::Matrix3d drot_x(double a) {
+  Eigen::Matrix3d r;
+  r << 0, 0, 0, 0, -std::sin(a), -std::cos(a), 0, std::cos(a), -std::sin(a);
+  return r;
+}
+Eigen::Matrix3d drot_y(double a) {
+  Eigen::Matrix3d r;
+  r << -std::sin(a), 0, std::cos(a), 0, 0, 0, -std::cos(a), 0, -std::sin(a);
+  return r;
+}
+Eigen::Matrix3d drot_z(double a) {
+  Eigen::Matrix3d r;
+  r << -std::sin(a), -std::cos(a), 0, std::cos(a), -std::sin(a), 0, 0, 0, 0;
+  return r;
+}
+
+// Rodrigues: v rotated about unit axis a by angle t.
+Vec3 rotate(const Vec3& v, const Vec3& a, double t) {
+  return v * std::cos(t) + a.cross(v) * std::sin(t) + a * a.dot(v) * (1 - std::cos(t));
+}
+
+}  // namespace
+
+std::size_t Model::add_parameter(const Parameter& p) {
+  ADM_CHECK(!p.name.empty(), "model: a parameter needs a name");
+  for (const Parameter& q : params_) ADM_CHECK(q.name != p.name, "model: duplicate parameter '", p.name, "'");
+  ADM_CHECK(std::isfinite(p.min) && std::isfinite(p.max) && std::isfinite(p.default_value), "model: parameter '",
+            p.name, "' has a non-finite default or range");
+  ADM_CHECK(p.min <= p.max, "model: parameter '", p.name, "' has min ", p.min, " > max ", p.max);
+  ADM_CHECK(p.default_value >= p.min && p.default_value <= p.max, "model: parameter '", p.name, "' has default ",
+            p.default_value, " outside its range [", p.min, ", ", p.max, "]");
+  params_.push_back(p);
+  return params_.size() - 1;
+}
+
+std::size_t Model::parameter(const std::string& name) const {
+  for (std::size_t i = 0; i < params_.size(); ++i)
+    if (params_[i].name == name) return i;
+  detail::throw_invalid_input(detail::concat("model: unknown parameter '", name, "'"));
+}
+
+std::vector<double> Model::defaults() const {
+  std::vector<double> q;
+  for (const Parameter& p : params_) q.push_back(p.default_value);
+  return q;
+}
+
+Model::NodeId Model::push(Node n) {
+  if (n.kind != Kind::kConstant) ADM_CHECK(n.input < nodes_.size(), "model: input node ", n.input, " does not exist yet");
+  for (std::size_t k : n.ks) ADM_CHECK(k < params_.size(), "model: parameter index ", k, " does not exist");
+  for (const FieldPtr& f : n.fields) ADM_CHECK(f != nullptr, "model: a node has a null field");
+  nodes_.push_back(std::move(n));
+  return nodes_.size() - 1;
+}
+
+Model::NodeId Model::add_constant(FieldPtr field) { return push({Kind::kConstant, 0, {}, {std::move(field)}}); }
+
+Model::NodeId Model::add_vector(NodeId input, std::size_t k, FieldPtr field) {
+  return push({Kind::kAddVector, input, {k}, {std::move(field)}});
+}
+
+Model::NodeId Model::add_linear_combination(NodeId input, std::vector<std::size_t> ks, std::vector<FieldPtr> fields) {
+  ADM_CHECK(ks.size() == fields.size() && !ks.empty(), "model: a linear combination needs one parameter per field");
+  return push({Kind::kLinear, input, std::move(ks), std::move(fields)});
+}
+
+Model::NodeId Model::add_rigid_transform(NodeId input, std::array<std::size_t, 3> r, std::array<std::size_t, 3> t) {
+  return push({Kind::kRigid, input, {r[0], r[1], r[2], t[0], t[1], t[2]}, {}});
+}
+
+Model::NodeId Model::add_weighted_rotation(NodeId input, std::size_t k, FieldPtr weight, const Vec3& centre,
+                                           const Vec3& axis) {
+  ADM_CHECK(centre.allFinite() && axis.allFinite() && axis.norm() > 0, "model: a weighted rotation needs a finite centre and a non-zero axis");
+  Node n{Kind::kWeightedRotation, input, {k}, {std::move(weight)}};
+  n.centre = centre;
+  n.axis = axis.normalized();
+  return push(std::move(n));
+}
+
+void Model::set_output(NodeId node) {
+  ADM_CHECK(node < nodes_.size(), "model: output node ", node, " does not exist");
+  output_ = node;
+  output_set_ = true;
+}
+
+void Model::check_q(std::span<const double> q) const {
+  ADM_CHECK(q.size() == params_.size(), "model: ", q.size(), " parameter values for ", params_.size(), " parameters");
+  for (std::size_t i = 0; i < q.size(); ++i)
+    ADM_CHECK(std::isfinite(q[i]) && q[i] >= params_[i].min && q[i] <= params_[i].max, "model: parameter '",
+              params_[i].name, "' = ", q[i], " is outside its range [", params_[i].min, ", ", params_[i].max, "]");
+}
+
+Vec3 Model::run(std::span<const double> q, const Vec2& uv, Jacobian* jacobian) const {
+  ADM_CHECK(!nodes_.empty(), "model: no nodes");
+  check_q(q);
+  const std::size_t P = params_.size();
+  const NodeId out = output_set_ ? output_ : nodes_.size() - 1;
+  std::vector<Vec3> value(out + 1);
+  std::vector<Jacobian> jac(jacobian ? out + 1 : 0);
+  for (NodeId i = 0; i <= out; ++i) {
+    const Node& n = nodes_[i];
+    Jacobian* J = jacobian ? &jac[i] : nullptr;
+    const Vec3 in = n.kind == Kind::kConstant ? Vec3::Zero() : value[n.input];
+    switch (n.kind) {
+      case Kind::kConstant:
+        value[i] = n.fields[0]->eval(uv);
+        if (J) *J = Jacobian::Zero(3, static_cast<Eigen::Index>(P));
+        break;
+      case Kind::kAddVector:
+      case Kind::kLinear: {
+        value[i] = in;
+        if (J) *J = jac[n.input];
+        for (std::size_t m = 0; m < n.ks.size(); ++m) {
+          const Vec3 v = n.fields[m]->eval(uv);
+          value[i] += q[n.ks[m]] * v;
+          if (J) J->col(static_cast<Eigen::Index>(n.ks[m])) += v;
+        }
+        break;
+      }
+      case Kind::kRigid: {
+        const double rx = q[n.ks[0]], ry = q[n.ks[1]], rz = q[n.ks[2]];
+        const Eigen::Matrix3d R = rot_z(rz) * rot_y(ry) * rot_x(rx);
+        value[i] = R * in + Vec3(q[n.ks[3]], q[n.ks[4]], q[n.ks[5]]);
+        if (J) {
+          *J = R * jac[n.input];
+          J->col(static_cast<Eigen::Index>(n.ks[0])) += rot_z(rz) * rot_y(ry) * drot_x(rx) * in;
+          J->col(static_cast<Eigen::Index>(n.ks[1])) += rot_z(rz) * drot_y(ry) * rot_x(rx) * in;
+          J->col(static_cast<Eigen::Index>(n.ks[2])) += drot_z(rz) * rot_y(ry) * rot_x(rx) * in;
+          for (int a = 0; a < 3; ++a) (*J)(a, static_cast<Eigen::Index>(n.ks[3 + static_cast<std::size_t>(a)])) += 1;
+        }
+        break;
+      }
+      case Kind::kWeightedRotation: {
+        const double w = n.fields[0]->eval(uv).x();
+        const double angle = q[n.ks[0]] * w;
+        const Vec3 d = in - n.centre;
+        value[i] = n.centre + rotate(d, n.axis, angle);
+        if (J) {
+          // Rotating every column of the input's Jacobian, plus the angle's own derivative.
+          *J = Jacobian(3, static_cast<Eigen::Index>(P));
+          for (Eigen::Index c = 0; c < static_cast<Eigen::Index>(P); ++c)
+            J->col(c) = rotate(jac[n.input].col(c), n.axis, angle);
+          J->col(static_cast<Eigen::Index>(n.ks[0])) += w * n.axis.cross(value[i] - n.centre);
+        }
+        break;
+      }
+    }
+    ADM_CHECK(value[i].allFinite(), "model: node ", i, " is not finite at (u,v) = (", uv.x(), ", ", uv.y(), ")");
+  }
+  if (jacobian) *jacobian = jac[out];
+  return value[out];
+}
+
+Vec3 Model::eval(std::span<const double> q, const Vec2& uv) const { return run(q, uv, nullptr); }
+
+Vec3 Model::eval(std::span<const double> q, const Vec2& uv, Jacobian& jacobian) const { return run(q, uv, &jacobian); }
+
+void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const {
+  ADM_CHECK(uv.size() == out.size(), "model: ", uv.size(), " points but room for ", out.size(), " values");
+  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = run(q, uv[i], nullptr);
+}
+
+}  // namespace adm
