@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "adaptive_workload.h"
+#include "adm/hierarchy/indexed_heap.h"
 #include "alloc_counter.h"
 #include "grid.h"
 
@@ -55,93 +56,9 @@ int to_int(std::size_t n) { return static_cast<int>(n); }
 std::uint32_t to_index(int idx) { return static_cast<std::uint32_t>(idx); }
 
 // ---------------------------------------------------------------------------------------------
-// The refinement front: an indexed binary max-heap of edge indices keyed by a double; among
-// equal keys the smaller edge index comes first. pos_[edge] is the edge's heap slot (kAbsent if
-// it is not in the heap); it grows with the largest edge index seen.
-
-class EdgeFront {
- public:
-  bool empty() const { return heap_.empty(); }
-  std::size_t size() const { return heap_.size(); }
-  bool contains(std::uint32_t e) const { return e < pos_.size() && pos_[e] != kAbsent; }
-  std::uint32_t top_edge() const { return heap_.front().edge; }
-  double top_key() const { return heap_.front().key; }
-
-  /// Inserts e with `key`, or changes its key if e is already in the front.
-  void insert(std::uint32_t e, double key) {
-    if (e >= pos_.size()) pos_.resize(std::size_t{e} + 1, kAbsent);
-    if (pos_[e] == kAbsent) {
-      const auto slot = static_cast<std::uint32_t>(heap_.size());
-      heap_.push_back({key, e});
-      pos_[e] = slot;
-      sift_up(slot);
-    } else {
-      const std::uint32_t slot = pos_[e];
-      heap_[slot].key = key;
-      sift_up(slot);
-      sift_down(pos_[e]);
-    }
-  }
-
-  /// Removes e if it is in the front.
-  void remove(std::uint32_t e) {
-    if (!contains(e)) return;
-    const std::uint32_t slot = pos_[e];
-    pos_[e] = kAbsent;
-    const Entry last = heap_.back();
-    heap_.pop_back();
-    if (slot == heap_.size()) return;  // e was the last entry
-    heap_[slot] = last;
-    pos_[last.edge] = slot;
-    sift_up(slot);
-    sift_down(pos_[last.edge]);
-  }
-
- private:
-  struct Entry {
-    double key;
-    std::uint32_t edge;
-  };
-  static constexpr std::uint32_t kAbsent = std::numeric_limits<std::uint32_t>::max();
-
-  static bool above(const Entry& x, const Entry& y) {
-    return x.key > y.key || (x.key == y.key && x.edge < y.edge);
-  }
-
-  void place(std::uint32_t slot, const Entry& entry) {
-    heap_[slot] = entry;
-    pos_[entry.edge] = slot;
-  }
-
-  void sift_up(std::uint32_t slot) {
-    const Entry entry = heap_[slot];
-    while (slot > 0) {
-      const std::uint32_t parent = (slot - 1) / 2;
-      if (!above(entry, heap_[parent])) break;
-      place(slot, heap_[parent]);
-      slot = parent;
-    }
-    place(slot, entry);
-  }
-
-  void sift_down(std::uint32_t slot) {
-    const Entry entry = heap_[slot];
-    const auto n = static_cast<std::uint32_t>(heap_.size());
-    for (;;) {
-      const std::uint32_t left = 2 * slot + 1;
-      if (left >= n) break;
-      std::uint32_t child = left;
-      if (left + 1 < n && above(heap_[left + 1], heap_[left])) child = left + 1;
-      if (!above(heap_[child], entry)) break;
-      place(slot, heap_[child]);
-      slot = child;
-    }
-    place(slot, entry);
-  }
-
-  std::vector<Entry> heap_;
-  std::vector<std::uint32_t> pos_;
-};
+// The refinement front: the same indexed max-heap adm uses (float keys, ties broken by the
+// smaller edge index), so the three implementations differ only in their mesh.
+using EdgeFront = adm::IndexedMaxHeap;
 
 // ---------------------------------------------------------------------------------------------
 // The 4-8 hierarchy on an OpenMesh mesh.
@@ -219,12 +136,12 @@ class Adaptive {
   }
 
   /// Refinement rank: how far the field's midpoint is from the edge's midpoint.
-  double key(EH e) const {
+  float key(EH e) const {
     const HH h = mesh_.halfedge_handle(e, 0);
     const VH a = mesh_.from_vertex_handle(h), b = mesh_.to_vertex_handle(h);
     const UV& ua = mesh_.property(p_.uv, a);
     const UV& ub = mesh_.property(p_.uv, b);
-    return adm::bench::midpoint_error(ua[0], ua[1], mesh_.point(a)[2], ub[0], ub[1], mesh_.point(b)[2]);
+    return static_cast<float>(adm::bench::midpoint_error(ua[0], ua[1], mesh_.point(a)[2], ub[0], ub[1], mesh_.point(b)[2]));
   }
 
   /// True if e is the subdivision edge of at least one adjacent face.
@@ -246,15 +163,15 @@ class Adaptive {
   /// edges are dropped, and an entry whose key changed is re-keyed. Invalid if empty.
   EH next_edge() {
     while (!front_->empty()) {
-      const std::uint32_t i = front_->top_edge();
+      const std::uint32_t i = front_->top().id;
       const EH e(to_int(i));
       const bool live = i < mesh_.n_edges() && !(mesh_.has_edge_status() && mesh_.status(e).deleted());
       if (!live || !is_subdivision_edge(e)) {
         front_->remove(i);
         continue;
       }
-      const double k = key(e);
-      if (k != front_->top_key()) {
+      const float k = key(e);
+      if (k != front_->top().key) {
         front_->insert(i, k);
         continue;
       }
