@@ -111,11 +111,10 @@ void simplify_all(benchmark::State& state) {
     am.adapt_refine(kEverything);
     const std::size_t base_faces = am.conversion().faces_out;
     // Weld everything newest first, as the baselines do (adapt_simplify would also keep the
-    // fronts up to date weld by weld), then the cleanup the baselines do too. The
-    // AdaptiveMesh is not used after the garbage collection: its fronts hold old indices.
+    // fronts up to date weld by weld); reset_to_base also does the garbage collection the
+    // baselines do, and rebuilds the fronts.
     const auto start = Clock::now();
     welds = double(am.reset_to_base());
-    const_cast<adm::Mesh&>(am.mesh()).garbage_collection();
     state.SetIterationTime(seconds_since(start));
     if (am.mesh().n_faces() != base_faces) {
       state.SkipWithError("SimplifyAll/adm: did not return to the base");

@@ -96,9 +96,7 @@ void AdaptiveMesh::fill_sf() {
 void AdaptiveMesh::invalidate() { fill_fronts(); }
 
 void AdaptiveMesh::resample() {
-  Mesh& m = const_cast<Mesh&>(hierarchy_.mesh());  // positions only; connectivity untouched
-  const bool uv = hierarchy_.has_uv();
-  for (Vertex v : m.vertices()) m.point(v) = surface_.sample(v, uv ? hierarchy_.uv(v) : Vec2::Zero());
+  hierarchy_.resample();
   invalidate();
 }
 
@@ -227,6 +225,7 @@ std::size_t AdaptiveMesh::reset_to_base() {
     const Vertex v(static_cast<std::uint32_t>(i));
     if (m.is_live(v) && !hierarchy_.is_base(v)) hierarchy_.simplify(v);
   }
+  hierarchy_.collect_garbage();
   hierarchy_.set_observer(this);
   fill_fronts();
   return hierarchy_.welds() - welds0;
@@ -240,7 +239,7 @@ void AdaptiveMesh::validate() const {
   hierarchy_.validate_hierarchy();
   const Mesh& m = hierarchy_.mesh();
   for (Edge e : m.edges())
-    if (hierarchy_.is_subdivision_edge(e) != rf_.contains(e.idx()) && !too_deep(e))
+    if (hierarchy_.is_subdivision_edge(e) != rf_.contains(e.idx()))
       detail::throw_topology_error(detail::concat("AdaptiveMesh: ", e, hierarchy_.is_subdivision_edge(e)
                                                                            ? " is a subdivision edge missing from RF"
                                                                            : " is in RF but not a subdivision edge"));

@@ -194,6 +194,11 @@ Edge Hierarchy::simplify(Vertex w) {
   return weld(w);
 }
 
+void Hierarchy::resample() {
+  if (sampler_ == nullptr) return;
+  for (Vertex v : mesh_.vertices()) mesh_.point(v) = sampler_->sample(v, has_uv() ? uv_[v] : Vec2::Zero());
+}
+
 void Hierarchy::reserve_faces(std::size_t faces) {
   // Euler: V ~ F/2, E ~ 3F/2 for a disk-like mesh; a little slack for the boundary.
   mesh_.reserve(faces / 2 + faces / 64 + 16, faces + faces / 2 + faces / 32 + 16, faces + 16);

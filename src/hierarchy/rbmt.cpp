@@ -181,7 +181,6 @@ Mesh to_rbmt(Mesh mesh, const RbmtOptions& options, RbmtReport* report, Sampler*
     c.sample(m, at);
     ++r.face_splits;
   }
-  // u = 0 is optimal; so is u = 1 when F is odd (2k + b has F's parity only if u does).
   r.optimal = r.face_splits == 0;
   r.vertices_out = mesh.n_vertices();
   r.faces_out = mesh.n_faces();

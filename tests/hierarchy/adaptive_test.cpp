@@ -115,6 +115,14 @@ TEST(AdaptiveMesh, SimplificationUndoesRefinementWhenTheSurfaceMoves) {
   am.adapt_simplify(-1e300);
   EXPECT_EQ(am.mesh().n_faces(), base_faces);
   EXPECT_NO_THROW(am.validate());
+  // So does reset_to_base, from any state, leaving no garbage behind.
+  am.adapt_refine(1e-4);
+  ASSERT_GT(am.mesh().n_faces(), base_faces);
+  EXPECT_GT(am.reset_to_base(), 0u);
+  EXPECT_EQ(am.mesh().n_faces(), base_faces);
+  EXPECT_FALSE(am.mesh().has_garbage());
+  EXPECT_EQ(am.hierarchy().max_level(), 0);
+  EXPECT_NO_THROW(am.validate());
 }
 
 TEST(AdaptiveMesh, RunsAreDeterministic) {

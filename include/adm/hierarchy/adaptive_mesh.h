@@ -91,8 +91,9 @@ class AdaptiveMesh : private HierarchyObserver {
   /// Re-samples every vertex's position from the surface (sample(v, uv)), then invalidate().
   void resample();
 
-  /// Welds every non-base vertex (forced welds included) and rebuilds the fronts: back to
-  /// the base mesh. \returns the number of welds. O(V log V).
+  /// Welds every non-base vertex (forced welds included), compacts the mesh (so element
+  /// indices change, as after Mesh::garbage_collection) and rebuilds the fronts: back to the
+  /// base mesh. \returns the number of welds. O(V log V).
   std::size_t reset_to_base();
   /// Heap bytes of everything adaptation uses: mesh, hierarchy, fronts.
   [[nodiscard]] std::size_t memory_bytes() const noexcept;

@@ -123,6 +123,13 @@ class Hierarchy {
   [[nodiscard]] std::size_t splits() const noexcept { return splits_; }
   [[nodiscard]] std::size_t welds() const noexcept { return welds_; }
 
+  /// Re-samples every vertex's position from the sampler (or leaves them, without one): for a
+  /// surface whose parameters changed. Connectivity and (u,v) are untouched.
+  void resample();
+  /// Mesh::garbage_collection() on the hierarchy's mesh (levels and (u,v) follow, being
+  /// attributes). Invalidates every handle.
+  void collect_garbage() { mesh_.garbage_collection(); }
+
   /// Reserves storage for a mesh of about this many faces (vertices, edges, attributes),
   /// so refinement up to it never reallocates.
   void reserve_faces(std::size_t faces);

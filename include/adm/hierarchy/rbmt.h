@@ -48,7 +48,8 @@ struct RbmtReport {
   bool already_rbmt = false;
   /// Which algorithm chose the splits ("greedy", "max-weight matching", ...).
   std::string algorithm;
-  /// True when the face count is provably minimal (u = 0: F' = 2F - b).
+  /// True when the face count is provably minimal: no face was left for a 1 -> 3 split
+  /// (u = 0, so F' = 2F).
   bool optimal = false;
 };
 

@@ -413,7 +413,6 @@ class Mesh {
 
  private:
   friend class MeshBuilder;
-  template <class H> friend class detail::ElementRange;
 
   struct HalfedgeRecord {
     std::uint32_t to;    // target vertex, kDeleted for a deleted edge's halfedges
