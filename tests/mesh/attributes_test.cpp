@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "support/shapes.h"
 
 namespace adm {
@@ -36,13 +38,20 @@ TEST(Attributes, FollowEdgeSplitAndWeld) {
   for (Halfedge x : m.halfedges())
     if (!m.is_boundary(edge(x))) { h = x; break; }
   const Face f = m.face(h), g = m.face(twin(h));
+  const Vertex c = m.to_vertex(m.next(h)), d = m.to_vertex(m.next(twin(h)));
   const Edge e = edge(h);
   const Vertex w = m.edge_split(h);
-  // New faces copy the material of the face they were split from.
+  // Each child keeps or copies the material of the face it was split from: the children
+  // through c come from f, those through d from g.
+  int children = 0;
   for (Face child : m.faces(w)) {
-    const bool from_f = child == f || (child != g && fv[child] == static_cast<int>(f.idx()));
-    EXPECT_EQ(fv[child], from_f ? static_cast<int>(f.idx()) : static_cast<int>(g.idx()));
+    const auto vs = m.vertices(child);
+    const bool from_f = std::find(vs.begin(), vs.end(), c) != vs.end();
+    EXPECT_NE(from_f, std::find(vs.begin(), vs.end(), d) != vs.end());
+    EXPECT_EQ(fv[child], static_cast<int>((from_f ? f : g).idx()));
+    ++children;
   }
+  EXPECT_EQ(children, 4);
   EXPECT_EQ(vv[w], -1);
   for (Halfedge out : m.halfedges_out(w)) {
     if (edge(out) == e) {
