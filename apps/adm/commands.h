@@ -3,7 +3,10 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <functional>
+
+#include "adm/io/mesh_io.h"
 
 namespace adm::cli {
 
@@ -16,14 +19,6 @@ Command add_split(CLI::App& app);
 Command add_svg(CLI::App& app);
 Command add_rbmt(CLI::App& app);
 Command add_refine(CLI::App& app);
-
-}  // namespace adm::cli
-
-#include <filesystem>
-
-#include "adm/io/mesh_io.h"
-
-namespace adm::cli {
 
 /// Reads a mesh given on the command line; a file that cannot be opened is bad input.
 inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report = nullptr,

@@ -443,7 +443,7 @@ bool Mesh::can_face_weld(Vertex m) const {
   // The merged triangle must not exist already (m would be a tetrahedron's vertex).
   const std::uint32_t across = o0 ^ 1u;
   if (he_[across].link & kBoundaryBit) return true;
-  return next(Halfedge(across)).idx() != kInvalid && he_[next(Halfedge(across)).idx()].to != third;
+  return he_[next(Halfedge(across)).idx()].to != third;
 }
 
 Face Mesh::face_weld(Vertex m) {
