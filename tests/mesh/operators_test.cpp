@@ -194,13 +194,16 @@ TEST(Weld, RefusesVerticesThatAreNotSplitVertices) {
   EXPECT_THROW(m.face_weld(Vertex(0)), InvalidInput);
   // Welding a valence-4 grid vertex is legal: it joins two of its neighbours.
   Mesh copy = m;
+  bool welded = false;
   for (Vertex v : copy.vertices()) {
     if (!copy.is_boundary(v) && copy.valence(v) == 4 && copy.can_edge_weld(v)) {
       copy.edge_weld(v);
       ADM_EXPECT_VALID(copy);
+      welded = true;
       break;
     }
   }
+  EXPECT_TRUE(welded) << "the grid has interior vertices of valence 4";
 }
 
 TEST(Weld, RefusesATetrahedronVertex) {
