@@ -65,8 +65,15 @@ class Model {
   /// eval() at every point (out.size() == uv.size()).
   void eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const;
 
- private:
+ public:
   enum class Kind { kConstant, kAddVector, kLinear, kRigid, kWeightedRotation };
+  /// A node as stored (read-only view for serialisation and the sampled evaluator):
+  ///   kConstant:         fields = {V}
+  ///   kAddVector:        ks = {k}, fields = {V}
+  ///   kLinear:           ks = {k_1..k_n}, fields = {V_1..V_n}
+  ///   kRigid:            ks = {rx, ry, rz, tx, ty, tz}, no fields
+  ///   kWeightedRotation: ks = {k}, fields = {w}, centre, axis (unit)
+  /// `input` is meaningless for kConstant.
   struct Node {
     Kind kind;
     NodeId input = 0;
@@ -74,8 +81,15 @@ class Model {
     std::vector<FieldPtr> fields;
     Vec3 centre = Vec3::Zero(), axis = Vec3::UnitZ();
   };
-  NodeId push(Node n);
+  [[nodiscard]] const std::vector<Node>& nodes() const noexcept { return nodes_; }
+  /// \throws InvalidInput if q has the wrong size, or a value is non-finite or outside its
+  /// parameter's range (named).
   void check_q(std::span<const double> q) const;
+  /// The output node (the last one unless set_output() chose another).
+  [[nodiscard]] NodeId output() const noexcept { return output_set_ ? output_ : nodes_.size() - 1; }
+
+ private:
+  NodeId push(Node n);
   Vec3 run(std::span<const double> q, const Vec2& uv, Jacobian* jacobian) const;
 
   std::vector<Parameter> params_;
