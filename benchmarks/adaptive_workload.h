@@ -9,7 +9,7 @@
 // edge's (u,v); its position is sampled from the field (the paper's sampling function).
 //
 // AdaptiveRefine1M: the refinement front RF holds every edge that is the subdivision edge of
-// at least one adjacent face, keyed by midpoint_error(); an indexed max-heap, ties broken by
+// at least one adjacent face, keyed by midpoint_error(), in adm::BucketMaxQueue (for all three), ties broken by
 // the smaller edge index. Repeatedly pop the edge with the largest key and refine it with
 // restricted 4-8 refinement (forced splits of coarser neighbours first, spec §3.1), updating
 // RF after every split (spec §3.3: the split edge leaves, the children's subdivision edges —

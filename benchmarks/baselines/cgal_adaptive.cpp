@@ -31,7 +31,7 @@
 #include <vector>
 
 #include "adaptive_workload.h"
-#include "adm/hierarchy/indexed_heap.h"
+#include "adm/hierarchy/bucket_queue.h"
 #include "alloc_counter.h"
 #include "grid.h"
 
@@ -56,9 +56,9 @@ double seconds_since(Clock::time_point start) {
 Mesh::size_type to_size(std::size_t n) { return static_cast<Mesh::size_type>(n); }
 
 // ---------------------------------------------------------------------------------------------
-// The refinement front: the same indexed max-heap adm uses (float keys, ties broken by the
+// The refinement front: the same priority queue adm uses (adm::BucketMaxQueue: float keys, ties broken by the
 // smaller edge index), so the three implementations differ only in their mesh.
-using EdgeFront = adm::IndexedMaxHeap;
+using EdgeFront = adm::BucketMaxQueue;
 
 // ---------------------------------------------------------------------------------------------
 // The 4-8 hierarchy on a Surface_mesh.

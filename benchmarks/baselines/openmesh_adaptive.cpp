@@ -27,7 +27,7 @@
 #include <vector>
 
 #include "adaptive_workload.h"
-#include "adm/hierarchy/indexed_heap.h"
+#include "adm/hierarchy/bucket_queue.h"
 #include "alloc_counter.h"
 #include "grid.h"
 
@@ -56,9 +56,9 @@ int to_int(std::size_t n) { return static_cast<int>(n); }
 std::uint32_t to_index(int idx) { return static_cast<std::uint32_t>(idx); }
 
 // ---------------------------------------------------------------------------------------------
-// The refinement front: the same indexed max-heap adm uses (float keys, ties broken by the
+// The refinement front: the same priority queue adm uses (adm::BucketMaxQueue: float keys, ties broken by the
 // smaller edge index), so the three implementations differ only in their mesh.
-using EdgeFront = adm::IndexedMaxHeap;
+using EdgeFront = adm::BucketMaxQueue;
 
 // ---------------------------------------------------------------------------------------------
 // The 4-8 hierarchy on an OpenMesh mesh.

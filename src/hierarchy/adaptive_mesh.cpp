@@ -49,7 +49,7 @@ void AdaptiveMesh::set_options(const AdaptOptions& options) {
     // Grow once, up front: refinement then never reallocates (first-touch page faults and
     // copies of half-full arrays cost more than the splits themselves).
     hierarchy_.reserve_faces(options_.max_faces);
-    rf_.reserve(options_.max_faces * 3 / 2 + 64, options_.max_faces * 3 / 4 + 64);
+    rf_.reserve(hierarchy_.mesh().edges_capacity(), options_.max_faces * 3 / 4 + 64);
   }
 }
 
@@ -78,7 +78,7 @@ void AdaptiveMesh::fill_fronts() {
   const Mesh& m = hierarchy_.mesh();
   rf_.clear();
   sf_.clear();
-  rf_.reserve(m.edges_size(), m.n_faces());
+  rf_.reserve(m.edges_capacity(), m.n_faces());
   for (Edge e : m.edges())
     if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
   if (sf_active_) fill_sf();
@@ -87,7 +87,7 @@ void AdaptiveMesh::fill_fronts() {
 void AdaptiveMesh::fill_sf() {
   const Mesh& m = hierarchy_.mesh();
   sf_.clear();
-  if (options_.max_faces != 0) sf_.reserve(options_.max_faces / 2 + 64, options_.max_faces / 4 + 64);
+  if (options_.max_faces != 0) sf_.reserve(m.vertices_capacity(), options_.max_faces / 4 + 64);
   for (Vertex v : m.vertices())
     if (hierarchy_.is_weldable(v)) sf_.insert(v.idx(), rank_vertex(v));
   sf_active_ = true;
@@ -154,7 +154,7 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   const Mesh& m = hierarchy_.mesh();
   std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
   while (!rf_.empty()) {
-    const IndexedMaxHeap::Entry top = rf_.top();
+    const BucketMaxQueue::Entry top = rf_.top();
     if (!(double(top.key) >= threshold)) break;
     const Edge e(top.id);
     const float fresh = rank_edge(e);
@@ -189,7 +189,7 @@ AdaptStats AdaptiveMesh::adapt_simplify(double threshold) {
   const std::size_t welds0 = hierarchy_.welds(), evals0 = rank_evaluations_;
   if (!sf_active_) fill_sf();
   while (!sf_.empty()) {
-    const IndexedMaxHeap::Entry top = sf_.top();
+    const BucketMaxQueue::Entry top = sf_.top();
     if (!(double(top.key) >= threshold)) break;
     const Vertex w(top.id);
     const float fresh = rank_vertex(w);

@@ -66,11 +66,6 @@ Hierarchy::Hierarchy(Mesh base) : mesh_(std::move(base)) {
   if (auto uv = mesh_.find_attribute<Vertex, Vec2>("v:uv")) uv_ = *uv;
 }
 
-Level Hierarchy::level(Face f) const {
-  const auto vs = mesh_.vertices(f);
-  return std::max({Level(level_[vs[0]]), Level(level_[vs[1]]), Level(level_[vs[2]])});
-}
-
 Level Hierarchy::level(Edge e) const {
   const auto [a, b] = mesh_.vertices(e);
   return std::max(Level(level_[a]), Level(level_[b]));
@@ -217,10 +212,17 @@ void Hierarchy::validate_hierarchy() const {
       broken("I1 (counter-clockwise in (u,v)): ", e.what());
     }
   }
+  // level(f) is its apex's level, which I4 makes the largest of its vertices': check that
+  // from the vertices themselves before relying on it.
+  for (Face f : mesh_.faces()) {
+    const auto vs = mesh_.vertices(f);
+    const Level lf = std::max({Level(level_[vs[0]]), Level(level_[vs[1]]), Level(level_[vs[2]])});
+    const Vertex a = apex(f);
+    if (Level(level_[a]) != lf)
+      broken("I4: face ", f, " has level ", lf, " (its finest vertex) but its apex ", a, " has level ", Level(level_[a]));
+  }
   for (Face f : mesh_.faces()) {
     const Level lf = level(f);
-    const Vertex a = apex(f);
-    if (Level(level_[a]) != lf) broken("I4: face ", f, " has level ", lf, " but its apex ", a, " has level ", Level(level_[a]));
     const Halfedge he0 = mesh_.halfedge(f);
     if (!mesh_.is_boundary(twin(he0))) {
       const Face g = mesh_.face(twin(he0));

@@ -7,7 +7,7 @@
 //   SF — every vertex that can be welded right now (§3.2 option B: no forced welds, so the
 //        simplification pass never undoes detail the refinement pass would rebuild);
 //        built by the first adapt_simplify() (a refinement-only user never pays for it),
-// each an indexed max-heap keyed by rank, ties broken by the smaller index, re-validated
+// each a BucketMaxQueue (bucket_queue.h) keyed by rank, ties broken by the smaller index, re-validated
 // lazily: a popped element's rank is recomputed and, if it changed, the element goes back
 // in with the new rank. Refinement of a front edge is restricted (forced splits of coarser
 // neighbours); welds are plain.
@@ -19,7 +19,7 @@
 #include <string>
 
 #include "adm/hierarchy/hierarchy.h"
-#include "adm/hierarchy/indexed_heap.h"
+#include "adm/hierarchy/bucket_queue.h"
 #include "adm/hierarchy/rbmt.h"
 
 namespace adm {
@@ -115,7 +115,7 @@ class AdaptiveMesh : private HierarchyObserver {
   AdaptOptions options_;
   RbmtReport conversion_;
   Hierarchy hierarchy_;
-  IndexedMaxHeap rf_, sf_;
+  BucketMaxQueue rf_, sf_;
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;
   std::size_t rank_evaluations_ = 0;

@@ -83,7 +83,8 @@ class Hierarchy {
 
   // ---- levels and blocks ----------------------------------------------------------------
   [[nodiscard]] Level level(Vertex v) const { return level_[v]; }
-  [[nodiscard]] Level level(Face f) const;
+  /// The largest level of f's vertices, which is its apex's (I4): one lookup.
+  [[nodiscard]] Level level(Face f) const { return level_[apex(f)]; }
   /// max level of the endpoints (A48's edge level; not a face level).
   [[nodiscard]] Level level(Edge e) const;
   [[nodiscard]] Level max_level() const;

@@ -159,6 +159,9 @@ class Mesh {
 
   /// Reserves room for this many elements in total (connectivity and attributes).
   void reserve(std::size_t vertices, std::size_t edges, std::size_t faces);
+  /// How many vertices / edges fit before the connectivity arrays reallocate.
+  [[nodiscard]] std::size_t vertices_capacity() const noexcept { return vh_.capacity(); }
+  [[nodiscard]] std::size_t edges_capacity() const noexcept { return he_.capacity() / 2; }
   /// Removes every element (attributes stay registered, emptied).
   void clear();
   /// Heap bytes held by the connectivity arrays, free lists and attributes (capacity).
