@@ -54,6 +54,7 @@ class FieldSurface final : public adm::Surface {
     return adm::bench::midpoint_error(pa.x(), pa.y(), pa.z(), pb.x(), pb.y(), pb.z());
   }
   double simplify_rank(const adm::Hierarchy&, adm::Vertex) override { return 0; }
+  adm::RankScope rank_scope() const override { return adm::RankScope::kEdge; }  // as the baselines assume
 
  private:
   int cells_;

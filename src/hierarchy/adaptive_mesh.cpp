@@ -115,11 +115,36 @@ void AdaptiveMesh::before_split(Edge e) {
 void AdaptiveMesh::after_split(Vertex v) {
   const Mesh& m = hierarchy_.mesh();
   if (sf_active_) sf_.insert(v.idx(), rank_vertex(v));
-  for (Face f : m.faces(v)) {
-    // An outer edge already in the front keeps its key: its endpoints did not move (a rank
-    // that depends on the neighbourhood is re-validated when the edge is popped).
-    const Edge outer = edge(m.halfedge(f));
-    if (!rf_.contains(outer.idx())) rf_.insert(outer.idx(), rank_edge(outer));
+  std::array<Face, 4> children;
+  std::size_t n = 0;
+  for (Face f : m.faces(v)) children[n++] = f;
+  rank_new_faces({children.data(), n});
+}
+
+void AdaptiveMesh::rank_new_faces(std::span<const Face> faces) {
+  const Mesh& m = hierarchy_.mesh();
+  const RankScope scope = surface_.rank_scope();
+  auto rank = [&](Face f) {
+    const Edge e = edge(m.halfedge(f));
+    rf_.insert(e.idx(), rank_edge(e));
+  };
+  switch (scope) {
+    case RankScope::kEdge:
+      // A subdivision edge already in the front keeps its key: its endpoints did not move.
+      for (Face f : faces)
+        if (const Edge e = edge(m.halfedge(f)); !rf_.contains(e.idx())) rf_.insert(e.idx(), rank_edge(e));
+      return;
+    case RankScope::kFaces:
+      for (Face f : faces) rank(f);
+      return;
+    case RankScope::kNeighbourhood:
+      // Every face that shares a vertex with a new face: its rank may read the new faces'
+      // normals through an edge or a vertex normal. A face is re-ranked once per corner it
+      // shares; repeats cost a rank evaluation and a superseded queue entry, nothing else.
+      for (Face f : faces)
+        for (Vertex c : m.vertices(f))
+          for (Face g : m.faces(c)) rank(g);
+      return;
   }
 }
 
@@ -133,16 +158,22 @@ void AdaptiveMesh::before_weld(Vertex w) {
 void AdaptiveMesh::after_weld(Edge e) {
   const Mesh& m = hierarchy_.mesh();
   // The outer edges are legs of the restored faces now: still in RF only if they are the
-  // subdivision edge of the face on their other side.
-  for (std::size_t i = 0; i < n_welded_outer_; ++i)
-    if (!hierarchy_.is_subdivision_edge(welded_outer_[i])) rf_.remove(welded_outer_[i].idx());
-  rf_.insert(e.idx(), rank_edge(e));
+  // subdivision edge of the face on their other side (re-ranked below if the scope says so).
+  for (std::size_t i = 0; i < n_welded_outer_; ++i) {
+    const Edge outer = welded_outer_[i];
+    if (!hierarchy_.is_subdivision_edge(outer)) rf_.remove(outer.idx());
+    else if (surface_.rank_scope() == RankScope::kFaces) rf_.insert(outer.idx(), rank_edge(outer));
+  }
+  std::array<Face, 2> restored;
+  std::size_t n = 0;
   for (unsigned i = 0; i < 2; ++i) {
     const Halfedge h = halfedge(e, i);
     if (m.is_boundary(h)) continue;
+    restored[n++] = m.face(h);
     const Vertex a = hierarchy_.apex(m.face(h));
-    if (hierarchy_.is_weldable(a)) sf_.insert(a.idx(), rank_vertex(a));
+    if (sf_active_ && hierarchy_.is_weldable(a)) sf_.insert(a.idx(), rank_vertex(a));
   }
+  rank_new_faces({restored.data(), n});
 }
 
 // ---- adaptation ----------------------------------------------------------------------------

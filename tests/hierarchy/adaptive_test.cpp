@@ -14,6 +14,8 @@ class BumpSurface : public Surface {
  public:
   explicit BumpSurface(int cells = 8) : cells_(cells) {}
   double centre_u = 0.35;
+  RankScope scope = RankScope::kEdge;  // the rank reads the endpoints only; wider is allowed
+  RankScope rank_scope() const override { return scope; }
 
   double height(const Vec2& uv) const {
     const double du = uv.x() - centre_u, dv = uv.y() - 0.6;
@@ -69,6 +71,66 @@ TEST(AdaptiveMesh, RefinesUntilEveryFrontEdgePassesOrIsTooDeep) {
   const AdaptStats again = am.adapt(tau, -1e-12);
   EXPECT_EQ(am.mesh().n_faces(), faces);
   EXPECT_EQ(again.splits, 0u);
+}
+
+// The refinement rank of an edge is the largest centroid error of the faces that have it as
+// subdivision edge: a rank of scope kFaces, which a split changes for edges already queued.
+class FaceErrorSurface : public BumpSurface {
+ public:
+  RankScope scope = RankScope::kFaces;
+  RankScope rank_scope() const override { return scope; }
+  double refine_rank(const Hierarchy& h, Edge e) override {
+    double r = 0;
+    for (unsigned i = 0; i < 2; ++i) {
+      const Halfedge he = halfedge(e, i);
+      if (h.mesh().is_boundary(he) || h.mesh().halfedge(h.mesh().face(he)) != he) continue;
+      Vec2 c = Vec2::Zero();
+      double z = 0;
+      for (Vertex v : h.mesh().vertices(h.mesh().face(he))) {
+        c += h.uv(v) / 3;
+        z += h.mesh().point(v).z() / 3;
+      }
+      r = std::max(r, std::abs(height(c) - z));
+    }
+    return r;
+  }
+};
+
+TEST(AdaptiveMesh, ARankThatReadsFacesIsKeptFreshBySplits) {
+  for (RankScope scope : {RankScope::kFaces, RankScope::kNeighbourhood}) {
+    FaceErrorSurface s;
+    s.scope = scope;
+    AdaptOptions o;
+    o.max_level = 12;
+    AdaptiveMesh am(s, o);
+    const double tau = 2e-4;
+    EXPECT_EQ(am.adapt_refine(tau).stop, AdaptStop::kConverged);
+    ASSERT_NO_THROW(am.validate());
+    for (Face f : am.mesh().faces()) {
+      const Edge e = edge(am.mesh().halfedge(f));
+      if (s.refine_rank(am.hierarchy(), e) >= tau) {
+        EXPECT_EQ(am.hierarchy().level(f), o.max_level) << f;
+      }
+    }
+  }
+}
+
+TEST(AdaptiveMesh, AWiderRankScopeGivesTheSameMeshForALocalRank) {
+  // Re-ranking more than needed costs evaluations, never a different result.
+  std::vector<std::size_t> faces;
+  for (RankScope scope : {RankScope::kEdge, RankScope::kFaces, RankScope::kNeighbourhood}) {
+    BumpSurface s;
+    s.scope = scope;
+    AdaptiveMesh am(s);
+    am.adapt_refine(1e-3);
+    s.centre_u = 0.6;
+    am.resample();
+    am.adapt(1e-3, -1e-4);
+    ASSERT_NO_THROW(am.validate());
+    faces.push_back(am.mesh().n_faces());
+  }
+  EXPECT_EQ(faces[0], faces[1]);
+  EXPECT_EQ(faces[0], faces[2]);
 }
 
 TEST(AdaptiveMesh, TheFaceBudgetStopsRefinementAndSaysSo) {

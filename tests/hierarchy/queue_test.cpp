@@ -119,7 +119,23 @@ TEST(BucketMaxQueue, MemoryStaysProportionalToTheLiveIdsUnderChurn) {
   std::mt19937 rng(7);
   for (int step = 0; step < 2'000'000; ++step) q.insert(static_cast<std::uint32_t>(rng() % 100), float(rng() % 1000));
   EXPECT_EQ(q.size(), 100u);
+  EXPECT_LE(q.entries(), 100u + 100u / 4 + 4096u);
+  // Removing and re-inserting with the same key leaves an old entry that matches again.
+  for (int step = 0; step < 2'000'000; ++step) {
+    const auto id = static_cast<std::uint32_t>(rng() % 100);
+    const float k = q.contains(id) ? q.key(id) : 1.0f;
+    q.remove(id);
+    q.insert(id, k);
+  }
+  EXPECT_EQ(q.size(), 100u);
+  EXPECT_LE(q.entries(), 100u + 100u / 4 + 4096u);
   EXPECT_LT(q.bytes(), std::size_t{1} << 20);
+  std::uint32_t popped = 0;
+  while (!q.empty()) {
+    q.pop();
+    ++popped;
+  }
+  EXPECT_EQ(popped, 100u);  // one entry per id, duplicates gone
 }
 
 }  // namespace

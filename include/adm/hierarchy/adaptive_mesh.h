@@ -16,6 +16,7 @@
 #include <cstddef>
 #include <limits>
 #include <memory>
+#include <span>
 #include <string>
 
 #include "adm/hierarchy/hierarchy.h"
@@ -23,6 +24,15 @@
 #include "adm/hierarchy/rbmt.h"
 
 namespace adm {
+
+/// What a refinement rank depends on, so the fronts know which keys a split or weld makes
+/// stale (keys are otherwise re-validated only when they reach the top, which would leave an
+/// edge whose rank rose while it sat below the threshold unrefined).
+enum class RankScope {
+  kEdge,           ///< only the edge's endpoints (e.g. a midpoint error): never stale
+  kFaces,          ///< the faces that have the edge as subdivision edge (e.g. their error)
+  kNeighbourhood,  ///< also the faces next to those (e.g. normal angles across their edges)
+};
 
 class Surface : public Sampler {
  public:
@@ -34,6 +44,10 @@ class Surface : public Sampler {
   [[nodiscard]] virtual double refine_rank(const Hierarchy& h, Edge e) = 0;
   /// 4. Simplification rank of weldable vertex w; it is welded when rank >= threshold.
   [[nodiscard]] virtual double simplify_rank(const Hierarchy& h, Vertex w) = 0;
+  /// What refine_rank() reads. After a split or weld the AdaptiveMesh re-ranks the front
+  /// edges whose rank may have changed: none (kEdge), the subdivision edges of the new faces
+  /// (kFaces), and also those of the faces across their edges (kNeighbourhood, the default).
+  [[nodiscard]] virtual RankScope rank_scope() const { return RankScope::kNeighbourhood; }
 };
 
 struct AdaptOptions {
@@ -110,6 +124,9 @@ class AdaptiveMesh : private HierarchyObserver {
   void fill_fronts();
   void fill_sf();
   [[nodiscard]] bool too_deep(Edge e) const;
+  /// Ranks the subdivision edges of the new faces `faces` (those of a split or a weld) and
+  /// re-ranks the front edges they may have made stale, by the surface's rank scope.
+  void rank_new_faces(std::span<const Face> faces);
 
   Surface& surface_;
   AdaptOptions options_;

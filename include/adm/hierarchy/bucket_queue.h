@@ -45,7 +45,7 @@ class BucketMaxQueue {
   [[nodiscard]] bool empty() const noexcept { return size_ == 0; }
   /// Number of ids present.
   [[nodiscard]] std::size_t size() const noexcept { return size_; }
-  /// Entries held, superseded ones included (at most about 1.25 size() + 4096).
+  /// Entries held, superseded ones included (at most 1.25 size() + 4096).
   [[nodiscard]] std::size_t entries() const noexcept { return entries_; }
   [[nodiscard]] bool contains(std::uint32_t id) const noexcept {
     return id < key_.size() && std::bit_cast<std::uint32_t>(key_[id]) != kAbsentBits;
@@ -84,6 +84,7 @@ class BucketMaxQueue {
     key += 0.0f;  // -0 becomes +0: equal keys must fall in one bucket
     if (id >= key_.size()) key_.resize(std::size_t(id) + 1, kAbsent);
     if (!contains(id)) ++size_;
+    else if (std::bit_cast<std::uint32_t>(key_[id]) == std::bit_cast<std::uint32_t>(key)) return;  // unchanged
     key_[id] = key;
     push_entry({key, id});
     if (entries_ > size_ + size_ / 4 + kCompactSlack) compact();
@@ -133,6 +134,7 @@ class BucketMaxQueue {
   static constexpr std::size_t kCompactSlack = 4096;
   static constexpr std::uint32_t kAbsentBits = 0x7FC0DEADu;  // a NaN no key can be
   static constexpr float kAbsent = std::bit_cast<float>(kAbsentBits);
+  static constexpr float kSeen = std::bit_cast<float>(0x7FC0BEEFu);  // compact()'s mark
 
   static bool above(const Entry& a, const Entry& b) noexcept {
     return a.key > b.key || (a.key == b.key && a.id < b.id);
@@ -190,28 +192,31 @@ class BucketMaxQueue {
     floor_ = b;
     std::make_heap(hot_.begin(), hot_.end(), Below{});
   }
-  /// Drops every stale entry of the cold buckets.
+  /// Keeps exactly one entry per present id: drops superseded entries and the duplicates that
+  /// a remove followed by an insert with the same key leaves (both match the key array).
   void compact() {
-    std::vector<Entry> live;
-    live.reserve(entries_ - hot_.size());
+    std::vector<Entry> cold, hot;
+    cold.reserve(size_);
+    auto keep = [this](const Entry& e, std::vector<Entry>& into) {
+      if (!is_current(e)) return;
+      into.push_back(e);
+      key_[e.id] = kSeen;  // a later duplicate no longer matches
+    };
+    for (const Entry& e : hot_) keep(e, hot);
     for (std::size_t w = 0; w < kWords; ++w)
       while (nonempty_[w] != 0) {
         const auto b = static_cast<std::uint32_t>(w * 64 + 63 - std::size_t(std::countl_zero(nonempty_[w])));
         for (std::uint32_t c = head_[b], n = fill_[b]; c != kNone; c = chunk_next_[c], n = kChunk)
-          for (std::uint32_t i = 0; i < n; ++i)
-            if (const Entry& e = chunk(c)[i]; is_current(e)) live.push_back(e);
+          for (std::uint32_t i = 0; i < n; ++i) keep(chunk(c)[i], cold);
         free_bucket(b);
       }
-    summary_ = 0;
-    entries_ = hot_.size();
-    for (const Entry& e : live) push_entry(e);  // all below floor_: back to cold buckets
-    std::vector<Entry> kept;
-    kept.reserve(hot_.size());
-    for (const Entry& e : hot_)
-      if (is_current(e)) kept.push_back(e);
-    entries_ -= hot_.size() - kept.size();
-    hot_.swap(kept);
+    for (const Entry& e : hot) key_[e.id] = e.key;
+    for (const Entry& e : cold) key_[e.id] = e.key;
+    ADM_ASSERT(hot.size() + cold.size() == size_);
+    entries_ = hot.size();
+    hot_.swap(hot);
     std::make_heap(hot_.begin(), hot_.end(), Below{});
+    for (const Entry& e : cold) push_entry(e);  // all below floor_: back to their buckets
   }
 
   std::uint32_t new_chunk() {
