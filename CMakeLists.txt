@@ -46,6 +46,9 @@ adm_add_module(field
   SOURCES src/field/vector_field.cpp src/field/grid_field.cpp src/field/mesh_field.cpp src/field/falloff_field.cpp
           src/field/model.cpp
   PUBLIC_DEPS adm::core)
+adm_add_module(adapt
+  SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp
+  PUBLIC_DEPS adm::hierarchy adm::field)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
           src/io/svg.cpp

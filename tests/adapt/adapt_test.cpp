@@ -1,0 +1,259 @@
+// Adaptive deformable surfaces: the three strategies and re-adaptation [GVV §5.2], checked
+// against what each criterion promises, with independent measurements of the result.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "adm/adapt/criteria.h"
+#include "support/shapes.h"
+
+namespace adm {
+namespace {
+
+/// A gently curved sheet over the unit square with a narrow bump whose height is parameter
+/// "bump": smooth, with detail in one place, so adaptive strategies have something to find.
+/// With `sheet` false the rest surface is a tilted plane: all the detail is in the bump.
+std::shared_ptr<const Model> bump_model(bool sheet = true) {
+  auto m = std::make_shared<Model>();
+  const std::size_t k = m->add_parameter({"bump", 0.5, 0, 1, "height of the bump"});
+  const auto rest = m->add_constant(analytic_field([sheet](const Vec2& uv) {
+    const double z = sheet ? 0.1 * std::sin(2 * uv.x()) * std::cos(1.5 * uv.y()) : 0.05 * (uv.x() + uv.y());
+    return Vec3(uv.x(), uv.y(), z);
+  }));
+  m->add_vector(rest, k, analytic_field([](const Vec2& uv) {
+    const double du = uv.x() - 0.4, dv = uv.y() - 0.55;
+    return Vec3(0, 0, 0.3 * std::exp(-(du * du + dv * dv) / 0.01));
+  }));
+  return m;
+}
+
+Mesh base() { return test::grid(4, 4); }
+
+double angle(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
+
+Vec3 normal(const Mesh& m, Face f) {
+  const auto v = m.vertices(f);
+  return (m.point(v[1]) - m.point(v[0])).cross(m.point(v[2]) - m.point(v[0])).normalized();
+}
+
+/// The surface-to-triangle distance over face f measured independently of the criterion's
+/// rule: 2,000 uniformly random points (for the average) and a 24 x 24 lattice (for the max).
+TriangleError dense_error(const AdaptiveModel& am, Face f, std::mt19937& rng, int n_random = 2000) {
+  const Mesh& m = am.mesh();
+  const auto v = m.vertices(f);
+  const Hierarchy& h = am.hierarchy();
+  auto err = [&](double a, double b) {
+    const double c = 1 - a - b;
+    const Vec2 uv = c * h.uv(v[0]) + a * h.uv(v[1]) + b * h.uv(v[2]);
+    return (am.surface().model().eval(am.surface().parameters(), uv) -
+            (c * m.point(v[0]) + a * m.point(v[1]) + b * m.point(v[2])))
+        .norm();
+  };
+  TriangleError t;
+  std::uniform_real_distribution<double> u01(0, 1);
+  for (int i = 0; i < n_random; ++i) {
+    double a = u01(rng), b = u01(rng);
+    if (a + b > 1) {
+      a = 1 - a;
+      b = 1 - b;
+    }
+    t.average += err(a, b) / n_random;
+  }
+  constexpr int n = 24;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; i + j <= n; ++j) t.maximum = std::max(t.maximum, err(double(i) / n, double(j) / n));
+  return t;
+}
+
+TEST(Uniform, RefinesTheRbmtBaseToExactlyTwoToTheDepthTimesItsFaces) {
+  for (Level d = 0; d <= 5; ++d) {
+    AdaptiveModel am(bump_model(), base(), uniform_criterion(d));
+    const AdaptiveStats s = am.adapt();
+    ASSERT_NO_THROW(am.adaptive_mesh().validate());
+    const std::size_t f0 = am.adaptive_mesh().conversion().faces_out;
+    EXPECT_EQ(am.mesh().n_faces(), f0 << d) << "depth " << d;
+    for (Face f : am.mesh().faces()) EXPECT_EQ(am.hierarchy().level(f), d);
+    // Euler for a disk: V - E + F = 1.
+    EXPECT_EQ(std::ptrdiff_t(am.mesh().n_vertices()) - std::ptrdiff_t(am.mesh().n_edges()) +
+                  std::ptrdiff_t(am.mesh().n_faces()),
+              1);
+    EXPECT_EQ(s.adapt.stop, AdaptStop::kConverged);
+    EXPECT_EQ(am.adapt().adapt.splits + am.adapt().adapt.welds, 0u) << "a second adapt() changes nothing";
+  }
+  // Going down: the same model asked for less detail welds back to the depth.
+  AdaptiveModel am(bump_model(), base(), uniform_criterion(4));
+  am.adapt();
+  EXPECT_GT(am.mesh().n_faces(), am.adaptive_mesh().conversion().faces_out);
+}
+
+TEST(Normals, EveryInteriorEdgeIsWithinTheAngleUnlessAFaceIsAtTheMaximumLevel) {
+  NormalsOptions o;
+  o.ridge_angle = 0.15;
+  o.boundary_angle = 0.15;
+  AdaptOptions a;
+  a.max_level = 9;
+  AdaptiveModel am(bump_model(), base(), normals_criterion(o), a);
+  am.adapt();
+  ASSERT_NO_THROW(am.adaptive_mesh().validate());
+  const Mesh& m = am.mesh();
+  std::size_t checked = 0;
+  for (Edge e : m.edges()) {
+    if (m.is_boundary(e)) continue;
+    const Face f = m.face(halfedge(e, 0)), g = m.face(halfedge(e, 1));
+    if (am.hierarchy().level(f) == a.max_level || am.hierarchy().level(g) == a.max_level) continue;
+    EXPECT_LE(angle(normal(m, f), normal(m, g)), o.ridge_angle) << e;
+    ++checked;
+  }
+  EXPECT_GT(checked, m.n_edges() / 2);
+  EXPECT_GT(m.n_faces(), 4 * am.adaptive_mesh().conversion().faces_out);
+}
+
+TEST(Contour, IndependentDenseSamplingFindsEveryFaceWithinTheThresholds) {
+  ContourOptions o;
+  o.avg_error = 5e-4;
+  o.max_error = 2e-3;
+  AdaptOptions a;
+  a.max_level = 16;
+  AdaptiveModel am(bump_model(), base(), contour_criterion(o), a);
+  am.adapt();
+  ASSERT_NO_THROW(am.adaptive_mesh().validate());
+  // The rule integrates errors that are affine over a sub-triangle exactly and samples the
+  // max on a lattice of spacing 1/4; on the smooth error bubbles of small triangles the dense
+  // measurement may exceed it by a few percent. Allow 10 %.
+  constexpr double kTolerance = 1.10;
+  const double d = am.surface().diagonal();
+  std::mt19937 rng(3);
+  for (Face f : am.mesh().faces()) {
+    if (am.hierarchy().level(f) == a.max_level) continue;
+    const TriangleError t = dense_error(am, f, rng);
+    EXPECT_LE(t.average, kTolerance * o.avg_error * d) << f;
+    EXPECT_LE(t.maximum, kTolerance * o.max_error * d) << f;
+  }
+}
+
+TEST(Strategies, ContourNeedsFewerFacesThanNormalsAndNormalsFewerThanUniformForTheSameError) {
+  // A plane with a smooth bump. The same visual error for all three: the largest distance
+  // between the surface and the mesh, measured densely, at most 0.2 % of the diagonal. Each
+  // strategy gets the coarsest setting from a ladder that reaches it.
+  constexpr double kTarget = 2e-3;
+  auto worst = [](const AdaptiveModel& am) {
+    std::mt19937 rng(1);
+    double w = 0;
+    for (Face f : am.mesh().faces()) w = std::max(w, dense_error(am, f, rng, 0).maximum);
+    return w / am.surface().diagonal();
+  };
+  std::size_t uniform = 0, normals = 0, contour = 0;
+  for (Level d = 1; d <= 12 && uniform == 0; ++d) {
+    AdaptiveModel am(bump_model(false), base(), uniform_criterion(d));
+    am.adapt();
+    if (worst(am) <= kTarget) uniform = am.mesh().n_faces();
+  }
+  for (double theta = 0.5; theta > 0.01 && normals == 0; theta *= 0.8) {
+    AdaptiveModel am(bump_model(false), base(), normals_criterion({theta, theta, 0.2}));
+    am.adapt();
+    if (worst(am) <= kTarget) normals = am.mesh().n_faces();
+  }
+  {
+    ContourOptions o;
+    o.avg_error = 0;
+    o.max_error = kTarget / 1.10;  // the dense measurement's allowance above
+    AdaptiveModel am(bump_model(false), base(), contour_criterion(o));
+    am.adapt();
+    ASSERT_LE(worst(am), kTarget);
+    contour = am.mesh().n_faces();
+  }
+  ASSERT_GT(uniform, 0u);
+  ASSERT_GT(normals, 0u);
+  EXPECT_LT(contour, normals);
+  EXPECT_LT(normals, uniform);
+  std::printf("faces for %.1e of the diagonal: uniform %zu, normals %zu, contour %zu\n", kTarget, uniform, normals,
+              contour);
+}
+
+TEST(Readapt, AnimatingTheParametersKeepsTheCriterionAndComesBackStable) {
+  ContourOptions o;
+  o.avg_error = 4e-4;
+  o.max_error = 0;
+  AdaptOptions a;
+  a.max_level = 16;
+  AdaptiveModel am(bump_model(), base(), contour_criterion(o), a);
+  am.adapt();
+  const double d = am.surface().diagonal();
+  auto check = [&](double bump) {
+    for (Face f : am.mesh().faces()) {
+      if (am.hierarchy().level(f) == a.max_level) continue;
+      const auto v = am.mesh().vertices(f);
+      const TriangleError t = triangle_error(am.surface(), {am.hierarchy().uv(v[0]), am.hierarchy().uv(v[1]), am.hierarchy().uv(v[2])},
+                                             {am.mesh().point(v[0]), am.mesh().point(v[1]), am.mesh().point(v[2])}, 2);
+      ASSERT_LT(t.average, o.avg_error * d) << "bump " << bump << ", " << f;
+    }
+  };
+  std::vector<std::size_t> up;
+  for (int i = 0; i <= 10; ++i) {
+    const double q = i / 10.0;
+    const AdaptiveStats s = am.set_parameters(std::vector<double>{q});
+    ASSERT_NO_THROW(am.adaptive_mesh().validate());
+    check(q);
+    up.push_back(am.mesh().n_faces());
+    EXPECT_GT(s.field_evaluations, 0u);
+  }
+  EXPECT_GT(up.back(), up.front()) << "a taller bump needs more faces";
+  for (int i = 9; i >= 0; --i) {
+    am.set_parameters(std::vector<double>{i / 10.0});
+    check(i / 10.0);
+  }
+  // Adapting incrementally to q1 and from scratch at q1 give face counts within 10 %, going
+  // up (refinement) and coming back down (where the hysteresis keeps some faces).
+  auto scratch = [&](double q) {
+    AdaptiveModel fresh(bump_model(), base(), contour_criterion(o), a, {q});
+    fresh.adapt();
+    return double(fresh.mesh().n_faces());
+  };
+  for (double q1 : {0.9, 0.2, 0.0}) {
+    am.set_parameters(std::vector<double>{q1});
+    const double ratio = double(am.mesh().n_faces()) / scratch(q1);
+    EXPECT_GT(ratio, 0.9) << "q1 = " << q1;
+    EXPECT_LT(ratio, 1.1) << "q1 = " << q1;
+  }
+  // At a fixed q, adapting again changes nothing, however often.
+  const std::size_t faces = am.mesh().n_faces();
+  for (int i = 0; i < 3; ++i) {
+    const AdaptiveStats s = am.adapt();
+    EXPECT_EQ(s.adapt.splits, 0u);
+    EXPECT_EQ(s.adapt.welds, 0u);
+  }
+  am.set_parameters(std::vector<double>{0.0});  // the same q again: re-evaluation, no change
+  EXPECT_EQ(am.mesh().n_faces(), faces);
+}
+
+TEST(Readapt, RunsAreDeterministic) {
+  auto run = [] {
+    AdaptiveModel am(bump_model(), base(), normals_criterion({0.2, 0.2, 0.5}));
+    std::vector<std::size_t> counts;
+    for (double q : {0.0, 0.7, 0.3, 1.0}) counts.push_back(am.set_parameters(std::vector<double>{q}).adapt.splits);
+    counts.push_back(am.mesh().n_faces());
+    return counts;
+  };
+  EXPECT_EQ(run(), run());
+}
+
+TEST(Criteria, BadOptionsAreRejected) {
+  EXPECT_THROW(uniform_criterion(-1), InvalidInput);
+  EXPECT_THROW(normals_criterion({0, 0.3, 0.5}), InvalidInput);
+  EXPECT_THROW(normals_criterion({0.3, 4.0, 0.5}), InvalidInput);
+  EXPECT_THROW(normals_criterion({0.3, 0.3, 1.0}), InvalidInput);
+  EXPECT_THROW(contour_criterion({0, 0, 0.5, 2}), InvalidInput);
+  EXPECT_THROW(contour_criterion({-1, 0, 0.5, 2}), InvalidInput);
+  EXPECT_THROW(contour_criterion({1e-3, std::nan(""), 0.5, 2}), InvalidInput);
+  EXPECT_THROW(contour_criterion({1e-3, 0, 0.5, 0}), InvalidInput);
+  AdaptiveModel am(bump_model(), base(), uniform_criterion(1));
+  EXPECT_THROW(am.set_parameters(std::vector<double>{2.0}), InvalidInput);  // outside [0, 1]
+  EXPECT_THROW(am.set_parameters(std::vector<double>{0.1, 0.2}), InvalidInput);
+  Mesh no_uv = base();
+  no_uv.remove_attribute<Vertex>("v:uv");
+  EXPECT_THROW(AdaptiveModel(bump_model(), std::move(no_uv), uniform_criterion(1)), InvalidInput);
+}
+
+}  // namespace
+}  // namespace adm
