@@ -6,9 +6,9 @@ find_package(CGAL REQUIRED)
 
 add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp
   baselines/openmesh_bench.cpp baselines/cgal_bench.cpp
-  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp)
+  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp adapt_bench.cpp)
 target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(adm-bench PRIVATE adm::hierarchy adm::mesh benchmark::benchmark OpenMeshCore CGAL::CGAL)
+target_link_libraries(adm-bench PRIVATE adm::adapt adm::hierarchy adm::mesh benchmark::benchmark OpenMeshCore CGAL::CGAL)
 target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES)
 adm_target_defaults(adm-bench)
 

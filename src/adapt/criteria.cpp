@@ -10,7 +10,14 @@ namespace adm {
 
 namespace {
 
-double ang(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
+/// For unit vectors, |a - b|^2 = 4 sin^2(angle / 2): monotone in the angle on [0, pi] and free
+/// of the cancellation of 1 - a.b at small angles. The normals criterion compares it with
+/// chord2(θ) instead of computing angles.
+double chord2(const Vec3& a, const Vec3& b) { return (a - b).squaredNorm(); }
+double chord2(double angle) {
+  const double s = std::sin(angle / 2);
+  return 4 * s * s;
+}
 
 Vec3 unit_normal(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
   const Vec3 n = (p1 - p0).cross(p2 - p0);
@@ -114,17 +121,19 @@ class Normals final : public Criterion {
               " is outside [0, 1)");
   }
   std::string name() const override { return "normals"; }
-  RankScope rank_scope() const override { return RankScope::kNeighbourhood; }
+  RankScope rank_scope() const override { return RankScope::kAdjacentFaces; }
 
   double refine_rank(const DeformableSurface&, const Hierarchy& h, Edge e) override {
+    // The largest chord ratio over the edges of the faces with e as subdivision edge: >= 1
+    // exactly when an angle reaches its threshold.
     const Mesh& m = h.mesh();
     double r = 0;
     for_each_block_face(m, e, [&](Face f) {
       const Vec3 nf = face_normal(m, f);
       for (Halfedge x : m.halfedges(f)) {
         const Halfedge t = twin(x);
-        if (m.is_boundary(t)) r = std::max(r, ang(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / o_.boundary_angle);
-        else r = std::max(r, ang(nf, face_normal(m, m.face(t))) / o_.ridge_angle);
+        if (m.is_boundary(t)) r = std::max(r, chord2(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / boundary_);
+        else r = std::max(r, chord2(nf, face_normal(m, m.face(t))) / ridge_);
       }
     });
     return r;
@@ -136,20 +145,22 @@ class Normals final : public Criterion {
     std::array<Vec3, 2> n;
     for (std::size_t i = 0; i < c.n_faces; ++i)
       n[i] = unit_normal(m.point(c.faces[i][0]), m.point(c.faces[i][1]), m.point(c.faces[i][2]));
-    const double ridge = (1 - o_.hysteresis) * o_.ridge_angle, border = (1 - o_.hysteresis) * o_.boundary_angle;
-    double r = 0;  // the worst angle ratio the weld would leave
-    if (c.n_faces == 2) r = ang(n[0], n[1]) / ridge;
-    else r = ang(vertex_normal(m, c.p0), vertex_normal(m, c.p1)) / border;  // a boundary edge
+    double r = 0;  // the worst chord ratio the weld would leave, against the margins
+    if (c.n_faces == 2) r = chord2(n[0], n[1]) / weld_ridge_;
+    else r = chord2(vertex_normal(m, c.p0), vertex_normal(m, c.p1)) / weld_boundary_;  // a boundary edge
     for (std::size_t i = 0; i < c.n_outer; ++i) {
       const Halfedge x = c.outer[i];
-      if (m.is_boundary(twin(x))) r = std::max(r, ang(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / border);
-      else r = std::max(r, ang(n[coarse_face_of(c, m, x)], face_normal(m, m.face(twin(x)))) / ridge);
+      if (m.is_boundary(twin(x))) r = std::max(r, chord2(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / weld_boundary_);
+      else r = std::max(r, chord2(n[coarse_face_of(c, m, x)], face_normal(m, m.face(twin(x)))) / weld_ridge_);
     }
-    return 1 / std::max(r, 1e-30);
+    return 1 / std::max(r, 1e-300);
   }
 
  private:
   NormalsOptions o_;
+  double ridge_ = chord2(o_.ridge_angle), boundary_ = chord2(o_.boundary_angle);
+  double weld_ridge_ = chord2((1 - o_.hysteresis) * o_.ridge_angle);
+  double weld_boundary_ = chord2((1 - o_.hysteresis) * o_.boundary_angle);
 };
 
 // ---- contour error -------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 #include "adm/hierarchy/adaptive_mesh.h"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 
 #include "adm/core/check.h"
@@ -137,14 +138,32 @@ void AdaptiveMesh::rank_new_faces(std::span<const Face> faces) {
     case RankScope::kFaces:
       for (Face f : faces) rank(f);
       return;
-    case RankScope::kNeighbourhood:
-      // Every face that shares a vertex with a new face: its rank may read the new faces'
-      // normals through an edge or a vertex normal. A face is re-ranked once per corner it
-      // shares; repeats cost a rank evaluation and a superseded queue entry, nothing else.
+    case RankScope::kAdjacentFaces:
+    case RankScope::kVertexNeighbourhood: {
+      // The faces whose rank may read a new face, each subdivision edge ranked once.
+      std::vector<Edge>& edges = scratch_edges_;
+      edges.clear();
+      std::array<Vertex, 12> corners;
+      std::size_t n_corners = 0;
+      auto add_corner = [&](Vertex c) {
+        if (std::find(corners.begin(), corners.begin() + std::ptrdiff_t(n_corners), c) ==
+            corners.begin() + std::ptrdiff_t(n_corners))
+          corners[n_corners++] = c;
+      };
       for (Face f : faces)
-        for (Vertex c : m.vertices(f))
-          for (Face g : m.faces(c)) rank(g);
+        for (Halfedge h : m.halfedges(f)) {
+          edges.push_back(edge(h));  // f's own subdivision edge is among them
+          if (!m.is_boundary(twin(h))) edges.push_back(edge(m.halfedge(m.face(twin(h)))));
+          if (scope == RankScope::kVertexNeighbourhood || m.is_boundary(m.from_vertex(h))) add_corner(m.from_vertex(h));
+        }
+      for (std::size_t i = 0; i < n_corners; ++i)
+        for (Face g : m.faces(corners[i])) edges.push_back(edge(m.halfedge(g)));
+      std::sort(edges.begin(), edges.end());
+      edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+      for (Edge e : edges)
+        if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
       return;
+    }
   }
 }
 

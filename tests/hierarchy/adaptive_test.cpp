@@ -97,7 +97,7 @@ class FaceErrorSurface : public BumpSurface {
 };
 
 TEST(AdaptiveMesh, ARankThatReadsFacesIsKeptFreshBySplits) {
-  for (RankScope scope : {RankScope::kFaces, RankScope::kNeighbourhood}) {
+  for (RankScope scope : {RankScope::kFaces, RankScope::kAdjacentFaces, RankScope::kVertexNeighbourhood}) {
     FaceErrorSurface s;
     s.scope = scope;
     AdaptOptions o;
@@ -118,7 +118,7 @@ TEST(AdaptiveMesh, ARankThatReadsFacesIsKeptFreshBySplits) {
 TEST(AdaptiveMesh, AWiderRankScopeGivesTheSameMeshForALocalRank) {
   // Re-ranking more than needed costs evaluations, never a different result.
   std::vector<std::size_t> faces;
-  for (RankScope scope : {RankScope::kEdge, RankScope::kFaces, RankScope::kNeighbourhood}) {
+  for (RankScope scope : {RankScope::kEdge, RankScope::kFaces, RankScope::kAdjacentFaces, RankScope::kVertexNeighbourhood}) {
     BumpSurface s;
     s.scope = scope;
     AdaptiveMesh am(s);
@@ -129,8 +129,7 @@ TEST(AdaptiveMesh, AWiderRankScopeGivesTheSameMeshForALocalRank) {
     ASSERT_NO_THROW(am.validate());
     faces.push_back(am.mesh().n_faces());
   }
-  EXPECT_EQ(faces[0], faces[1]);
-  EXPECT_EQ(faces[0], faces[2]);
+  for (std::size_t i = 1; i < faces.size(); ++i) EXPECT_EQ(faces[0], faces[i]);
 }
 
 TEST(AdaptiveMesh, TheFaceBudgetStopsRefinementAndSaysSo) {

@@ -18,6 +18,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "adm/hierarchy/hierarchy.h"
 #include "adm/hierarchy/bucket_queue.h"
@@ -29,9 +30,12 @@ namespace adm {
 /// stale (keys are otherwise re-validated only when they reach the top, which would leave an
 /// edge whose rank rose while it sat below the threshold unrefined).
 enum class RankScope {
-  kEdge,           ///< only the edge's endpoints (e.g. a midpoint error): never stale
-  kFaces,          ///< the faces that have the edge as subdivision edge (e.g. their error)
-  kNeighbourhood,  ///< also the faces next to those (e.g. normal angles across their edges)
+  kEdge,   ///< only the edge's endpoints (e.g. a midpoint error): never stale
+  kFaces,  ///< the faces that have the edge as subdivision edge (e.g. their error)
+  /// also the faces across those faces' edges, and every face around one of their boundary
+  /// vertices (normal angles across edges; averaged vertex normals at the boundary)
+  kAdjacentFaces,
+  kVertexNeighbourhood,  ///< every face sharing a vertex with those faces (the safe default)
 };
 
 class Surface : public Sampler {
@@ -45,9 +49,9 @@ class Surface : public Sampler {
   /// 4. Simplification rank of weldable vertex w; it is welded when rank >= threshold.
   [[nodiscard]] virtual double simplify_rank(const Hierarchy& h, Vertex w) = 0;
   /// What refine_rank() reads. After a split or weld the AdaptiveMesh re-ranks the front
-  /// edges whose rank may have changed: none (kEdge), the subdivision edges of the new faces
-  /// (kFaces), and also those of the faces across their edges (kNeighbourhood, the default).
-  [[nodiscard]] virtual RankScope rank_scope() const { return RankScope::kNeighbourhood; }
+  /// edges whose rank may have changed: the subdivision edges of the faces that the scope
+  /// says read the new faces (none for kEdge, whose keys never go stale).
+  [[nodiscard]] virtual RankScope rank_scope() const { return RankScope::kVertexNeighbourhood; }
 };
 
 struct AdaptOptions {
@@ -135,6 +139,7 @@ class AdaptiveMesh : private HierarchyObserver {
   BucketMaxQueue rf_, sf_;
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;
+  std::vector<Edge> scratch_edges_;  // rank_new_faces()
   std::size_t rank_evaluations_ = 0;
   bool sf_active_ = false;  // SF is built by the first adapt_simplify, then kept up to date
 };
