@@ -13,19 +13,6 @@ void check_uv(const Vec2& uv) {
             ", ", uv.y(), ")");
 }
 
-class ConstantField final : public VectorField {
- public:
-  explicit ConstantField(const Vec3& v) : v_(v) {}
-  Vec3 eval(const Vec2& uv) const override {
-    check_uv(uv);
-    return v_;
-  }
-  std::string kind() const override { return "constant"; }
-
- private:
-  Vec3 v_;
-};
-
 class AnalyticField final : public VectorField {
  public:
   AnalyticField(std::function<Vec3(const Vec2&)> f, std::string name) : f_(std::move(f)), name_(std::move(name)) {}
@@ -42,32 +29,18 @@ class AnalyticField final : public VectorField {
   std::string name_;
 };
 
-class ScaledField final : public VectorField {
- public:
-  ScaledField(FieldPtr f, double s) : f_(std::move(f)), s_(s) {}
-  Vec3 eval(const Vec2& uv) const override { return s_ * f_->eval(uv); }
-  std::string kind() const override { return "scaled"; }
-
- private:
-  FieldPtr f_;
-  double s_;
-};
-
-class SumField final : public VectorField {
- public:
-  explicit SumField(std::vector<FieldPtr> fs) : fs_(std::move(fs)) {}
-  Vec3 eval(const Vec2& uv) const override {
-    Vec3 v = Vec3::Zero();
-    for (const auto& f : fs_) v += f->eval(uv);
-    return v;
-  }
-  std::string kind() const override { return "sum"; }
-
- private:
-  std::vector<FieldPtr> fs_;
-};
-
 }  // namespace
+
+Vec3 ConstantField::eval(const Vec2& uv) const {
+  check_uv(uv);
+  return v_;
+}
+
+Vec3 SumField::eval(const Vec2& uv) const {
+  Vec3 v = Vec3::Zero();
+  for (const auto& f : fs_) v += f->eval(uv);
+  return v;
+}
 
 void VectorField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");

@@ -32,6 +32,12 @@ class FalloffField final : public VectorField {
   /// Distance from uv to the region (0 inside a polygon).
   [[nodiscard]] double distance(const Vec2& uv) const;
 
+  [[nodiscard]] const FalloffRegion& region() const noexcept { return region_; }
+  [[nodiscard]] double radius() const noexcept { return radius_; }
+  /// The direction field, or null when the direction is the constant direction().
+  [[nodiscard]] const FieldPtr& direction_field() const noexcept { return direction_field_; }
+  [[nodiscard]] const Vec3& direction() const noexcept { return direction_; }
+
  private:
   FalloffRegion region_;
   double radius_;

@@ -72,7 +72,9 @@ class Model {
   ///   kAddVector:        ks = {k}, fields = {V}
   ///   kLinear:           ks = {k_1..k_n}, fields = {V_1..V_n}
   ///   kRigid:            ks = {rx, ry, rz, tx, ty, tz}, no fields
-  ///   kWeightedRotation: ks = {k}, fields = {w}, centre, axis (unit)
+  ///   kWeightedRotation: ks = {k}, fields = {w}, centre, axis (unit: the given axis
+  ///                      normalized, or kept as given if |axis|^2 is within 4 ulps of 1, so
+  ///                      passing a node's axis again reproduces it bit for bit)
   /// `input` is meaningless for kConstant.
   struct Node {
     Kind kind;

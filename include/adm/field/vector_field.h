@@ -12,6 +12,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "adm/core/types.h"
@@ -35,6 +36,47 @@ class VectorField {
 };
 
 using FieldPtr = std::shared_ptr<const VectorField>;
+
+// The composite fields are visible (with read-only accessors) so that a model can be saved;
+// build them with the factories below, which check their arguments.
+
+/// V(u,v) = value.
+class ConstantField final : public VectorField {
+ public:
+  explicit ConstantField(const Vec3& value) : v_(value) {}
+  [[nodiscard]] Vec3 eval(const Vec2& uv) const override;
+  [[nodiscard]] std::string kind() const override { return "constant"; }
+  [[nodiscard]] const Vec3& value() const noexcept { return v_; }
+
+ private:
+  Vec3 v_;
+};
+
+/// V = s * field.
+class ScaledField final : public VectorField {
+ public:
+  ScaledField(FieldPtr field, double s) : f_(std::move(field)), s_(s) {}
+  [[nodiscard]] Vec3 eval(const Vec2& uv) const override { return s_ * f_->eval(uv); }
+  [[nodiscard]] std::string kind() const override { return "scaled"; }
+  [[nodiscard]] const FieldPtr& field() const noexcept { return f_; }
+  [[nodiscard]] double scale() const noexcept { return s_; }
+
+ private:
+  FieldPtr f_;
+  double s_;
+};
+
+/// V = the sum of the fields, added in order.
+class SumField final : public VectorField {
+ public:
+  explicit SumField(std::vector<FieldPtr> fields) : fs_(std::move(fields)) {}
+  [[nodiscard]] Vec3 eval(const Vec2& uv) const override;
+  [[nodiscard]] std::string kind() const override { return "sum"; }
+  [[nodiscard]] const std::vector<FieldPtr>& fields() const noexcept { return fs_; }
+
+ private:
+  std::vector<FieldPtr> fs_;
+};
 
 /// V(u,v) = value.
 [[nodiscard]] FieldPtr constant_field(const Vec3& value);
