@@ -28,6 +28,8 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL is used only in tests and benchmarks
 find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
+find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, private)
+find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private)
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
 
@@ -48,8 +50,9 @@ adm_add_module(field
   PUBLIC_DEPS adm::core)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
-          src/io/svg.cpp
-  PUBLIC_DEPS adm::mesh)
+          src/io/svg.cpp src/io/field_io.cpp
+  PUBLIC_DEPS adm::mesh adm::field
+  PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
 target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
 

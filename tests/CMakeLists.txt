@@ -10,8 +10,11 @@ adm_target_defaults(adm_test_support)
 add_executable(adm_tests
   mesh/build_test.cpp mesh/queries_test.cpp mesh/operators_test.cpp mesh/attributes_test.cpp
   mesh/property_test.cpp io/obj_test.cpp io/ply_test.cpp io/atomic_file_test.cpp
-  hierarchy/hierarchy_test.cpp hierarchy/adaptive_test.cpp field/field_test.cpp field/model_test.cpp)
-target_link_libraries(adm_tests PRIVATE adm_test_support adm::io adm::hierarchy adm::field GTest::gtest_main)
+  hierarchy/hierarchy_test.cpp hierarchy/adaptive_test.cpp field/field_test.cpp field/model_test.cpp
+  io/field_io_test.cpp)
+# OpenEXR and libpng: the I/O tests write malformed files and read PNGs back.
+target_link_libraries(adm_tests PRIVATE adm_test_support adm::io adm::hierarchy adm::field GTest::gtest_main
+  OpenEXR::OpenEXR PNG::PNG)
 target_compile_definitions(adm_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm_tests)
 gtest_discover_tests(adm_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
