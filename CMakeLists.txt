@@ -50,9 +50,9 @@ adm_add_module(field
   PUBLIC_DEPS adm::core)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
-          src/io/svg.cpp src/io/field_io.cpp
+          src/io/svg.cpp src/io/field_io.cpp src/io/model_io.cpp
   PUBLIC_DEPS adm::mesh adm::field
-  PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG)
+  PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
 target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
 
