@@ -61,6 +61,7 @@ target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
 
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)
+  add_subdirectory(examples)
 endif()
 
 if(ADM_BUILD_TESTS)

@@ -23,7 +23,7 @@ if(TARGET adm)
   add_executable(adm_cli_tests cli/cli_test.cpp)
   target_link_libraries(adm_cli_tests PRIVATE adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
   target_compile_definitions(adm_cli_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
-                             ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+                             ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data" ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
   adm_target_defaults(adm_cli_tests)
   add_dependencies(adm_cli_tests adm)
   gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)

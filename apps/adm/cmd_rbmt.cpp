@@ -1,7 +1,5 @@
 // adm rbmt IN --method greedy|matching --out OUT [--stats S.json]: converts a triangle mesh
 // to RBMT form (a 4-8 base) and writes it with each face listed from its subdivision edge.
-// adm refine IN --uniform DEPTH --out OUT [--method M] [--stats S.json]: uniform 4-8
-// refinement of a plain mesh (converted first unless it already is RBMT as listed).
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -9,7 +7,6 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "adm/hierarchy/adaptive_mesh.h"
 #include "adm/hierarchy/rbmt.h"
 #include "adm/io/atomic_file.h"
 #include "commands.h"
@@ -18,33 +15,11 @@ namespace adm::cli {
 
 namespace {
 
-const std::map<std::string, RbmtMethod> kMethods{{"greedy", RbmtMethod::kGreedy}, {"matching", RbmtMethod::kMatching}};
-
 struct RbmtCmd {
   std::string in, out, stats;
   RbmtMethod method = RbmtMethod::kMatching;
   bool json = false;
 };
-
-struct RefineCmd {
-  std::string in, out, stats;
-  RbmtMethod method = RbmtMethod::kMatching;
-  int depth = 0;
-  bool json = false;
-};
-
-nlohmann::json conversion_json(const RbmtReport& r) {
-  return {{"vertices_in", r.vertices_in},         {"faces_in", r.faces_in},
-          {"vertices_out", r.vertices_out},       {"faces_out", r.faces_out},
-          {"interior_splits", r.interior_splits}, {"boundary_splits", r.boundary_splits},
-          {"face_splits", r.face_splits},         {"already_rbmt", r.already_rbmt},
-          {"algorithm", r.algorithm},             {"optimal", r.optimal}};
-}
-
-void write_stats(const std::string& path, const nlohmann::json& j) {
-  if (path.empty()) return;
-  io::write_atomically(path, [&](std::ostream& out) { out << j.dump(2) << "\n"; });
-}
 
 int run_rbmt(const RbmtCmd& o) {
   Mesh mesh = load_mesh(o.in);
@@ -71,32 +46,6 @@ int run_rbmt(const RbmtCmd& o) {
   return kSuccess;
 }
 
-int run_refine(const RefineCmd& o) {
-  Mesh mesh = load_mesh(o.in);
-  RbmtOptions options;
-  options.method = o.method;
-  RbmtReport r;
-  Hierarchy h(to_rbmt(std::move(mesh), options, &r));
-  const auto t0 = std::chrono::steady_clock::now();
-  h.reserve_faces(r.faces_out << o.depth);
-  const std::size_t splits = refine_uniform(h, o.depth);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  h.validate_hierarchy();
-  io::write_mesh(h.mesh(), o.out);
-  nlohmann::json j{{"vertices", h.mesh().n_vertices()}, {"faces", h.mesh().n_faces()}, {"max_level", h.max_level()},
-                   {"splits", splits}, {"depth", o.depth}, {"seconds", seconds},
-                   {"converted", !r.already_rbmt}, {"conversion", conversion_json(r)}};
-  write_stats(o.stats, j);
-  if (o.json) {
-    std::cout << j.dump(2) << "\n";
-  } else {
-    std::printf("%s: base %zu F (%s) -> depth %d: %zu V / %zu F, %zu splits (%.3f ms) -> %s\n", o.in.c_str(),
-                r.faces_out, r.already_rbmt ? "used as it is" : "converted", o.depth, h.mesh().n_vertices(),
-                h.mesh().n_faces(), splits, seconds * 1e3, o.out.c_str());
-  }
-  return kSuccess;
-}
-
 }  // namespace
 
 Command add_rbmt(CLI::App& app) {
@@ -114,23 +63,21 @@ Command add_rbmt(CLI::App& app) {
   return [o] { return run_rbmt(*o); };
 }
 
-Command add_refine(CLI::App& app) {
-  auto o = std::make_shared<RefineCmd>();
-  CLI::App* sub = app.add_subcommand("refine", "Refine a mesh uniformly by 4-8 bisection");
-  sub->footer("A mesh whose faces are listed from their subdivision edges and form blocks is used as\n"
-              "it is; any other is converted first (--method).\nExample:\n"
-              "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj --stats s.json");
-  sub->add_option("IN", o->in, "Input mesh (.obj or .ply)")->required();
-  sub->add_option("--uniform", o->depth, "Depth: every face is refined to this level (x2 faces per level)")
-      ->required()
-      ->check(CLI::Range(0, 16));
-  sub->add_option("--out,-o", o->out, "Output mesh, written atomically")->required();
-  sub->add_option("--method", o->method, "Conversion if needed: greedy or matching")
-      ->transform(CLI::CheckedTransformer(kMethods, CLI::ignore_case))
-      ->default_str("matching");
-  sub->add_option("--stats", o->stats, "Write vertices, faces, max_level, ... as JSON");
-  sub->add_flag("--json", o->json, "Print the statistics as JSON");
-  return [o] { return run_refine(*o); };
+}  // namespace adm::cli
+
+namespace adm::cli {
+
+nlohmann::json conversion_json(const RbmtReport& r) {
+  return {{"vertices_in", r.vertices_in},         {"faces_in", r.faces_in},
+          {"vertices_out", r.vertices_out},       {"faces_out", r.faces_out},
+          {"interior_splits", r.interior_splits}, {"boundary_splits", r.boundary_splits},
+          {"face_splits", r.face_splits},         {"already_rbmt", r.already_rbmt},
+          {"algorithm", r.algorithm},             {"optimal", r.optimal}};
+}
+
+void write_stats(const std::string& path, const nlohmann::json& j) {
+  if (path.empty()) return;
+  io::write_atomically(path, [&](std::ostream& out) { out << j.dump(2) << "\n"; });
 }
 
 }  // namespace adm::cli

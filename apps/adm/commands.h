@@ -5,7 +5,11 @@
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
 
+#include "adm/hierarchy/rbmt.h"
 #include "adm/io/mesh_io.h"
 
 namespace adm::cli {
@@ -29,5 +33,14 @@ inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report 
     throw InvalidInput(e.what());
   }
 }
+
+/// --method values.
+inline const std::map<std::string, RbmtMethod> kMethods{{"greedy", RbmtMethod::kGreedy},
+                                                        {"matching", RbmtMethod::kMatching}};
+
+/// The RBMT conversion's counts, as `adm rbmt --stats` writes them.
+nlohmann::json conversion_json(const RbmtReport& r);
+/// Writes j to path atomically (nothing if path is empty).
+void write_stats(const std::string& path, const nlohmann::json& j);
 
 }  // namespace adm::cli

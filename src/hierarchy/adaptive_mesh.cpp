@@ -115,6 +115,7 @@ void AdaptiveMesh::before_split(Edge e) {
 
 void AdaptiveMesh::after_split(Vertex v) {
   const Mesh& m = hierarchy_.mesh();
+  if (logging_) split_log_.push_back(v);
   if (sf_active_) sf_.insert(v.idx(), rank_vertex(v));
   std::array<Face, 4> children;
   std::size_t n = 0;
@@ -203,6 +204,7 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   const std::size_t splits0 = hierarchy_.splits(), evals0 = rank_evaluations_;
   const Mesh& m = hierarchy_.mesh();
   std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
+  std::size_t undone = 0;      // splits welded back to keep the face budget
   while (!rf_.empty()) {
     const BucketMaxQueue::Entry top = rf_.top();
     if (!(double(top.key) >= threshold)) break;
@@ -222,12 +224,23 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
       s.stop = AdaptStop::kFaceBudget;
       break;
     }
+    split_log_.clear();
+    logging_ = options_.max_faces != 0;
     hierarchy_.refine(halfedge(e, 0));
+    logging_ = false;
+    if (options_.max_faces != 0 && m.n_faces() > options_.max_faces) {
+      // The forced splits took it over the budget: weld them back, newest first (each weld
+      // is the exact inverse of its split), and stop with the mesh as it was.
+      for (auto v = split_log_.rbegin(); v != split_log_.rend(); ++v) hierarchy_.weld(*v);
+      undone += split_log_.size();
+      s.stop = AdaptStop::kFaceBudget;
+      break;
+    }
     ++s.refinements;
   }
   for (Edge e : deferred)
     if (m.is_live(e) && hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
-  s.splits = hierarchy_.splits() - splits0;
+  s.splits = hierarchy_.splits() - splits0 - undone;
   s.rank_evaluations = rank_evaluations_ - evals0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;

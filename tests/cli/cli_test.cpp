@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -197,6 +198,85 @@ TEST(Cli, ClosedMeshesWithoutUVConvertWithThreeDimensionalLengths) {
   EXPECT_EQ(nlohmann::json::parse(info.out)["euler_characteristic"], 2);
   std::filesystem::remove(cube);
   std::filesystem::remove(out);
+}
+
+}  // namespace
+
+namespace {
+
+const std::string kBumps = std::string(ADM_EXAMPLES_DIR) + "/models/bumps.json";
+
+TEST(Cli, RefineAModelWithEveryStrategyWritesTheMeshAndTheStats) {
+  std::map<std::string, std::size_t> faces;
+  for (const std::string strategy : {"uniform", "normals", "contour"}) {
+    const auto out = temp("bumps-" + strategy + ".obj"), stats = temp("bumps-" + strategy + ".json");
+    const Result r = run("refine " + kBumps + " --strategy " + strategy + " --param ridge=0.5 --param dent=1 --out " +
+                         out.string() + " --stats " + stats.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    const auto j = nlohmann::json::parse(std::ifstream(stats));
+    for (const char* key : {"vertices", "faces", "max_level", "field_evaluations", "seconds", "stop"})
+      EXPECT_TRUE(j.contains(key)) << strategy << ": " << key;
+    EXPECT_EQ(j["strategy"], strategy);
+    EXPECT_EQ(j["stop"], "converged") << strategy;
+    EXPECT_EQ(j["parameters"]["ridge"], 0.5);
+    EXPECT_EQ(j["parameters"]["bump"], 0.5);  // the model's default
+    const Result info = run("info --json " + out.string());
+    ASSERT_EQ(info.code, 0) << info.out;
+    EXPECT_EQ(nlohmann::json::parse(info.out)["faces"], j["faces"]);
+    faces[strategy] = j["faces"];
+    std::filesystem::remove(out);
+    std::filesystem::remove(stats);
+  }
+  // --depth 4 from the RBMT base: exactly 16 x its faces.
+  EXPECT_EQ(faces["uniform"], 64u * 16u);
+}
+
+TEST(Cli, RefineAModelReportsTheLimitThatStoppedIt) {
+  const auto out = temp("limit.obj");
+  Result r = run("refine " + kBumps + " --strategy contour --avg-error 1e-6 --max-faces 2000 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["stop"], "max_faces");
+  EXPECT_LE(j["faces"].get<std::size_t>(), 2000u);
+  r = run("refine " + kBumps + " --strategy contour --avg-error 1e-6 --max-level 6 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["stop"], "max_level");
+  EXPECT_EQ(j["max_level"], 6);
+  std::filesystem::remove(out);
+}
+
+TEST(Cli, RefineAModelRejectsBadParametersAndFilesWithExitCodeTwo) {
+  const auto out = temp("bad.obj");
+  std::ofstream(out) << "# a good file that must survive\n";
+  struct Case {
+    std::string args, message;
+  };
+  const Case cases[] = {
+      {"--param nope=1", "unknown parameter 'nope'"},
+      {"--param bump=3", "'bump' = 3 is outside its range [0, 1]"},
+      {"--param bump", "expected NAME=VALUE"},
+      {"--param bump=abc", "is not a finite number"},
+      {"--strategy sideways", "sideways"},
+      {"--uniform 2", "--strategy uniform --depth"},
+  };
+  for (const Case& c : cases) {
+    const Result r = run("refine " + kBumps + " " + c.args + " --out " + out.string());
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
+  }
+  Result r = run("refine /nonexistent/model.json --out " + out.string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("/nonexistent/model.json"), std::string::npos) << r.out;
+  const auto broken = temp("broken.json");
+  std::ofstream(broken) << "{\"format\": \"adm-model\", \"version\": 1,\n \"parameters\": [}\n";
+  r = run("refine " + broken.string() + " --out " + out.string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("broken.json:2:"), std::string::npos) << r.out;
+  std::ifstream in(out);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "# a good file that must survive\n");
+  std::filesystem::remove(out);
+  std::filesystem::remove(broken);
 }
 
 }  // namespace

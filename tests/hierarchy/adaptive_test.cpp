@@ -140,9 +140,21 @@ TEST(AdaptiveMesh, TheFaceBudgetStopsRefinementAndSaysSo) {
   const AdaptStats st = am.adapt_refine(1e-6);
   EXPECT_EQ(st.stop, AdaptStop::kFaceBudget);
   EXPECT_EQ(st.stop_reason(), "max_faces");
-  // Forced splits of the last refinement may overshoot by a few faces.
-  EXPECT_LE(am.mesh().n_faces(), o.max_faces + 2 * std::size_t(o.max_level));
+  EXPECT_LE(am.mesh().n_faces(), o.max_faces);
+  EXPECT_GT(am.mesh().n_faces() + 8, o.max_faces);  // and it did use the budget
   EXPECT_NO_THROW(am.validate());
+  // Every budget: a refinement whose forced splits would overshoot is undone.
+  for (std::size_t budget = 300; budget <= 1400; budget += 37) {  // the base has 256 faces
+    o.max_faces = budget;
+    AdaptiveMesh b(s, o);
+    const AdaptStats bs = b.adapt_refine(1e-6);
+    EXPECT_LE(b.mesh().n_faces(), budget);
+    EXPECT_EQ(bs.stop, AdaptStop::kFaceBudget);
+    EXPECT_NO_THROW(b.validate());
+    // Each split that stayed added 1 (boundary) or 2 faces; the undone ones are not counted.
+    EXPECT_LE(b.mesh().n_faces(), b.conversion().faces_out + 2 * bs.splits);
+    EXPECT_GE(b.mesh().n_faces(), b.conversion().faces_out + bs.splits);
+  }
 }
 
 TEST(AdaptiveMesh, TheMaximumLevelIsReported) {

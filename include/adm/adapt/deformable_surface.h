@@ -56,6 +56,7 @@ class DeformableSurface final : public Surface {
   [[nodiscard]] const Model& model() const noexcept { return *model_; }
   [[nodiscard]] std::span<const double> parameters() const noexcept { return q_; }
   [[nodiscard]] Criterion& criterion() noexcept { return *criterion_; }
+  [[nodiscard]] const Criterion& criterion() const noexcept { return *criterion_; }
   /// Sets q. \throws InvalidInput (naming the parameter) for a wrong size, a non-finite
   /// value or one outside its range; nothing changes then. Positions of existing vertices are
   /// the caller's to update (AdaptiveModel::set_parameters does it).

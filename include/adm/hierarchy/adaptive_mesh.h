@@ -57,7 +57,8 @@ class Surface : public Sampler {
 struct AdaptOptions {
   /// No vertex gets a level above this (a front edge whose split would is never refined).
   Level max_level = 24;
-  /// Refinement stops before the mesh would exceed this many faces (0: no limit).
+  /// Refinement never leaves more faces than this (0: no limit): a refinement whose forced
+  /// splits would exceed it is undone and stops adaptation (the base itself may have more).
   std::size_t max_faces = 0;
   /// How the base is converted if it is not in RBMT form.
   RbmtOptions conversion;
@@ -140,6 +141,8 @@ class AdaptiveMesh : private HierarchyObserver {
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;
   std::vector<Edge> scratch_edges_;  // rank_new_faces()
+  std::vector<Vertex> split_log_;     // the splits of one refine(), while logging_
+  bool logging_ = false;
   std::size_t rank_evaluations_ = 0;
   bool sf_active_ = false;  // SF is built by the first adapt_simplify, then kept up to date
 };

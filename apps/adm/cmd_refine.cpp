@@ -1,0 +1,225 @@
+// adm refine IN.(obj|ply) --uniform DEPTH --out OUT [--method M] [--stats S.json]
+//   uniform 4-8 refinement of a plain mesh (converted first unless it already is RBMT as
+//   listed); new vertices interpolate the parent edge's positions and (u,v).
+// adm refine MODEL.json --strategy uniform|normals|contour [thresholds] [--param NAME=VALUE]
+//   --out OUT [--stats S.json]
+//   adaptive refinement of a deformable model [GVV §5.2] over its base polyhedron in (u,v).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <numbers>
+
+#include "adm/adapt/criteria.h"
+#include "adm/hierarchy/adaptive_mesh.h"
+#include "adm/io/model_io.h"
+#include "adm/mesh/build.h"
+#include "commands.h"
+
+namespace adm::cli {
+
+namespace {
+
+enum class Strategy { kUniform, kNormals, kContour };
+const std::map<std::string, Strategy> kStrategies{
+    {"uniform", Strategy::kUniform}, {"normals", Strategy::kNormals}, {"contour", Strategy::kContour}};
+
+struct RefineCmd {
+  std::string in, out, stats, base;
+  RbmtMethod method = RbmtMethod::kMatching;
+  int uniform = -1;  // plain meshes
+  // models
+  Strategy strategy = Strategy::kContour;
+  bool strategy_given = false;
+  int depth = 4, max_level = 24;
+  double angle = 20, boundary_angle = -1, avg_error = 1e-3, max_error = 0, hysteresis = 0.1;
+  std::size_t max_faces = 1'000'000;
+  std::vector<std::string> params;
+  bool json = false;
+};
+
+bool is_model(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  return ext == ".json" || ext == ".JSON";
+}
+
+int refine_mesh(const RefineCmd& o) {
+  if (o.uniform < 0)
+    throw InvalidInput(detail::concat(o.in, ": a mesh is refined uniformly: give --uniform DEPTH (adaptive "
+                                      "strategies need a model, MODEL.json)"));
+  if (o.strategy_given) throw InvalidInput(detail::concat(o.in, ": --strategy applies to models (MODEL.json)"));
+  Mesh mesh = load_mesh(o.in);
+  RbmtOptions options;
+  options.method = o.method;
+  RbmtReport r;
+  Hierarchy h(to_rbmt(std::move(mesh), options, &r));
+  const auto t0 = std::chrono::steady_clock::now();
+  h.reserve_faces(r.faces_out << o.uniform);
+  const std::size_t splits = refine_uniform(h, o.uniform);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  h.validate_hierarchy();
+  io::write_mesh(h.mesh(), o.out);
+  nlohmann::json j{{"vertices", h.mesh().n_vertices()}, {"faces", h.mesh().n_faces()}, {"max_level", h.max_level()},
+                   {"splits", splits}, {"depth", o.uniform}, {"seconds", seconds},
+                   {"converted", !r.already_rbmt}, {"conversion", conversion_json(r)}};
+  write_stats(o.stats, j);
+  if (o.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::printf("%s: base %zu F (%s) -> depth %d: %zu V / %zu F, %zu splits (%.3f ms) -> %s\n", o.in.c_str(),
+                r.faces_out, r.already_rbmt ? "used as it is" : "converted", o.uniform, h.mesh().n_vertices(),
+                h.mesh().n_faces(), splits, seconds * 1e3, o.out.c_str());
+  }
+  return kSuccess;
+}
+
+/// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron.
+Mesh unit_square_base() {
+  constexpr int n = 4;
+  std::vector<Vec3> p;
+  std::vector<std::array<std::uint32_t, 3>> t;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
+  auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  Mesh m = build_mesh(p, t);
+  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
+  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+  return m;
+}
+
+std::vector<double> parameters(const Model& model, const std::vector<std::string>& assignments) {
+  std::vector<double> q = model.defaults();
+  for (const std::string& a : assignments) {
+    const std::size_t eq = a.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw InvalidInput(detail::concat("--param '", a, "': expected NAME=VALUE"));
+    const std::string name = a.substr(0, eq), text = a.substr(eq + 1);
+    char* end = nullptr;
+    const double value = std::strtod(text.c_str(), &end);
+    if (text.empty() || end != text.c_str() + text.size() || !std::isfinite(value))
+      throw InvalidInput(detail::concat("--param '", a, "': '", text, "' is not a finite number"));
+    q[model.parameter(name)] = value;  // throws for an unknown name, listing none
+  }
+  model.check_q(q);  // ranges, naming the parameter
+  return q;
+}
+
+std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
+  switch (o.strategy) {
+    case Strategy::kUniform: return uniform_criterion(o.depth);
+    case Strategy::kNormals: {
+      NormalsOptions n;
+      n.ridge_angle = o.angle * std::numbers::pi / 180;
+      n.boundary_angle = (o.boundary_angle < 0 ? o.angle : o.boundary_angle) * std::numbers::pi / 180;
+      n.hysteresis = o.hysteresis;
+      return normals_criterion(n);
+    }
+    case Strategy::kContour: {
+      ContourOptions c;
+      c.avg_error = o.avg_error;
+      c.max_error = o.max_error;
+      c.hysteresis = o.hysteresis;
+      return contour_criterion(c);
+    }
+  }
+  throw InvalidInput("unknown strategy");
+}
+
+int refine_model(const RefineCmd& o) {
+  if (o.uniform >= 0) throw InvalidInput(detail::concat(o.in, ": for a model use --strategy uniform --depth N"));
+  std::shared_ptr<const Model> model;
+  try {
+    model = std::make_shared<const Model>(io::load_model(o.in));
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());  // a missing or unreadable file is the user's input
+  }
+  const std::vector<double> q = parameters(*model, o.params);
+  Mesh base = o.base.empty() ? unit_square_base() : load_mesh(o.base);
+  AdaptOptions limits;
+  limits.max_level = o.max_level;
+  limits.max_faces = o.max_faces;
+  AdaptiveModel am(model, std::move(base), make_criterion(o), limits, q);
+  const AdaptiveStats s = am.adapt();
+  am.adaptive_mesh().validate();
+  io::write_mesh(am.mesh(), o.out);
+  nlohmann::json params = nlohmann::json::object();
+  for (std::size_t k = 0; k < q.size(); ++k) params[model->parameters()[k].name] = q[k];
+  const RbmtReport& r = am.adaptive_mesh().conversion();
+  nlohmann::json j{{"vertices", am.mesh().n_vertices()},
+                   {"faces", am.mesh().n_faces()},
+                   {"max_level", am.hierarchy().max_level()},
+                   {"field_evaluations", s.field_evaluations},
+                   {"seconds", s.seconds},
+                   {"stop", s.adapt.stop_reason()},
+                   {"strategy", am.surface().criterion().name()},
+                   {"splits", s.adapt.splits},
+                   {"welds", s.adapt.welds},
+                   {"base_faces", r.faces_out},
+                   {"diagonal", am.surface().diagonal()},
+                   {"parameters", params},
+                   {"conversion", conversion_json(r)}};
+  write_stats(o.stats, j);
+  if (o.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::printf("%s: %s, base %zu F -> %zu V / %zu F, max level %d, %zu field evaluations, %.3f ms (%s) -> %s\n",
+                o.in.c_str(), am.surface().criterion().name().c_str(), r.faces_out, am.mesh().n_vertices(),
+                am.mesh().n_faces(), am.hierarchy().max_level(), s.field_evaluations, s.seconds * 1e3,
+                s.adapt.stop_reason().c_str(), o.out.c_str());
+  }
+  return kSuccess;
+}
+
+}  // namespace
+
+Command add_refine(CLI::App& app) {
+  auto o = std::make_shared<RefineCmd>();
+  CLI::App* sub = app.add_subcommand("refine", "Refine a mesh uniformly, or a deformable model adaptively");
+  sub->footer(
+      "A mesh whose faces are listed from their subdivision edges and form blocks is used as it is;\n"
+      "any other is converted first (--method). A model is refined over its base polyhedron in (u,v)\n"
+      "(--base, default the unit square as 4 x 4 cells); thresholds --avg-error/--max-error are\n"
+      "fractions of the surface's bounding-box diagonal, angles are in degrees.\nExamples:\n"
+      "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj --stats s.json\n"
+      "  adm refine examples/models/bumps.json --strategy contour --avg-error 5e-4 --param bump=0.8 --out b.obj");
+  sub->add_option("IN", o->in, "A mesh (.obj, .ply) or a model (.json)")->required();
+  sub->add_option("--out,-o", o->out, "Output mesh, written atomically")->required();
+  sub->add_option("--uniform", o->uniform, "Mesh: refine every face to this level (x2 faces per level)")
+      ->check(CLI::Range(0, 16));
+  sub->add_option("--method", o->method, "Conversion if needed: greedy or matching")
+      ->transform(CLI::CheckedTransformer(kMethods, CLI::ignore_case))
+      ->default_str("matching");
+  sub->add_option("--strategy", o->strategy, "Model: uniform, normals or contour")
+      ->transform(CLI::CheckedTransformer(kStrategies, CLI::ignore_case))
+      ->each([o](const std::string&) { o->strategy_given = true; })
+      ->default_str("contour");
+  sub->add_option("--depth", o->depth, "uniform: the depth")->check(CLI::Range(0, 24))->default_val(4);
+  sub->add_option("--angle", o->angle, "normals: ridge angle, degrees")->check(CLI::Range(0.001, 180.0))->default_val(20);
+  sub->add_option("--boundary-angle", o->boundary_angle, "normals: boundary angle, degrees (default: --angle)")
+      ->check(CLI::Range(0.001, 180.0));
+  sub->add_option("--avg-error", o->avg_error, "contour: average error, fraction of the diagonal (0: off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->default_val(1e-3);
+  sub->add_option("--max-error", o->max_error, "contour: maximum error, fraction of the diagonal (0: off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->default_val(0);
+  sub->add_option("--hysteresis", o->hysteresis, "normals/contour: weld margin h in [0, 1)")
+      ->check(CLI::Range(0.0, 0.99))
+      ->default_val(0.1);
+  sub->add_option("--max-level", o->max_level, "No vertex above this level")->check(CLI::Range(0, int(kMaxLevel)))->default_val(24);
+  sub->add_option("--max-faces", o->max_faces, "Stop before the mesh exceeds this many faces")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{50'000'000}))
+      ->default_val(1'000'000);
+  sub->add_option("--param", o->params, "Model: NAME=VALUE (repeatable; defaults from the model)");
+  sub->add_option("--base", o->base, "Model: the base polyhedron, a mesh with (u,v)");
+  sub->add_option("--stats", o->stats, "Write vertices, faces, max_level, ... as JSON");
+  sub->add_flag("--json", o->json, "Print the statistics as JSON");
+  return [o] { return is_model(o->in) ? refine_model(*o) : refine_mesh(*o); };
+}
+
+}  // namespace adm::cli
