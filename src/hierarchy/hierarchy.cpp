@@ -191,7 +191,19 @@ Edge Hierarchy::simplify(Vertex w) {
 
 void Hierarchy::resample() {
   if (sampler_ == nullptr) return;
-  for (Vertex v : mesh_.vertices()) mesh_.point(v) = sampler_->sample(v, has_uv() ? uv_[v] : Vec2::Zero());
+  std::vector<Vec3> points(mesh_.vertices_size());
+  sampler_->resample(mesh_, points);
+  for (Vertex v : mesh_.vertices()) mesh_.point(v) = points[v.idx()];
+}
+
+void Sampler::resample(const Mesh& mesh, std::span<Vec3> points) {
+  const auto uv = mesh.find_attribute<Vertex, Vec2>("v:uv");
+  for (Vertex v : mesh.vertices()) points[v.idx()] = sample(v, uv ? (*uv)[v] : Vec2::Zero());
+}
+
+void Hierarchy::collect_garbage() {
+  mesh_.garbage_collection();
+  if (sampler_ != nullptr) sampler_->renumbered(mesh_);
 }
 
 void Hierarchy::reserve_faces(std::size_t faces) {

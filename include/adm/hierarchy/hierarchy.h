@@ -26,6 +26,7 @@
 #include <cstdint>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,13 @@ class Sampler {
   virtual Vec3 sample(Vertex v, const Vec2& uv) = 0;
   /// v is about to be deleted (a weld): drop anything cached for it.
   virtual void release(Vertex /*v*/) {}
+  /// The surface changed (new parameters): points[v.idx()] = the position of every live
+  /// vertex v of mesh (points.size() == mesh.vertices_size()). The default calls sample()
+  /// for each; a sampler that caches per vertex re-evaluates its cache instead.
+  virtual void resample(const Mesh& mesh, std::span<Vec3> points);
+  /// The mesh's vertices were renumbered (garbage collection): re-key anything cached per
+  /// vertex; `mesh` has the new numbering, with positions and (u,v).
+  virtual void renumbered(const Mesh& /*mesh*/) {}
 };
 
 /// Hooks for structures that must follow the hierarchy's changes (the adaptation fronts).
@@ -129,7 +137,8 @@ class Hierarchy {
   void resample();
   /// Mesh::garbage_collection() on the hierarchy's mesh (levels and (u,v) follow, being
   /// attributes). Invalidates every handle.
-  void collect_garbage() { mesh_.garbage_collection(); }
+  /// The sampler is told (Sampler::renumbered).
+  void collect_garbage();
 
   /// Reserves storage for a mesh of about this many faces (vertices, edges, attributes),
   /// so refinement up to it never reallocates.
