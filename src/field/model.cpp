@@ -3,48 +3,9 @@
 #include <cmath>
 
 #include "adm/core/check.h"
+#include "rotation.h"
 
 namespace adm {
-
-namespace {
-
-Eigen::Matrix3d rot_x(double a) {
-  Eigen::Matrix3d r;
-  r << 1, 0, 0, 0, std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a);
-  return r;
-}
-Eigen::Matrix3d rot_y(double a) {
-  Eigen::Matrix3d r;
-  r << std::cos(a), 0, std::sin(a), 0, 1, 0, -std::sin(a), 0, std::cos(a);
-  return r;
-}
-Eigen::Matrix3d rot_z(double a) {
-  Eigen::Matrix3d r;
-  r << std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a), 0, 0, 0, 1;
-  return r;
-}
-Eigen::Matrix3d drot_x(double a) {
-  Eigen::Matrix3d r;
-  r << 0, 0, 0, 0, -std::sin(a), -std::cos(a), 0, std::cos(a), -std::sin(a);
-  return r;
-}
-Eigen::Matrix3d drot_y(double a) {
-  Eigen::Matrix3d r;
-  r << -std::sin(a), 0, std::cos(a), 0, 0, 0, -std::cos(a), 0, -std::sin(a);
-  return r;
-}
-Eigen::Matrix3d drot_z(double a) {
-  Eigen::Matrix3d r;
-  r << -std::sin(a), -std::cos(a), 0, std::cos(a), -std::sin(a), 0, 0, 0, 0;
-  return r;
-}
-
-// Rodrigues: v rotated about unit axis a by angle t.
-Vec3 rotate(const Vec3& v, const Vec3& a, double t) {
-  return v * std::cos(t) + a.cross(v) * std::sin(t) + a * a.dot(v) * (1 - std::cos(t));
-}
-
-}  // namespace
 
 std::size_t Model::add_parameter(const Parameter& p) {
   ADM_CHECK(!p.name.empty(), "model: a parameter needs a name");
@@ -144,13 +105,13 @@ Vec3 Model::run(std::span<const double> q, const Vec2& uv, Jacobian* jacobian) c
       }
       case Kind::kRigid: {
         const double rx = q[n.ks[0]], ry = q[n.ks[1]], rz = q[n.ks[2]];
-        const Eigen::Matrix3d R = rot_z(rz) * rot_y(ry) * rot_x(rx);
+        const Eigen::Matrix3d R = detail::rot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx);
         value[i] = R * in + Vec3(q[n.ks[3]], q[n.ks[4]], q[n.ks[5]]);
         if (J) {
           *J = R * jac[n.input];
-          J->col(static_cast<Eigen::Index>(n.ks[0])) += rot_z(rz) * rot_y(ry) * drot_x(rx) * in;
-          J->col(static_cast<Eigen::Index>(n.ks[1])) += rot_z(rz) * drot_y(ry) * rot_x(rx) * in;
-          J->col(static_cast<Eigen::Index>(n.ks[2])) += drot_z(rz) * rot_y(ry) * rot_x(rx) * in;
+          J->col(static_cast<Eigen::Index>(n.ks[0])) += detail::rot_z(rz) * detail::rot_y(ry) * detail::drot_x(rx) * in;
+          J->col(static_cast<Eigen::Index>(n.ks[1])) += detail::rot_z(rz) * detail::drot_y(ry) * detail::rot_x(rx) * in;
+          J->col(static_cast<Eigen::Index>(n.ks[2])) += detail::drot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx) * in;
           for (int a = 0; a < 3; ++a) (*J)(a, static_cast<Eigen::Index>(n.ks[3 + static_cast<std::size_t>(a)])) += 1;
         }
         break;
@@ -159,12 +120,12 @@ Vec3 Model::run(std::span<const double> q, const Vec2& uv, Jacobian* jacobian) c
         const double w = n.fields[0]->eval(uv).x();
         const double angle = q[n.ks[0]] * w;
         const Vec3 d = in - n.centre;
-        value[i] = n.centre + rotate(d, n.axis, angle);
+        value[i] = n.centre + detail::rotate(d, n.axis, angle);
         if (J) {
           // Rotating every column of the input's Jacobian, plus the angle's own derivative.
           *J = Jacobian(3, static_cast<Eigen::Index>(P));
           for (Eigen::Index c = 0; c < static_cast<Eigen::Index>(P); ++c)
-            J->col(c) = rotate(jac[n.input].col(c), n.axis, angle);
+            J->col(c) = detail::rotate(jac[n.input].col(c), n.axis, angle);
           J->col(static_cast<Eigen::Index>(n.ks[0])) += w * n.axis.cross(value[i] - n.centre);
         }
         break;
