@@ -30,6 +30,7 @@ set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL is used only in tests 
 find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
+find_package(OpenMP REQUIRED)  # parallel loops in adm::field (sampling, sampled evaluation)
 
 # ---- modules, strictly downward -------------------------------------------------------
 adm_add_module(core
@@ -45,7 +46,12 @@ adm_add_module(hierarchy
 adm_add_module(field
   SOURCES src/field/vector_field.cpp src/field/grid_field.cpp src/field/mesh_field.cpp src/field/falloff_field.cpp
           src/field/model.cpp
-  PUBLIC_DEPS adm::core)
+          src/field/sampled_model.cpp
+  PUBLIC_DEPS adm::core
+  PRIVATE_DEPS OpenMP::OpenMP_CXX)
+# No fused multiply-adds: each point's arithmetic is the same in the vectorised and the
+# scalar code paths of SampledModel whatever -march a user adds.
+target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
           src/io/svg.cpp

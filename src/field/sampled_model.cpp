@@ -1,0 +1,342 @@
+#include "adm/field/sampled_model.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <numeric>
+
+#include "adm/core/check.h"
+#include "rotation.h"
+
+namespace adm {
+
+namespace {
+
+constexpr std::size_t kL = SampledModel::kLanes;
+constexpr std::size_t kColumn = 3 * kL;  // floats of one column in a block: x[16], y[16], z[16]
+// Below these sizes a parallel region costs more than it saves (the results are the same).
+constexpr std::size_t kMinParallelBlocks = 64;
+constexpr std::size_t kMinParallelPoints = 64;
+
+// acc = p0 + sum_j c_j V_j for the 16 slots of a block. Fixed trip counts and restrict let
+// the compiler keep the 48 accumulators in vector registers and stream the block once; the
+// order of the operations on each element is the scalar order of SampledModel::point().
+inline void combine(const float* __restrict block, const float* __restrict c, std::size_t n, float* __restrict acc) {
+  for (std::size_t i = 0; i < kColumn; ++i) acc[i] = block[i];
+  for (std::size_t j = 0; j < n; ++j) {
+    const float cj = c[j];
+    const float* __restrict v = block + kColumn * (j + 1);
+    for (std::size_t i = 0; i < kColumn; ++i) acc[i] += cj * v[i];
+  }
+}
+
+// f(i) for i in [0, n): over OpenMP's static schedule when threads > 1, else a plain loop
+// (no parallel region at all, which matters for single inserts).
+template <class F>
+void for_each_index(std::size_t n, int threads, const F& f) {
+  if (threads > 1) {
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (std::size_t i = 0; i < n; ++i) f(i);
+  } else {
+    for (std::size_t i = 0; i < n; ++i) f(i);
+  }
+}
+
+void store(Vec3& out, const Vec3& p) { out = p; }
+void store(Vec3f& out, const Vec3& p) { out = p.cast<float>(); }
+void store(Vec3& out, float x, float y, float z) { out = Vec3(x, y, z); }
+void store(Vec3f& out, float x, float y, float z) { out = Vec3f(x, y, z); }
+
+}  // namespace
+
+struct SampledModel::Prepared {
+  std::vector<float> c;                    // float(q_k) of the lead terms
+  std::vector<Eigen::Matrix3d> rotation;   // per step: R of a kRigid step
+};
+
+SampledModel::SampledModel(const Model& model, const SampledModelOptions& options) : model_(model) {
+  ADM_CHECK(model_.n_nodes() > 0, "sampled model: the model has no nodes");
+  set_threads(options.threads);
+  // The output's chain: every node has one input, down to a Constant.
+  const std::vector<Model::Node>& nodes = model_.nodes();
+  std::vector<Model::NodeId> chain;
+  for (Model::NodeId i = model_.output();; i = nodes[i].input) {
+    chain.push_back(i);
+    if (nodes[i].kind == Model::Kind::kConstant) break;
+  }
+  std::reverse(chain.begin(), chain.end());
+  fields_.push_back(nodes[chain[0]].fields[0]);
+  for (std::size_t c = 1; c < chain.size(); ++c) {
+    const Model::Node& n = nodes[chain[c]];
+    switch (n.kind) {
+      case Model::Kind::kConstant: break;  // only first in a chain
+      case Model::Kind::kAddVector:
+      case Model::Kind::kLinear:
+        for (std::size_t m = 0; m < n.ks.size(); ++m) {
+          if (steps_.empty()) {
+            ++lead_;
+          } else {
+            if (steps_.back().kind != Model::Kind::kLinear) steps_.push_back({.kind = Model::Kind::kLinear, .first = term_k_.size()});
+            ++steps_.back().count;
+          }
+          fields_.push_back(n.fields[m]);
+          term_k_.push_back(n.ks[m]);
+        }
+        break;
+      case Model::Kind::kRigid:
+        steps_.push_back({.kind = Model::Kind::kRigid, .ks = n.ks});
+        break;
+      case Model::Kind::kWeightedRotation:
+        steps_.push_back({.kind = Model::Kind::kWeightedRotation,
+                          .weight = weight_fields_.size(),
+                          .ks = n.ks,
+                          .centre = n.centre,
+                          .axis = n.axis});
+        weight_fields_.push_back(n.fields[0]);
+        break;
+    }
+  }
+}
+
+SampledModel::SampledModel(const Model& model, std::span<const Vec2> uv, const SampledModelOptions& options)
+    : SampledModel(model, options) {
+  std::vector<Slot> slots(uv.size());
+  std::iota(slots.begin(), slots.end(), Slot{0});
+  reserve(uv.size());
+  insert(slots, uv);
+}
+
+void SampledModel::set_threads(int threads) {
+  ADM_CHECK(threads >= 0, "sampled model: ", threads, " threads (0 = all cores, 1 = serial)");
+  options_.threads = threads;
+}
+
+int SampledModel::threads() const { return options_.threads > 0 ? options_.threads : omp_get_max_threads(); }
+
+std::size_t SampledModel::bytes_per_slot() const noexcept {
+  return 3 * sizeof(float) * fields_.size() + sizeof(double) * weight_fields_.size() + 1;
+}
+
+void SampledModel::reserve(std::size_t slots) {
+  const std::size_t blocks = (slots + kL - 1) / kL;
+  samples_.reserve(blocks * block_floats());
+  weights_.reserve(blocks * kL * weight_fields_.size());
+  live_.reserve(blocks * kL);
+  block_live_.reserve(blocks);
+}
+
+void SampledModel::resize_slots(std::size_t slots) {
+  const std::size_t blocks = (slots + kL - 1) / kL;
+  samples_.resize(blocks * block_floats());
+  weights_.resize(blocks * kL * weight_fields_.size());
+  live_.resize(blocks * kL);
+  block_live_.resize(blocks);
+  slot_count_ = slots;
+}
+
+void SampledModel::sample(Slot s, const Vec2& uv) {
+  float* lane = samples_.data() + s / kL * block_floats() + s % kL;
+  for (std::size_t c = 0; c < fields_.size(); ++c) {
+    const Vec3 v = fields_[c]->eval(uv);
+    for (std::size_t a = 0; a < 3; ++a) {
+      const auto f = static_cast<float>(v[static_cast<Eigen::Index>(a)]);
+      ADM_CHECK(std::isfinite(f), "sampled model: field ", c, " at (u,v) = (", uv.x(), ", ", uv.y(), ") is ",
+                v.transpose(), ", not finite in float");
+      lane[c * kColumn + a * kL] = f;
+    }
+  }
+  const std::size_t nw = weight_fields_.size();
+  for (std::size_t w = 0; w < nw; ++w) {
+    const double x = weight_fields_[w]->eval(uv).x();
+    ADM_CHECK(std::isfinite(x), "sampled model: a rotation weight at (u,v) = (", uv.x(), ", ", uv.y(), ") is not finite");
+    weights_[s * nw + w] = x;
+  }
+}
+
+void SampledModel::clear(Slot s) {
+  float* lane = samples_.data() + s / kL * block_floats() + s % kL;
+  for (std::size_t i = 0; i < 3 * fields_.size(); ++i) lane[i * kL] = 0;
+  const std::size_t nw = weight_fields_.size();
+  std::fill_n(weights_.begin() + static_cast<std::ptrdiff_t>(s * nw), nw, 0.0);
+}
+
+void SampledModel::insert(Slot s, const Vec2& uv) { insert(std::span<const Slot>(&s, 1), std::span<const Vec2>(&uv, 1)); }
+
+void SampledModel::insert(std::span<const Slot> slots, std::span<const Vec2> uv) {
+  ADM_CHECK(slots.size() == uv.size(), "sampled model: ", slots.size(), " slots for ", uv.size(), " points");
+  const std::size_t old_count = slot_count_;
+  std::size_t count = old_count;
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    ADM_CHECK(slots[i] != kNoSlot, "sampled model: point ", i, " has no slot (kNoSlot)");
+    ADM_CHECK(std::isfinite(uv[i].x()) && std::isfinite(uv[i].y()), "sampled model: slot ", slots[i],
+              " has a non-finite (u,v) = (", uv[i].x(), ", ", uv[i].y(), ")");
+    count = std::max(count, std::size_t{slots[i]} + 1);
+  }
+  resize_slots(count);
+  // Mark the slots as being inserted; one already live or given twice undoes everything.
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    std::uint8_t& mark = live_[slots[i]];
+    if (mark != 0) {
+      const bool twice = mark == 2;
+      for (std::size_t j = 0; j < i; ++j) live_[slots[j]] = 0;
+      resize_slots(old_count);
+      detail::throw_invalid_input(twice ? detail::concat("sampled model: slot ", slots[i], " is given twice")
+                                        : detail::concat("sampled model: slot ", slots[i], " is already live"));
+    }
+    mark = 2;
+  }
+  std::size_t failed = slots.size();
+  std::exception_ptr error;
+  for_each_index(slots.size(), slots.size() >= kMinParallelPoints ? threads() : 1, [&](std::size_t i) {
+    try {
+      sample(slots[i], uv[i]);
+    } catch (...) {
+#pragma omp critical(adm_sampled_model_insert)
+      if (i < failed) {
+        failed = i;
+        error = std::current_exception();
+      }
+    }
+  });
+  if (error) {
+    for (Slot s : slots) {
+      clear(s);
+      live_[s] = 0;
+    }
+    resize_slots(old_count);
+    std::rethrow_exception(error);
+  }
+  for (Slot s : slots) {
+    live_[s] = 1;
+    ++block_live_[s / kL];
+  }
+  n_live_ += slots.size();
+}
+
+void SampledModel::erase(Slot s) {
+  ADM_CHECK(is_live(s), "sampled model: slot ", s, " is not live");
+  clear(s);
+  live_[s] = 0;
+  --block_live_[s / kL];
+  --n_live_;
+}
+
+SampledModel::Prepared SampledModel::prepare(std::span<const double> q) const {
+  model_.check_q(q);
+  Prepared pre;
+  pre.c.resize(lead_);
+  for (std::size_t j = 0; j < lead_; ++j) pre.c[j] = static_cast<float>(q[term_k_[j]]);
+  pre.rotation.resize(steps_.size());
+  for (std::size_t i = 0; i < steps_.size(); ++i)
+    if (steps_[i].kind == Model::Kind::kRigid) {
+      const std::vector<std::size_t>& ks = steps_[i].ks;
+      pre.rotation[i] = detail::rot_z(q[ks[2]]) * detail::rot_y(q[ks[1]]) * detail::rot_x(q[ks[0]]);
+    }
+  return pre;
+}
+
+// The steps after the lead, in double, with the same expressions as Model::eval.
+void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Jacobian* J) const {
+  const float* lane = samples_.data() + s / kL * block_floats() + s % kL;
+  const auto term = [&](std::size_t t) {
+    const float* v = lane + (t + 1) * kColumn;
+    return Vec3(v[0], v[kL], v[2 * kL]);
+  };
+  const auto col = [](std::size_t k) { return static_cast<Eigen::Index>(k); };
+  for (std::size_t i = 0; i < steps_.size(); ++i) {
+    const Step& st = steps_[i];
+    switch (st.kind) {
+      case Model::Kind::kConstant:
+      case Model::Kind::kAddVector: break;  // not used as steps
+      case Model::Kind::kLinear:
+        for (std::size_t t = st.first; t < st.first + st.count; ++t) {
+          const Vec3 v = term(t);
+          p += q[term_k_[t]] * v;
+          if (J) J->col(col(term_k_[t])) += v;
+        }
+        break;
+      case Model::Kind::kRigid: {
+        const Eigen::Matrix3d& R = pre.rotation[i];
+        const Vec3 in = p;
+        p = R * in + Vec3(q[st.ks[3]], q[st.ks[4]], q[st.ks[5]]);
+        if (J) {
+          const double rx = q[st.ks[0]], ry = q[st.ks[1]], rz = q[st.ks[2]];
+          *J = R * *J;
+          J->col(col(st.ks[0])) += detail::rot_z(rz) * detail::rot_y(ry) * detail::drot_x(rx) * in;
+          J->col(col(st.ks[1])) += detail::rot_z(rz) * detail::drot_y(ry) * detail::rot_x(rx) * in;
+          J->col(col(st.ks[2])) += detail::drot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx) * in;
+          for (std::size_t a = 0; a < 3; ++a) (*J)(static_cast<Eigen::Index>(a), col(st.ks[3 + a])) += 1;
+        }
+        break;
+      }
+      case Model::Kind::kWeightedRotation: {
+        const double w = weights_[s * weight_fields_.size() + st.weight];
+        const double angle = q[st.ks[0]] * w;
+        p = st.centre + detail::rotate(p - st.centre, st.axis, angle);
+        if (J) {
+          for (Eigen::Index c = 0; c < J->cols(); ++c) J->col(c) = detail::rotate(J->col(c), st.axis, angle);
+          J->col(col(st.ks[0])) += w * st.axis.cross(p - st.centre);
+        }
+        break;
+      }
+    }
+  }
+}
+
+// One slot through the scalar form of combine(): the same float operations in the same
+// order, so the result is bit-identical to eval()'s.
+Vec3 SampledModel::point(const Prepared& pre, std::span<const double> q, Slot s, Jacobian* J) const {
+  ADM_CHECK(is_live(s), "sampled model: slot ", s, " is not live");
+  const float* lane = samples_.data() + s / kL * block_floats() + s % kL;
+  float x = lane[0], y = lane[kL], z = lane[2 * kL];
+  if (J) *J = Jacobian::Zero(3, static_cast<Eigen::Index>(q.size()));
+  for (std::size_t j = 0; j < lead_; ++j) {
+    const float* v = lane + (j + 1) * kColumn;
+    x += pre.c[j] * v[0];
+    y += pre.c[j] * v[kL];
+    z += pre.c[j] * v[2 * kL];
+    if (J) J->col(static_cast<Eigen::Index>(term_k_[j])) += Vec3(v[0], v[kL], v[2 * kL]);
+  }
+  Vec3 p(x, y, z);
+  finish(pre, q, s, p, J);
+  return p;
+}
+
+Vec3 SampledModel::eval(std::span<const double> q, Slot s) const { return point(prepare(q), q, s, nullptr); }
+
+Vec3 SampledModel::eval(std::span<const double> q, Slot s, Jacobian& jacobian) const {
+  return point(prepare(q), q, s, &jacobian);
+}
+
+template <class Out>
+void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const {
+  const Prepared pre = prepare(q);
+  ADM_CHECK(out.size() >= slot_count_, "sampled model: room for ", out.size(), " points, ", slot_count_, " slots");
+  const std::size_t stride = block_floats();
+  const std::size_t blocks = block_live_.size();
+  const bool linear = steps_.empty();
+  for_each_index(blocks, blocks >= kMinParallelBlocks ? threads() : 1, [&](std::size_t b) {
+    if (block_live_[b] == 0) return;
+    alignas(64) float acc[kColumn];
+    combine(samples_.data() + b * stride, pre.c.data(), lead_, acc);
+    for (std::size_t l = 0; l < kL; ++l) {
+      const std::size_t s = b * kL + l;
+      if (live_[s] != 1) continue;
+      if (linear) {
+        store(out[s], acc[l], acc[kL + l], acc[2 * kL + l]);
+      } else {
+        Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
+        finish(pre, q, static_cast<Slot>(s), p, nullptr);
+        store(out[s], p);
+      }
+    }
+  });
+}
+
+void SampledModel::eval(std::span<const double> q, std::span<Vec3> out) const { eval_all(q, out); }
+
+void SampledModel::eval(std::span<const double> q, std::span<Vec3f> out) const { eval_all(q, out); }
+
+}  // namespace adm
