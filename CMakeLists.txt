@@ -46,7 +46,7 @@ adm_add_module(hierarchy
 adm_add_module(field
   SOURCES src/field/vector_field.cpp src/field/grid_field.cpp src/field/mesh_field.cpp src/field/falloff_field.cpp
           src/field/model.cpp
-          src/field/sampled_model.cpp
+          src/field/sampled_model.cpp src/field/pca.cpp
   PUBLIC_DEPS adm::core
   PRIVATE_DEPS OpenMP::OpenMP_CXX)
 # No fused multiply-adds: each point's arithmetic is the same in the vectorised and the
