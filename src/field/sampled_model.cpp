@@ -20,15 +20,37 @@ constexpr std::size_t kColumn = 3 * kL;  // floats of one column in a block: x[1
 constexpr std::size_t kMinParallelBlocks = 64;
 constexpr std::size_t kMinParallelPoints = 64;
 
-// acc = p0 + sum_j c_j V_j for the 16 slots of a block. Fixed trip counts and restrict let
-// the compiler keep the 48 accumulators in vector registers and stream the block once; the
-// order of the operations on each element is the scalar order of SampledModel::point().
-inline void combine(const float* __restrict block, const float* __restrict c, std::size_t n, float* __restrict acc) {
+// x86-64 with ifunc: the block loop also in an AVX2 version, chosen when the library loads.
+// Without FMA contraction both versions do the same float operations.
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+#define ADM_VECTOR_CLONES __attribute__((target_clones("avx2", "default"), noinline))
+#else
+#define ADM_VECTOR_CLONES
+#endif
+
+// acc = p0 + sum_j c_j V_j for the 16 slots of a block. Fixed trip counts, alignment and
+// restrict let the compiler keep the 48 accumulators in vector registers and stream the
+// block once; the order of the operations on each element is the scalar order of
+// SampledModel::point().
+ADM_VECTOR_CLONES void combine(const float* __restrict block, const float* __restrict c, std::size_t n,
+                               float* __restrict acc) {
+  block = static_cast<const float*>(__builtin_assume_aligned(block, 64));
+  acc = static_cast<float*>(__builtin_assume_aligned(acc, 64));
   for (std::size_t i = 0; i < kColumn; ++i) acc[i] = block[i];
   for (std::size_t j = 0; j < n; ++j) {
     const float cj = c[j];
     const float* __restrict v = block + kColumn * (j + 1);
     for (std::size_t i = 0; i < kColumn; ++i) acc[i] += cj * v[i];
+  }
+}
+
+// The 16 points of acc (x[16], y[16], z[16]) as x, y, z triples.
+template <class T>
+void interleave(const float* __restrict acc, T* __restrict o) {
+  for (std::size_t l = 0; l < kL; ++l) {
+    o[3 * l] = acc[l];
+    o[3 * l + 1] = acc[kL + l];
+    o[3 * l + 2] = acc[2 * kL + l];
   }
 }
 
@@ -46,8 +68,11 @@ void for_each_index(std::size_t n, int threads, const F& f) {
 
 void store(Vec3& out, const Vec3& p) { out = p; }
 void store(Vec3f& out, const Vec3& p) { out = p.cast<float>(); }
-void store(Vec3& out, float x, float y, float z) { out = Vec3(x, y, z); }
-void store(Vec3f& out, float x, float y, float z) { out = Vec3f(x, y, z); }
+
+// The coordinates of consecutive points (Eigen's fixed vectors are packed arrays).
+static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(Vec3f) == 3 * sizeof(float));
+double* coordinates(Vec3* p) { return p->data(); }
+float* coordinates(Vec3f* p) { return p->data(); }
 
 }  // namespace
 
@@ -321,16 +346,16 @@ void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const
     if (block_live_[b] == 0) return;
     alignas(64) float acc[kColumn];
     combine(samples_.data() + b * stride, pre.c.data(), lead_, acc);
+    if (linear && block_live_[b] == kL) {
+      interleave(acc, coordinates(out.data() + b * kL));
+      return;
+    }
     for (std::size_t l = 0; l < kL; ++l) {
       const std::size_t s = b * kL + l;
       if (live_[s] != 1) continue;
-      if (linear) {
-        store(out[s], acc[l], acc[kL + l], acc[2 * kL + l]);
-      } else {
-        Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
-        finish(pre, q, static_cast<Slot>(s), p, nullptr);
-        store(out[s], p);
-      }
+      Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
+      if (!linear) finish(pre, q, static_cast<Slot>(s), p, nullptr);
+      store(out[s], p);
     }
   });
 }

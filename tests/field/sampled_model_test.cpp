@@ -114,7 +114,7 @@ TEST(SampledModel, EqualsModelEvalWithinTheFloatBound) {
         const Vec3 ref = c.model.eval(q, uv[i]);
         const double bound = position_bound(c, q, uv[i]);
         ASSERT_LE((out[i] - ref).norm(), bound) << "point " << i;
-        ASSERT_LE((outf[i].cast<double>() - ref).norm(), bound + kU * ref.norm()) << "point " << i;
+        ASSERT_LE((outf[i].cast<double>() - ref).norm(), bound + kU * out[i].norm()) << "point " << i;
         // The float output is the double output rounded.
         ASSERT_EQ(outf[i], out[i].cast<float>()) << "point " << i;
       }

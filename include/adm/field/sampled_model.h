@@ -14,9 +14,10 @@
 //
 // Layout (chosen for bandwidth): slots are grouped in blocks of kLanes = 16. A block stores,
 // for each column c (c = 0: the Constant's field; c = 1..n: the linear terms in chain order),
-// x[16], y[16], z[16] as float32 — each a 64-byte line — so a block is one contiguous run of
-// 48 (n + 1) floats and a whole evaluation reads a single sequential stream, with the 16
-// points' accumulators in vector registers and no horizontal sums. Each point's arithmetic
+// x[16], y[16], z[16] as float32 — each an aligned 64-byte line — so a block is one contiguous
+// run of 48 (n + 1) floats and a whole evaluation reads a single sequential stream, with the
+// 16 points' accumulators in vector registers and no horizontal sums. (On x86-64 the loop is
+// also compiled for AVX2 and chosen at load time; the results do not depend on it.) Each point's arithmetic
 // is p = ((p0 + c_1 V_1) + c_2 V_2) + ... in float (c_i = float(q_{k_i})), in the chain's
 // order, whatever the lane, block or thread: results are bit-identical for any thread count
 // and any point set containing the point (resolution independence).
@@ -37,12 +38,27 @@
 #pragma once
 
 #include <cstdint>
+#include <new>
 #include <span>
 #include <vector>
 
 #include "adm/field/model.h"
 
 namespace adm {
+
+namespace detail {
+/// Allocates on 64-byte (cache line) boundaries.
+template <class T>
+struct CacheLineAllocator {
+  using value_type = T;
+  CacheLineAllocator() = default;
+  template <class U>
+  explicit CacheLineAllocator(const CacheLineAllocator<U>&) noexcept {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{64})); }
+  void deallocate(T* p, std::size_t) noexcept { ::operator delete(p, std::align_val_t{64}); }
+  friend bool operator==(const CacheLineAllocator&, const CacheLineAllocator&) noexcept { return true; }
+};
+}  // namespace detail
 
 struct SampledModelOptions {
   /// Threads for eval() and the batch insert(): 0 = OpenMP's default (all cores), 1 = serial.
@@ -134,7 +150,7 @@ class SampledModel {
   std::size_t lead_ = 0;                // terms before the first non-linear node
   std::vector<Step> steps_;
   std::vector<FieldPtr> weight_fields_;
-  std::vector<float> samples_;          // per block: [column][x, y, z][lane]
+  std::vector<float, detail::CacheLineAllocator<float>> samples_;  // per block: [column][x, y, z][lane]
   std::vector<double> weights_;         // per slot: its weight_fields_.size() weights
   std::vector<std::uint8_t> live_;      // per slot of whole blocks: 1 live, 0 free (2 while inserted)
   std::vector<std::uint8_t> block_live_;  // per block: its live slots
