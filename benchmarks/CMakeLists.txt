@@ -1,14 +1,16 @@
-# adm-bench: adm's workloads and the same workloads on OpenMesh and CGAL, in one binary so
-# they run side by side in the same process (release build only).
+# adm-bench: adm's workloads and the same workloads on OpenMesh and CGAL (and the linear
+# re-evaluation against Eigen and a STREAM triad), in one binary so they run side by side in
+# the same process (release build only).
 find_package(benchmark REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(CGAL REQUIRED)
 
-add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp
+add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp eval_bench.cpp
   baselines/openmesh_bench.cpp baselines/cgal_bench.cpp
   baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp)
 target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(adm-bench PRIVATE adm::hierarchy adm::mesh benchmark::benchmark OpenMeshCore CGAL::CGAL)
+target_link_libraries(adm-bench PRIVATE adm::hierarchy adm::mesh adm::field benchmark::benchmark OpenMeshCore CGAL::CGAL
+  OpenMP::OpenMP_CXX)
 target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES)
 adm_target_defaults(adm-bench)
 
