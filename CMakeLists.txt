@@ -32,6 +32,7 @@ find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, priva
 find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private)
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
+find_package(OpenMP REQUIRED)  # parallel loops in adm::field (sampling, sampled evaluation)
 
 # ---- modules, strictly downward -------------------------------------------------------
 adm_add_module(core
@@ -47,7 +48,12 @@ adm_add_module(hierarchy
 adm_add_module(field
   SOURCES src/field/vector_field.cpp src/field/grid_field.cpp src/field/mesh_field.cpp src/field/falloff_field.cpp
           src/field/model.cpp
-  PUBLIC_DEPS adm::core)
+          src/field/sampled_model.cpp src/field/pca.cpp
+  PUBLIC_DEPS adm::core
+  PRIVATE_DEPS OpenMP::OpenMP_CXX)
+# No fused multiply-adds: each point's arithmetic is the same in the vectorised and the
+# scalar code paths of SampledModel whatever -march a user adds.
+target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 adm_add_module(adapt
   SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp
   PUBLIC_DEPS adm::hierarchy adm::field)
