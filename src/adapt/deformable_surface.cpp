@@ -1,5 +1,6 @@
 #include "adm/adapt/deformable_surface.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "adm/core/check.h"
@@ -17,7 +18,6 @@ DeformableSurface::DeformableSurface(std::shared_ptr<const Model> model, Mesh ba
   ADM_CHECK(base_.n_faces() > 0, "DeformableSurface: the base mesh has no faces");
   if (q_.empty()) q_ = model_->defaults();
   model_->check_q(q_);
-  for (Vertex v : base_.vertices()) base_.point(v) = eval((*uv)[v]);
   // The bounding box, sampled over every base face on a lattice of 8 x 8 sub-triangles.
   Eigen::AlignedBox3d box;
   constexpr int n = 8;
@@ -44,9 +44,44 @@ Vec3 DeformableSurface::eval(const Vec2& uv) const {
   return model_->eval(q_, uv);
 }
 
-Mesh DeformableSurface::base_mesh() { return base_; }
+Mesh DeformableSurface::base_mesh() {
+  // The base's vertices keep their indices through the RBMT conversion (it only adds).
+  renumbered(base_);
+  Mesh m = base_;
+  std::vector<Vec3> points(m.vertices_size());
+  resample(m, points);
+  for (Vertex v : m.vertices()) m.point(v) = points[v.idx()];
+  return m;
+}
 
-Vec3 DeformableSurface::sample(Vertex, const Vec2& uv) { return eval(uv); }
+Vec3 DeformableSurface::sample(Vertex v, const Vec2& uv) {
+  samples_->insert(v.idx(), uv);
+  evaluations_.fetch_add(1, std::memory_order_relaxed);
+  return samples_->eval(q_, v.idx());
+}
+
+void DeformableSurface::release(Vertex v) { samples_->erase(v.idx()); }
+
+void DeformableSurface::resample(const Mesh& mesh, std::span<Vec3> points) {
+  scratch_.resize(std::max(samples_->slot_count(), mesh.vertices_size()));
+  samples_->eval(q_, scratch_);
+  for (Vertex v : mesh.vertices()) points[v.idx()] = scratch_[v.idx()];
+  evaluations_.fetch_add(mesh.n_vertices(), std::memory_order_relaxed);
+}
+
+void DeformableSurface::renumbered(const Mesh& mesh) {
+  const auto uv = mesh.find_attribute<Vertex, Vec2>("v:uv");
+  ADM_CHECK(uv.has_value(), "DeformableSurface: the mesh has no (u,v) ('v:uv')");
+  std::vector<SampledModel::Slot> slots;
+  std::vector<Vec2> at;
+  for (Vertex v : mesh.vertices()) {
+    slots.push_back(v.idx());
+    at.push_back((*uv)[v]);
+  }
+  samples_ = std::make_unique<SampledModel>(*model_);
+  samples_->reserve(mesh.vertices_size());
+  samples_->insert(slots, at);
+}
 
 double DeformableSurface::refine_rank(const Hierarchy& h, Edge e) { return criterion_->refine_rank(*this, h, e); }
 

@@ -257,3 +257,29 @@ TEST(Criteria, BadOptionsAreRejected) {
 
 }  // namespace
 }  // namespace adm
+
+namespace adm {
+namespace {
+
+TEST(Readapt, EveryVertexIsWhereTheSampledModelPutsItsUvWhateverThePath) {
+  // Vertices keep their field samples: after any sequence of q, splits and welds, each vertex
+  // is bit for bit where a fresh SampledModel puts its (u,v) at the current q.
+  AdaptiveModel am(bump_model(), base(), normals_criterion({0.12, 0.12, 0.1}));
+  for (double q : {0.2, 0.9, 0.0, 0.6}) am.set_parameters(std::vector<double>{q});
+  const Mesh& m = am.mesh();
+  std::vector<Vec2> uv;
+  for (Vertex v : m.vertices()) uv.push_back(am.hierarchy().uv(v));
+  const SampledModel fresh(am.surface().model(), uv);
+  std::vector<Vec3> p(uv.size());
+  fresh.eval(am.surface().parameters(), p);
+  std::size_t i = 0;
+  for (Vertex v : m.vertices()) {
+    ASSERT_EQ(m.point(v), p[i]) << v;
+    // and within the float bound of the double reference
+    EXPECT_LT((m.point(v) - am.surface().model().eval(am.surface().parameters(), uv[i])).norm(), 1e-6);
+    ++i;
+  }
+}
+
+}  // namespace
+}  // namespace adm

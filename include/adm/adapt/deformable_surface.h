@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "adm/field/model.h"
+#include "adm/field/sampled_model.h"
 #include "adm/hierarchy/adaptive_mesh.h"
 
 namespace adm {
@@ -62,7 +63,9 @@ class DeformableSurface final : public Surface {
   /// the caller's to update (AdaptiveModel::set_parameters does it).
   void set_parameters(std::span<const double> q);
 
-  /// S(u,v) = F(q; u, v) at the current q. Counted in field_evaluations().
+  /// S(u,v) = F(q; u, v) at the current q, in double (Model::eval). Counted in
+  /// field_evaluations(). Vertex positions come from the float samples instead, within the
+  /// SampledModel's stated bound of this.
   [[nodiscard]] Vec3 eval(const Vec2& uv) const;
   /// Evaluations of the model so far (sampling and criteria).
   [[nodiscard]] std::size_t field_evaluations() const noexcept { return evaluations_.load(std::memory_order_relaxed); }
@@ -70,9 +73,14 @@ class DeformableSurface final : public Surface {
   /// over the base faces): the unit of scale-dependent thresholds.
   [[nodiscard]] double diagonal() const noexcept { return diagonal_; }
 
-  // Surface
+  // Surface. Every vertex's field samples are kept (a SampledModel slot per vertex index):
+  // sample() takes a new vertex's, release() frees them, resample() re-evaluates every
+  // vertex for the current q in one pass [GVV §3.2], renumbered() re-keys them.
   [[nodiscard]] Mesh base_mesh() override;
   [[nodiscard]] Vec3 sample(Vertex v, const Vec2& uv) override;
+  void release(Vertex v) override;
+  void resample(const Mesh& mesh, std::span<Vec3> points) override;
+  void renumbered(const Mesh& mesh) override;
   [[nodiscard]] double refine_rank(const Hierarchy& h, Edge e) override;
   [[nodiscard]] double simplify_rank(const Hierarchy& h, Vertex w) override;
   [[nodiscard]] RankScope rank_scope() const override { return criterion_->rank_scope(); }
@@ -82,6 +90,8 @@ class DeformableSurface final : public Surface {
   Mesh base_;
   std::unique_ptr<Criterion> criterion_;
   std::vector<double> q_;
+  std::unique_ptr<SampledModel> samples_;  // per vertex index
+  std::vector<Vec3> scratch_;
   mutable std::atomic<std::size_t> evaluations_{0};
   double diagonal_ = 0;
 };
