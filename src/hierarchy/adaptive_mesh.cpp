@@ -11,6 +11,10 @@ namespace adm {
 namespace {
 
 constexpr float kNever = -std::numeric_limits<float>::infinity();
+// A vertex enters SF unranked, on top: it is ranked when it is popped (the lazy re-validation
+// does that anyway), so vertices whose star changes before the next simplification — most
+// of those a refinement creates — are never ranked at all.
+constexpr float kUnranked = std::numeric_limits<float>::infinity();
 
 float to_key(double rank) {
   if (std::isnan(rank)) return kNever;
@@ -116,7 +120,7 @@ void AdaptiveMesh::before_split(Edge e) {
 void AdaptiveMesh::after_split(Vertex v) {
   const Mesh& m = hierarchy_.mesh();
   if (logging_) split_log_.push_back(v);
-  if (sf_active_) sf_.insert(v.idx(), rank_vertex(v));
+  if (sf_active_) sf_.insert(v.idx(), kUnranked);
   std::array<Face, 4> children;
   std::size_t n = 0;
   for (Face f : m.faces(v)) children[n++] = f;
@@ -191,7 +195,7 @@ void AdaptiveMesh::after_weld(Edge e) {
     if (m.is_boundary(h)) continue;
     restored[n++] = m.face(h);
     const Vertex a = hierarchy_.apex(m.face(h));
-    if (sf_active_ && hierarchy_.is_weldable(a)) sf_.insert(a.idx(), rank_vertex(a));
+    if (sf_active_ && hierarchy_.is_weldable(a)) sf_.insert(a.idx(), kUnranked);
   }
   rank_new_faces({restored.data(), n});
 }
