@@ -77,10 +77,10 @@ enum Strategy { kUniform, kNormals, kContour };
 std::unique_ptr<adm::Criterion> criterion(Strategy s, bool readapt) {
   switch (s) {
     case kUniform: return adm::uniform_criterion(4);  // 392 -> 6,272 faces
-    case kNormals: return adm::normals_criterion({readapt ? 0.035 : 0.12, readapt ? 0.035 : 0.12, 0.1});
+    case kNormals: return adm::normals_criterion({readapt ? 0.052 : 0.12, readapt ? 0.052 : 0.12, 0.1});
     case kContour: {
       adm::ContourOptions o;
-      o.avg_error = readapt ? 6e-5 : 6e-4;
+      o.avg_error = readapt ? 3.4e-5 : 6e-4;
       return adm::contour_criterion(o);
     }
   }
