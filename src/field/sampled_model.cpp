@@ -28,30 +28,57 @@ constexpr std::size_t kMinParallelPoints = 64;
 #define ADM_VECTOR_CLONES
 #endif
 
+// One sequential stream is not kept at memory bandwidth by the hardware prefetchers of these
+// machines (measured: 17 GB/s against 30 with this), so each column's three lines are
+// prefetched this far ahead. Integer arithmetic: the address may lie past the array.
+constexpr std::uintptr_t kPrefetchBytes = 8192;
+inline void prefetch_column(const float* v) {
+  const std::uintptr_t a = reinterpret_cast<std::uintptr_t>(v) + kPrefetchBytes;
+  for (std::uintptr_t line = 0; line < 3; ++line) __builtin_prefetch(reinterpret_cast<const void*>(a + 64 * line), 0, 3);
+}
+
 // acc = p0 + sum_j c_j V_j for the 16 slots of a block. Fixed trip counts, alignment and
 // restrict let the compiler keep the 48 accumulators in vector registers and stream the
 // block once; the order of the operations on each element is the scalar order of
 // SampledModel::point().
-ADM_VECTOR_CLONES void combine(const float* __restrict block, const float* __restrict c, std::size_t n,
-                               float* __restrict acc) {
+[[gnu::always_inline]] inline void combine_block(const float* __restrict block, const float* __restrict c,
+                                                 std::size_t n, float* __restrict acc) {
   block = static_cast<const float*>(__builtin_assume_aligned(block, 64));
   acc = static_cast<float*>(__builtin_assume_aligned(acc, 64));
+  prefetch_column(block);
   for (std::size_t i = 0; i < kColumn; ++i) acc[i] = block[i];
   for (std::size_t j = 0; j < n; ++j) {
     const float cj = c[j];
     const float* __restrict v = block + kColumn * (j + 1);
+    prefetch_column(v);
     for (std::size_t i = 0; i < kColumn; ++i) acc[i] += cj * v[i];
   }
 }
 
 // The 16 points of acc (x[16], y[16], z[16]) as x, y, z triples.
 template <class T>
-void interleave(const float* __restrict acc, T* __restrict o) {
+[[gnu::always_inline]] inline void interleave(const float* __restrict acc, T* __restrict o) {
   for (std::size_t l = 0; l < kL; ++l) {
     o[3 * l] = acc[l];
     o[3 * l + 1] = acc[kL + l];
     o[3 * l + 2] = acc[2 * kL + l];
   }
+}
+
+// The block's lead run into acc, for the per-point steps.
+ADM_VECTOR_CLONES void combine(const float* block, const float* c, std::size_t n, float* acc) {
+  combine_block(block, c, n, acc);
+}
+// A block without further steps, all 16 slots live: straight to the output's triples.
+ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, float* out) {
+  alignas(64) float acc[kColumn];
+  combine_block(block, c, n, acc);
+  interleave(acc, out);
+}
+ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, double* out) {
+  alignas(64) float acc[kColumn];
+  combine_block(block, c, n, acc);
+  interleave(acc, out);
 }
 
 // f(i) for i in [0, n): over OpenMP's static schedule when threads > 1, else a plain loop
@@ -344,12 +371,13 @@ void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const
   const bool linear = steps_.empty();
   for_each_index(blocks, blocks >= kMinParallelBlocks ? threads() : 1, [&](std::size_t b) {
     if (block_live_[b] == 0) return;
-    alignas(64) float acc[kColumn];
-    combine(samples_.data() + b * stride, pre.c.data(), lead_, acc);
+    const float* block = samples_.data() + b * stride;
     if (linear && block_live_[b] == kL) {
-      interleave(acc, coordinates(out.data() + b * kL));
+      combine_to(block, pre.c.data(), lead_, coordinates(out.data() + b * kL));
       return;
     }
+    alignas(64) float acc[kColumn];
+    combine(block, pre.c.data(), lead_, acc);
     for (std::size_t l = 0; l < kL; ++l) {
       const std::size_t s = b * kL + l;
       if (live_[s] != 1) continue;
