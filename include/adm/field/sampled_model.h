@@ -15,12 +15,13 @@
 // Layout (chosen for bandwidth): slots are grouped in blocks of kLanes = 16. A block stores,
 // for each column c (c = 0: the Constant's field; c = 1..n: the linear terms in chain order),
 // x[16], y[16], z[16] as float32 — each an aligned 64-byte line — so a block is one contiguous
-// run of 48 (n + 1) floats and a whole evaluation reads a single sequential stream, with the
-// 16 points' accumulators in vector registers and no horizontal sums. (On x86-64 the loop is
-// also compiled for AVX2 and chosen at load time; the results do not depend on it.) Each point's arithmetic
+// run of 48 (n + 1) floats and a whole evaluation reads a single sequential stream (with
+// software prefetch), the 16 points' accumulators in vector registers, no horizontal sums. On
+// x86-64 the loop is also compiled for AVX2 and chosen at load time. Each point's arithmetic
 // is p = ((p0 + c_1 V_1) + c_2 V_2) + ... in float (c_i = float(q_{k_i})), in the chain's
-// order, whatever the lane, block or thread: results are bit-identical for any thread count
-// and any point set containing the point (resolution independence).
+// order and without fused multiply-adds, whatever the lane, block, thread or instruction set:
+// results are bit-identical for any thread count and any point set containing the point
+// (resolution independence). Measured against Eigen's GEMV and a STREAM triad: BENCHMARKS.md.
 //
 // Precision: Model::eval is the reference. Samples are float32 (relative rounding
 // u = 2^-24); with n the number of linear terms in the output's chain and
