@@ -7,7 +7,10 @@ find_package(CGAL REQUIRED)
 
 add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp eval_bench.cpp
   baselines/openmesh_bench.cpp baselines/cgal_bench.cpp
-  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp)
+  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp baselines/eigen_eval.cpp)
+# Eigen's GEMV at its best on this machine (its SSE2 build is much slower at k = 50).
+set_source_files_properties(baselines/eigen_eval.cpp PROPERTIES
+  COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-march=native>")
 target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adm-bench PRIVATE adm::hierarchy adm::mesh adm::field benchmark::benchmark OpenMeshCore CGAL::CGAL
   OpenMP::OpenMP_CXX)
