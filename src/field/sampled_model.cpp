@@ -2,6 +2,10 @@
 
 #include <omp.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <exception>
@@ -19,6 +23,9 @@ constexpr std::size_t kColumn = 3 * kL;  // floats of one column in a block: x[1
 // Below these sizes a parallel region costs more than it saves (the results are the same).
 constexpr std::size_t kMinParallelBlocks = 64;
 constexpr std::size_t kMinParallelPoints = 64;
+// A pass over more than this many bytes has evicted its first outputs from the caches before
+// it ends, so it writes them around the caches instead, saving the write-allocate reads.
+constexpr std::size_t kStreamingBytes = std::size_t{32} << 20;
 
 // x86-64 with ifunc: the block loop also in an AVX2 version, chosen when the library loads.
 // Without FMA contraction both versions do the same float operations.
@@ -69,16 +76,44 @@ template <class T>
 ADM_VECTOR_CLONES void combine(const float* block, const float* c, std::size_t n, float* acc) {
   combine_block(block, c, n, acc);
 }
-// A block without further steps, all 16 slots live: straight to the output's triples.
-ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, float* out) {
-  alignas(64) float acc[kColumn];
-  combine_block(block, c, n, acc);
-  interleave(acc, out);
+// Stores of 16-byte chunks to out (16-byte aligned) that bypass the caches; an sfence per
+// thread ends them. Without SSE2, plain stores.
+#if defined(__SSE2__)
+[[gnu::always_inline]] inline void stream(const float* tmp, float* out, std::size_t n) {
+  for (std::size_t i = 0; i < n; i += 4) _mm_stream_ps(out + i, _mm_load_ps(tmp + i));
 }
-ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, double* out) {
+[[gnu::always_inline]] inline void stream(const double* tmp, double* out, std::size_t n) {
+  for (std::size_t i = 0; i < n; i += 2) _mm_stream_pd(out + i, _mm_load_pd(tmp + i));
+}
+void stream_fence() { _mm_sfence(); }
+#else
+template <class T>
+void stream(const T* tmp, T* out, std::size_t n) {
+  std::copy_n(tmp, n, out);
+}
+void stream_fence() {}
+#endif
+
+// A block without further steps, all 16 slots live: straight to the output's triples,
+// through the caches or around them.
+template <class T>
+[[gnu::always_inline]] inline void combine_to_block(const float* block, const float* c, std::size_t n, T* out,
+                                                    bool streaming) {
   alignas(64) float acc[kColumn];
   combine_block(block, c, n, acc);
-  interleave(acc, out);
+  if (!streaming) {
+    interleave(acc, out);
+    return;
+  }
+  alignas(64) T tmp[kColumn];
+  interleave(acc, tmp);
+  stream(tmp, out, kColumn);
+}
+ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, float* out, bool streaming) {
+  combine_to_block(block, c, n, out, streaming);
+}
+ADM_VECTOR_CLONES void combine_to(const float* block, const float* c, std::size_t n, double* out, bool streaming) {
+  combine_to_block(block, c, n, out, streaming);
 }
 
 // f(i) for i in [0, n): over OpenMP's static schedule when threads > 1, else a plain loop
@@ -90,6 +125,22 @@ void for_each_index(std::size_t n, int threads, const F& f) {
     for (std::size_t i = 0; i < n; ++i) f(i);
   } else {
     for (std::size_t i = 0; i < n; ++i) f(i);
+  }
+}
+
+// f(begin, end) once per thread over contiguous, balanced ranges of [0, n) (OpenMP's static
+// schedule, made explicit so each thread can end its own work).
+template <class F>
+void for_each_range(std::size_t n, int threads, const F& f) {
+  if (threads > 1) {
+#pragma omp parallel num_threads(threads)
+    {
+      const auto t = static_cast<std::size_t>(omp_get_thread_num());
+      const auto nt = static_cast<std::size_t>(omp_get_num_threads());
+      f(n * t / nt, n * (t + 1) / nt);
+    }
+  } else {
+    f(0, n);
   }
 }
 
@@ -369,22 +420,29 @@ void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const
   const std::size_t stride = block_floats();
   const std::size_t blocks = block_live_.size();
   const bool linear = steps_.empty();
-  for_each_index(blocks, blocks >= kMinParallelBlocks ? threads() : 1, [&](std::size_t b) {
-    if (block_live_[b] == 0) return;
-    const float* block = samples_.data() + b * stride;
-    if (linear && block_live_[b] == kL) {
-      combine_to(block, pre.c.data(), lead_, coordinates(out.data() + b * kL));
-      return;
+  if (blocks == 0) return;
+  auto* const triples = coordinates(out.data());
+  const bool streaming = blocks * stride * sizeof(float) > kStreamingBytes &&
+                         reinterpret_cast<std::uintptr_t>(triples) % 16 == 0;
+  for_each_range(blocks, blocks >= kMinParallelBlocks ? threads() : 1, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t b = begin; b < end; ++b) {
+      if (block_live_[b] == 0) continue;
+      const float* block = samples_.data() + b * stride;
+      if (linear && block_live_[b] == kL) {
+        combine_to(block, pre.c.data(), lead_, triples + 3 * b * kL, streaming);
+        continue;
+      }
+      alignas(64) float acc[kColumn];
+      combine(block, pre.c.data(), lead_, acc);
+      for (std::size_t l = 0; l < kL; ++l) {
+        const std::size_t s = b * kL + l;
+        if (live_[s] != 1) continue;
+        Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
+        if (!linear) finish(pre, q, static_cast<Slot>(s), p, nullptr);
+        store(out[s], p);
+      }
     }
-    alignas(64) float acc[kColumn];
-    combine(block, pre.c.data(), lead_, acc);
-    for (std::size_t l = 0; l < kL; ++l) {
-      const std::size_t s = b * kL + l;
-      if (live_[s] != 1) continue;
-      Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
-      if (!linear) finish(pre, q, static_cast<Slot>(s), p, nullptr);
-      store(out[s], p);
-    }
+    if (streaming) stream_fence();
   });
 }
 

@@ -168,6 +168,31 @@ TEST(SampledModel, SerialAndParallelAreBitIdentical) {
   }
 }
 
+TEST(SampledModel, LargeSetsGiveTheSamePoints) {
+  // Over 32 MiB of samples (13 columns, 156 bytes per slot) the output bypasses the caches;
+  // the points are the same as one by one. Some blocks are partly free.
+  const Case c = linear_only();
+  const std::vector<Vec2> uv = random_uv((std::size_t{1} << 18) + 5, 16);
+  SampledModel sm(c.model, uv, {.threads = 2});
+  for (SampledModel::Slot s = 7; s < uv.size(); s += 1001) sm.erase(s);
+  ASSERT_GT(sm.slot_count() * sm.bytes_per_slot(), std::size_t{32} << 20);
+  std::mt19937 rng(17);
+  const std::vector<double> q = random_q(c.model, rng);
+  std::vector<Vec3> out(uv.size());
+  std::vector<Vec3f> outf(uv.size());
+  for (int threads : {1, 2}) {
+    sm.set_threads(threads);
+    sm.eval(q, out);
+    sm.eval(q, outf);
+    for (SampledModel::Slot s = 0; s < uv.size(); ++s) {
+      if (!sm.is_live(s)) continue;
+      const Vec3 p = sm.eval(q, s);
+      ASSERT_EQ(out[s], p) << "slot " << s;
+      ASSERT_EQ(outf[s], p.cast<float>()) << "slot " << s;
+    }
+  }
+}
+
 TEST(SampledModel, IncrementalEqualsBuiltFromScratch) {
   const Case c = every_kind();
   std::mt19937 rng(5);

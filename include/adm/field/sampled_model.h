@@ -32,6 +32,10 @@
 // max(1, |w|) times that bound (rotation columns). Magnitudes near float's limit (3.4e38)
 // are not supported (a sample beyond it is rejected).
 //
+// A pass over more than 32 MiB of samples writes its output around the caches (non-temporal
+// stores, when out is 16-byte aligned): its first points would have left the caches before it
+// ends anyway, and this saves the write-allocate reads.
+//
 // Memory per slot: 12 (n + 1) bytes of samples + 8 bytes per WeightedRotation (its weight,
 // double) + 1 byte (live flag), in whole blocks of 16 slots.
 // Threads: eval() and the batch insert() run over OpenMP with static scheduling
