@@ -76,6 +76,7 @@ template <class T>
 ADM_VECTOR_CLONES void combine(const float* block, const float* c, std::size_t n, float* acc) {
   combine_block(block, c, n, acc);
 }
+
 // Stores of 16-byte chunks to out (16-byte aligned) that bypass the caches; an sfence per
 // thread ends them. Without SSE2, plain stores.
 #if defined(__SSE2__)
