@@ -99,9 +99,9 @@ Model::NodeId Model::add_weighted_rotation(NodeId input, std::size_t k, FieldPtr
   ADM_CHECK(centre.allFinite() && axis.allFinite() && axis.norm() > 0, "model: a weighted rotation needs a finite centre and a non-zero axis");
   Node n{Kind::kWeightedRotation, input, {k}, {std::move(weight)}};
   n.centre = centre;
-  // Normalizing is not idempotent in floating point (a third of unit vectors move by an ulp),
-  // so an axis that is already unit to rounding (normalized() leaves |a|^2 within 3 ulps of 1)
-  // is kept bit for bit: a saved and reloaded model then rotates about the same axis.
+  // Normalizing is not idempotent in floating point (about a third of normalized vectors move
+  // by an ulp when normalized again), so an axis already unit to rounding (normalized()
+  // leaves |a|^2 within 3 ulps of 1) is kept bit for bit: a reloaded model rotates alike.
   n.axis = std::abs(axis.squaredNorm() - 1) <= 4 * std::numeric_limits<double>::epsilon() ? axis : axis.normalized();
   return push(std::move(n));
 }

@@ -37,8 +37,8 @@ class VectorField {
 
 using FieldPtr = std::shared_ptr<const VectorField>;
 
-// The composite fields are visible (with read-only accessors) so that a model can be saved;
-// build them with the factories below, which check their arguments.
+// The constant, scaled and sum fields are visible, with read-only accessors, so that a model
+// can be saved; build them with the factories below, which check their arguments.
 
 /// V(u,v) = value.
 class ConstantField final : public VectorField {
