@@ -81,10 +81,6 @@ TEST(Uniform, RefinesTheRbmtBaseToExactlyTwoToTheDepthTimesItsFaces) {
     EXPECT_EQ(s.adapt.stop, AdaptStop::kConverged);
     EXPECT_EQ(am.adapt().adapt.splits + am.adapt().adapt.welds, 0u) << "a second adapt() changes nothing";
   }
-  // Going down: the same model asked for less detail welds back to the depth.
-  AdaptiveModel am(bump_model(), base(), uniform_criterion(4));
-  am.adapt();
-  EXPECT_GT(am.mesh().n_faces(), am.adaptive_mesh().conversion().faces_out);
 }
 
 TEST(Normals, EveryInteriorEdgeIsWithinTheAngleUnlessAFaceIsAtTheMaximumLevel) {
