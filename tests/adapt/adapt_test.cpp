@@ -79,7 +79,8 @@ TEST(Uniform, RefinesTheRbmtBaseToExactlyTwoToTheDepthTimesItsFaces) {
                   std::ptrdiff_t(am.mesh().n_faces()),
               1);
     EXPECT_EQ(s.adapt.stop, AdaptStop::kConverged);
-    EXPECT_EQ(am.adapt().adapt.splits + am.adapt().adapt.welds, 0u) << "a second adapt() changes nothing";
+    const AdaptiveStats again = am.adapt();
+    EXPECT_EQ(again.adapt.splits + again.adapt.welds, 0u) << "a second adapt() changes nothing";
   }
 }
 
