@@ -16,13 +16,6 @@ double falloff_profile(double t) {
 
 namespace {
 
-double segment_distance(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return (a + t * d - p).norm();
-}
-
 void check_region(const FalloffRegion& r, double radius) {
   const std::size_t need = r.kind == FalloffRegion::Kind::kPoints ? 1 : r.kind == FalloffRegion::Kind::kPolyline ? 2 : 3;
   ADM_CHECK(r.points.size() >= need, "falloff field: the region needs at least ", need, " points, got ", r.points.size());
@@ -31,42 +24,110 @@ void check_region(const FalloffRegion& r, double radius) {
   ADM_CHECK(std::isfinite(radius) && radius > 0, "falloff field: radius ", radius, " must be positive");
 }
 
+// Nearest point of segment ab to p.
+Vec2 segment_nearest(const Vec2& p, const Vec2& a, const Vec2& b) {
+  const Vec2 d = b - a;
+  const double l2 = d.squaredNorm();
+  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
+  return a + t * d;
+}
+
+double cross(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
+
+// Segments pq and ab cross at a point interior to both (touching is not crossing).
+bool crosses(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& b) {
+  const double d1 = cross(q - p, a - p), d2 = cross(q - p, b - p);
+  const double d3 = cross(b - a, p - a), d4 = cross(b - a, q - a);
+  return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
+}
+
 }  // namespace
 
-FalloffField::FalloffField(FalloffRegion region, double radius, Vec3 direction)
-    : region_(std::move(region)), radius_(radius), direction_(direction) {
+FalloffField::FalloffField(FalloffRegion region, double radius, Vec3 direction, const FalloffOptions& options)
+    : region_(std::move(region)), radius_(radius), direction_(direction), options_(options) {
   check_region(region_, radius_);
   ADM_CHECK(direction_.allFinite(), "falloff field: the direction is not finite");
+  init();
 }
 
-FalloffField::FalloffField(FalloffRegion region, double radius, FieldPtr direction)
-    : region_(std::move(region)), radius_(radius), direction_field_(std::move(direction)) {
+FalloffField::FalloffField(FalloffRegion region, double radius, FieldPtr direction, const FalloffOptions& options)
+    : region_(std::move(region)), radius_(radius), direction_field_(std::move(direction)), options_(options) {
   check_region(region_, radius_);
   ADM_CHECK(direction_field_ != nullptr, "falloff field: no direction field given");
+  init();
 }
 
-double FalloffField::distance(const Vec2& p) const {
-  const auto& pts = region_.points;
-  double d = std::numeric_limits<double>::infinity();
+void FalloffField::init() {
+  const Vec2& s = options_.scale;
+  ADM_CHECK(std::isfinite(s.x()) && std::isfinite(s.y()) && s.x() > 0 && s.y() > 0, "falloff field: scale (",
+            s.x(), ", ", s.y(), ") must be positive and finite");
+  for (const Vec2& p : region_.points) scaled_.push_back(p.cwiseProduct(s));
+  for (std::size_t b = 0; b < options_.barriers.size(); ++b) {
+    const auto& wall = options_.barriers[b];
+    ADM_CHECK(wall.size() >= 2, "falloff field: barrier ", b, " needs at least 2 points, got ", wall.size());
+    for (std::size_t i = 0; i < wall.size(); ++i)
+      ADM_CHECK(wall[i].allFinite(), "falloff field: barrier ", b, " point ", i, " is not finite");
+    for (std::size_t i = 0; i + 1 < wall.size(); ++i) walls_.emplace_back(wall[i].cwiseProduct(s), wall[i + 1].cwiseProduct(s));
+  }
+  // A wall's end sees the region directly or not at all (no path bends twice).
+  for (const auto& wall : options_.barriers)
+    for (const Vec2& e : {wall.front(), wall.back()}) {
+      const Vec2 es = e.cwiseProduct(s);
+      Vec2 q;
+      const double d = straight(es, q);
+      ends_.emplace_back(es, blocked(es, q) ? std::numeric_limits<double>::infinity() : d);
+    }
+}
+
+bool FalloffField::blocked(const Vec2& a, const Vec2& b) const {
+  for (const auto& [p, q] : walls_)
+    if (crosses(a, b, p, q)) return true;
+  return false;
+}
+
+double FalloffField::straight(const Vec2& p, Vec2& nearest) const {
+  const auto& pts = scaled_;
+  double d2 = std::numeric_limits<double>::infinity();
+  const auto consider = [&](const Vec2& q) {
+    if (const double e = (p - q).squaredNorm(); e < d2) {
+      d2 = e;
+      nearest = q;
+    }
+  };
   switch (region_.kind) {
     case FalloffRegion::Kind::kPoints:
-      for (const Vec2& q : pts) d = std::min(d, (p - q).norm());
-      return d;
+      for (const Vec2& q : pts) consider(q);
+      break;
     case FalloffRegion::Kind::kPolyline:
-      for (std::size_t i = 0; i + 1 < pts.size(); ++i) d = std::min(d, segment_distance(p, pts[i], pts[i + 1]));
-      return d;
+      for (std::size_t i = 0; i + 1 < pts.size(); ++i) consider(segment_nearest(p, pts[i], pts[i + 1]));
+      break;
     case FalloffRegion::Kind::kPolygon: {
       bool inside = false;  // even-odd rule
       for (std::size_t i = 0, j = pts.size() - 1; i < pts.size(); j = i++) {
-        d = std::min(d, segment_distance(p, pts[j], pts[i]));
+        consider(segment_nearest(p, pts[j], pts[i]));
         if ((pts[i].y() > p.y()) != (pts[j].y() > p.y()) &&
             p.x() < (pts[j].x() - pts[i].x()) * (p.y() - pts[i].y()) / (pts[j].y() - pts[i].y()) + pts[i].x())
           inside = !inside;
       }
-      return inside ? 0 : d;
+      if (inside) {
+        nearest = p;
+        return 0;
+      }
+      break;
     }
   }
-  return d;
+  return std::sqrt(d2);
+}
+
+double FalloffField::distance(const Vec2& uv) const {
+  const Vec2 p = uv.cwiseProduct(options_.scale);
+  Vec2 q;
+  const double d = straight(p, q);
+  if (walls_.empty() || d == 0 || !blocked(p, q)) return d;
+  double best = std::numeric_limits<double>::infinity();
+  for (const auto& [e, de] : ends_)
+    if (std::isfinite(de) && !blocked(p, e)) best = std::min(best, (p - e).norm() + de);
+  return best;
 }
 
 double FalloffField::weight(const Vec2& uv) const {

@@ -179,6 +179,17 @@ class Saver {
            {"radius", fo->radius()},
            {"direction", fo->direction_field() ? Json(field(fo->direction_field(), where + " > falloff direction"))
                                                : vec(fo->direction())}};
+      const FalloffOptions& o = fo->options();
+      if (o.scale != Vec2(1, 1)) j["scale"] = {o.scale.x(), o.scale.y()};
+      if (!o.barriers.empty()) {
+        Json walls = Json::array();
+        for (const auto& wall : o.barriers) {
+          Json w = Json::array();
+          for (const Vec2& p : wall) w.push_back({p.x(), p.y()});
+          walls.push_back(std::move(w));
+        }
+        j["barriers"] = std::move(walls);
+      }
     } else if (const auto* g = dynamic_cast<const GridField*>(f.get())) {
       grids_.push_back({g, "", ""});
       j = {{"kind", "grid"}};
@@ -256,10 +267,11 @@ std::vector<std::size_t> dependency_order(const std::vector<std::vector<std::siz
 struct KindSpec {
   std::string kind;
   std::vector<std::string> members;  // all required
+  std::vector<std::string> optional = {};
 };
 const std::vector<KindSpec> kFieldSpecs = {{"grid", {"name", "kind", "file"}},
                                            {"constant", {"name", "kind", "value"}},
-                                           {"falloff", {"name", "kind", "region", "radius", "direction"}},
+                                           {"falloff", {"name", "kind", "region", "radius", "direction"}, {"scale", "barriers"}},
                                            {"scaled", {"name", "kind", "field", "scale"}},
                                            {"sum", {"name", "kind", "fields"}}};
 const std::vector<KindSpec> kNodeSpecs = {
@@ -388,7 +400,7 @@ class Loader {
       for (const KindSpec& s : specs) known += detail::concat(known.empty() ? "" : ", ", s.kind);
       fail(at / "kind", "unknown ", what, " kind '", kind, "' (", kFormat, " ", kVersion, " has ", known, ")");
     }
-    members(j, at, spec->members);
+    members(j, at, spec->members, spec->optional);
     return *spec;
   }
   template <class F>
@@ -499,13 +511,24 @@ class Loader {
     for (std::size_t i = 0; i < array(r["points"], ra / "points").size(); ++i)
       region.points.push_back(numbers<2>(r["points"][i], ra / "points" / i));
     const double radius = number(f["radius"], at / "radius");
+    FalloffOptions options;
+    if (f.contains("scale")) options.scale = numbers<2>(f["scale"], at / "scale");
+    if (f.contains("barriers")) {
+      const At ba = at / "barriers";
+      for (std::size_t b = 0; b < array(f["barriers"], ba).size(); ++b) {
+        std::vector<Vec2> wall;
+        for (std::size_t i = 0; i < array(f["barriers"][b], ba / b).size(); ++i)
+          wall.push_back(numbers<2>(f["barriers"][b][i], ba / b / i));
+        options.barriers.push_back(std::move(wall));
+      }
+    }
     const Json& d = f["direction"];
     if (d.is_string())
       return guard(at, [&] {
-        return std::make_shared<FalloffField>(region, radius, fields_[field_ids_.at(d.get<std::string>())]);
+        return std::make_shared<FalloffField>(region, radius, fields_[field_ids_.at(d.get<std::string>())], options);
       });
     const Vec3 dir = numbers<3>(d, at / "direction");
-    return guard(at, [&] { return std::make_shared<FalloffField>(region, radius, dir); });
+    return guard(at, [&] { return std::make_shared<FalloffField>(region, radius, dir, options); });
   }
 
   void load_nodes(const Json& ns, const At& at) {

@@ -216,5 +216,47 @@ TEST(FalloffField, WeightsAreOneInsideZeroOutsideAndMonotoneBetween) {
   EXPECT_EQ(g.eval(Vec2(0.5, 0.5)), Vec3(0.5, 0, 0));
 }
 
+TEST(FalloffField, ScaleMeasuresDistancesPerAxis) {
+  const FalloffRegion point{FalloffRegion::Kind::kPoints, {{0.5, 0.5}}};
+  const FalloffField f(point, 3.0, Vec3(0, 1, 0), FalloffOptions{Vec2(15.8, 20.8), {}});
+  // 1.2 units away along u and along v, in the scaled metric.
+  EXPECT_NEAR(f.distance(Vec2(0.5 + 1.2 / 15.8, 0.5)), 1.2, 1e-12);
+  EXPECT_NEAR(f.distance(Vec2(0.5, 0.5 - 1.2 / 20.8)), 1.2, 1e-12);
+  EXPECT_NEAR(f.weight(Vec2(0.5 + 1.2 / 15.8, 0.5)), falloff_profile(0.4), 1e-12);
+  EXPECT_EQ(f.weight(Vec2(0.5, 0.5 + 3.0 / 20.8 + 1e-9)), 0.0);
+  EXPECT_THROW(FalloffField(point, 1, Vec3::Zero(), FalloffOptions{Vec2(0, 1), {}}), InvalidInput);
+  EXPECT_THROW(FalloffField(point, 1, Vec3::Zero(), FalloffOptions{Vec2(1, std::nan("")), {}}), InvalidInput);
+}
+
+TEST(FalloffField, BarriersMakePathsGoAroundTheirEnds) {
+  // The region: a square below the wall y = 0.5 (x in [0.3, 0.7]); a point just above the wall
+  // reaches it around one of the wall's ends.
+  const FalloffRegion below{FalloffRegion::Kind::kPolygon, {{0.4, 0.3}, {0.6, 0.3}, {0.6, 0.49}, {0.4, 0.49}}};
+  const std::vector<Vec2> wall{{0.3, 0.5}, {0.5, 0.5}, {0.7, 0.5}};
+  const FalloffField f(below, 0.5, Vec3(0, -1, 0), FalloffOptions{Vec2(1, 1), {wall}});
+  const FalloffField open(below, 0.5, Vec3(0, -1, 0));
+  // Below the wall, or beside it, nothing changes.
+  for (const Vec2& p : {Vec2(0.5, 0.4), Vec2(0.5, 0.45), Vec2(0.9, 0.5), Vec2(0.2, 0.45), Vec2(0.5, 0.1)})
+    EXPECT_EQ(f.distance(p), open.distance(p)) << p.transpose();
+  // Above the wall: around the nearer end, then straight to the region.
+  const Vec2 p(0.45, 0.51);
+  const Vec2 e(0.3, 0.5), q(0.4, 0.49);
+  EXPECT_NEAR(f.distance(p), (p - e).norm() + (e - q).norm(), 1e-12);
+  EXPECT_NEAR(open.distance(p), 0.02, 1e-12);
+  EXPECT_LT(f.weight(p), open.weight(p));
+  // Symmetric wall, symmetric region: the mirror point sees the mirror end.
+  EXPECT_NEAR(f.distance(Vec2(0.55, 0.51)), f.distance(p), 1e-12);
+  // Going around an end is continuous: just inside and just past the end, the same distance.
+  const Vec2 in(0.3 + 1e-9, 0.6), out(0.3 - 1e-9, 0.6);
+  EXPECT_NEAR(f.distance(in), f.distance(out), 1e-8);
+  // Errors name the barrier.
+  try {
+    (void)FalloffField(below, 0.5, Vec3::Zero(), FalloffOptions{Vec2(1, 1), {wall, {{0.1, 0.1}}}});
+    FAIL() << "a one-point barrier was accepted";
+  } catch (const InvalidInput& err) {
+    EXPECT_NE(std::string(err.what()).find("barrier 1"), std::string::npos) << err.what();
+  }
+}
+
 }  // namespace
 }  // namespace adm

@@ -47,7 +47,8 @@ Model every_kind() {
   const FieldPtr lips = std::make_shared<FalloffField>(region(FalloffRegion::Kind::kPoints, {{0.3, 0.3}, {0.7, 0.3}}),
                                                        0.2, Vec3(0, 1.0 / 3, 0.1));
   const FieldPtr chin = std::make_shared<FalloffField>(
-      region(FalloffRegion::Kind::kPolygon, {{0.2, 0.0}, {0.8, 0.0}, {0.5, 0.4}}), 0.1, Vec3(1, 0, 0));
+      region(FalloffRegion::Kind::kPolygon, {{0.2, 0.0}, {0.8, 0.0}, {0.5, 0.4}}), 0.1, Vec3(1, 0, 0),
+      FalloffOptions{Vec2(15.8, 20.8), {{{0.3, 0.45}, {0.5, 0.43}, {0.7, 0.45}}, {{0.1, 0.1}, {0.1, 0.3}}}});
   auto n = m.add_constant(rest);
   n = m.add_vector(n, brow, brows);
   n = m.add_vector(n, smile, sum_field({scaled_field(lips, -0.7), pc0, up}));

@@ -3,6 +3,19 @@
 // "smootherstep" 1 - (6t^5 - 15t^4 + 10t^3)) to 0 at distance `radius` from the region, and
 // is exactly 0 beyond. The region is a set of points, a polyline, or a polygon (its inside
 // included). The direction is a constant vector or itself a field.
+//
+// Options shape the distance:
+//   scale     distances are measured as |diag(scale) (p - q)|, so radii can be given in the
+//             surface's units where the (u,v) map is not isotropic (on the face, about
+//             (15.8, 20.8) cm per (u,v) unit: radii in cm);
+//   barriers  walls in (u,v) that a path from a point to the region may not cross, such as
+//             the slit of a closed mouth, so that the upper lip does not follow a region on
+//             the lower lip a fraction of a millimetre away in (u,v). A point whose straight
+//             path to its nearest region point crosses a wall goes around a wall's end e:
+//             its distance is min over the ends e it sees of |p - e| + d(e) (one bend: the
+//             geodesic distance when the wall is one segment and the region is in sight of its
+//             ends, an upper bound of it otherwise). A path that only touches a wall at an
+//             end is not blocked.
 #pragma once
 
 #include <variant>
@@ -18,18 +31,27 @@ struct FalloffRegion {
   std::vector<Vec2> points;
 };
 
+struct FalloffOptions {
+  /// The metric's per-axis scale, both > 0; (1, 1) measures in (u,v).
+  Vec2 scale = Vec2(1, 1);
+  /// Walls, each a polyline of at least 2 points in (u,v).
+  std::vector<std::vector<Vec2>> barriers;
+};
+
 class FalloffField final : public VectorField {
  public:
   /// \throws InvalidInput for an empty region, a polyline with fewer than 2 or a polygon
-  /// with fewer than 3 points, non-finite points, or radius <= 0.
-  FalloffField(FalloffRegion region, double radius, Vec3 direction);
-  FalloffField(FalloffRegion region, double radius, FieldPtr direction);
+  /// with fewer than 3 points, non-finite points, radius <= 0, a scale that is not positive
+  /// and finite, or a barrier with fewer than 2 or non-finite points.
+  FalloffField(FalloffRegion region, double radius, Vec3 direction, const FalloffOptions& options = {});
+  FalloffField(FalloffRegion region, double radius, FieldPtr direction, const FalloffOptions& options = {});
 
   [[nodiscard]] Vec3 eval(const Vec2& uv) const override;
   [[nodiscard]] std::string kind() const override { return "falloff"; }
   /// The weight in [0, 1] at uv.
   [[nodiscard]] double weight(const Vec2& uv) const;
-  /// Distance from uv to the region (0 inside a polygon).
+  /// Distance from uv to the region (0 inside a polygon), in the options' metric and around
+  /// its barriers (infinite when every path is walled off).
   [[nodiscard]] double distance(const Vec2& uv) const;
 
   [[nodiscard]] const FalloffRegion& region() const noexcept { return region_; }
@@ -37,12 +59,23 @@ class FalloffField final : public VectorField {
   /// The direction field, or null when the direction is the constant direction().
   [[nodiscard]] const FieldPtr& direction_field() const noexcept { return direction_field_; }
   [[nodiscard]] const Vec3& direction() const noexcept { return direction_; }
+  [[nodiscard]] const FalloffOptions& options() const noexcept { return options_; }
 
  private:
+  void init();
+  // Straight distance in the scaled frame to the region, and the nearest region point.
+  [[nodiscard]] double straight(const Vec2& p, Vec2& nearest) const;
+  [[nodiscard]] bool blocked(const Vec2& a, const Vec2& b) const;
+
   FalloffRegion region_;
   double radius_;
   Vec3 direction_ = Vec3::Zero();
   FieldPtr direction_field_;
+  FalloffOptions options_;
+  // In the scaled frame: the region's points, the walls' segments, their ends and d(end).
+  std::vector<Vec2> scaled_;
+  std::vector<std::pair<Vec2, Vec2>> walls_;
+  std::vector<std::pair<Vec2, double>> ends_;
 };
 
 /// The falloff profile: 1 at t <= 0, 0 at t >= 1, smootherstep in between (C2, monotone).
