@@ -26,7 +26,7 @@ include(AdmModule)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.11 REQUIRED)
-set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL is used only in tests and benchmarks
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL: adm::face (private), tests and benchmarks
 find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
 find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, private)
 find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private)
@@ -64,6 +64,14 @@ adm_add_module(io
   PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
 target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
+# The face case study. It reads its data through adm::io and triangulates its base mesh with
+# CGAL's constrained Delaunay triangulation (private: CGAL stays out of every header).
+find_package(CGAL REQUIRED)
+adm_add_module(face
+  SOURCES src/face/face_data.cpp src/face/base_mesh.cpp src/face/face_model.cpp
+  PUBLIC_DEPS adm::adapt adm::field adm::hierarchy
+  PRIVATE_DEPS adm::io CGAL::CGAL $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+target_compile_definitions(adm_face PRIVATE ADM_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)

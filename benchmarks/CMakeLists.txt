@@ -2,7 +2,7 @@
 # re-evaluation against Eigen and a STREAM triad), in one binary so they run side by side in
 # the same process (release build only).
 find_package(benchmark REQUIRED)
-find_package(OpenMesh REQUIRED)
+find_package(OpenMesh CONFIG REQUIRED)  # CONFIG: CGAL puts its own FindOpenMesh module on the path
 find_package(CGAL REQUIRED)
 
 add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp eval_bench.cpp

@@ -1,6 +1,7 @@
 #include "adm/field/grid_field.h"
 
 #include <algorithm>
+#include <exception>
 #include <cmath>
 
 #include "adm/core/check.h"
@@ -113,7 +114,9 @@ std::shared_ptr<const GridField> GridField::bake(const VectorField& field, int h
             " grid is outside 2 .. 16384 per side");
   std::vector<Vec3> samples(static_cast<std::size_t>(height) * static_cast<std::size_t>(width), Vec3::Zero());
   std::vector<std::uint8_t> mask(samples.size(), 1);
-  bool any_masked = false;
+  std::exception_ptr error;
+  // Rows in parallel: eval() is const and fields are safe to evaluate concurrently.
+#pragma omp parallel for schedule(dynamic, 4)
   for (int i = 0; i < height; ++i)
     for (int j = 0; j < width; ++j) {
       const std::size_t k = static_cast<std::size_t>(i) * static_cast<std::size_t>(width) + static_cast<std::size_t>(j);
@@ -121,10 +124,13 @@ std::shared_ptr<const GridField> GridField::bake(const VectorField& field, int h
         samples[k] = field.eval(Vec2(double(j) / (width - 1), double(i) / (height - 1)));
       } catch (const InvalidInput&) {
         mask[k] = 0;
-        any_masked = true;
+      } catch (...) {  // anything else leaves the parallel loop on the calling thread
+#pragma omp critical(adm_bake_error)
+        if (!error) error = std::current_exception();
       }
     }
-  if (!any_masked) mask.clear();
+  if (error) std::rethrow_exception(error);
+  if (std::find(mask.begin(), mask.end(), 0) == mask.end()) mask.clear();
   return std::make_shared<GridField>(height, width, std::move(samples), interpolation, std::move(mask));
 }
 

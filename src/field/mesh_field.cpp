@@ -118,21 +118,37 @@ Vec3 MeshUVField::eval(const Vec2& uv) const {
   if (locate(uv, k, bary)) return interpolate(k, bary);
   ADM_CHECK(options_.outside == MeshFieldOptions::Outside::kNearest, "mesh field: (u,v) = (", uv.x(), ", ", uv.y(),
             ") is outside the mesh's (u,v) coverage");
-  // Nearest point of the coverage (a linear scan: this is the rare, off-mesh path).
+  // Nearest point of the coverage within the margin: only triangles whose bounding box
+  // meets the square of half-side `margin` around uv can be that near, and those are in the
+  // buckets that square overlaps.
   double best = std::numeric_limits<double>::infinity();
   Vec3 value = Vec3::Zero();
-  for (std::size_t i = 0; i < tris_.size(); ++i) {
-    const Tri& t = tris_[i];
-    const Vec2* c[3] = {&t.a, &t.b, &t.c};
-    for (int e = 0; e < 3; ++e) {
-      const Vec2 q = nearest_on_segment(uv, *c[e], *c[(e + 1) % 3]);
-      const double d = (q - uv).norm();
-      if (d < best) {
-        best = d;
-        const double l1 = cross(q - t.a, t.c - t.a) / t.area2, l2 = cross(t.b - t.a, q - t.a) / t.area2;
-        value = interpolate(i, Vec3(1 - l1 - l2, l1, l2));
+  const double m = options_.margin;
+  if (uv.x() >= lo_.x() - m && uv.y() >= lo_.y() - m && uv.x() <= hi_.x() + m && uv.y() <= hi_.y() + m) {
+    const Vec2 span = (hi_ - lo_).cwiseMax(Vec2::Constant(1e-300));
+    const auto cell = [&](double t, double l, double s, int n) {
+      return std::clamp(static_cast<int>((t - l) / s * n), 0, n - 1);
+    };
+    const int x0 = cell(uv.x() - m, lo_.x(), span.x(), nx_), x1 = cell(uv.x() + m, lo_.x(), span.x(), nx_);
+    const int y0 = cell(uv.y() - m, lo_.y(), span.y(), ny_), y1 = cell(uv.y() + m, lo_.y(), span.y(), ny_);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const std::size_t b = static_cast<std::size_t>(y * nx_ + x);
+        for (std::uint32_t slot = bucket_start_[b]; slot < bucket_start_[b + 1]; ++slot) {
+          const std::size_t i = bucket_tris_[slot];
+          const Tri& t = tris_[i];
+          const Vec2* c[3] = {&t.a, &t.b, &t.c};
+          for (int e = 0; e < 3; ++e) {
+            const Vec2 q = nearest_on_segment(uv, *c[e], *c[(e + 1) % 3]);
+            const double d = (q - uv).norm();
+            if (d < best) {
+              best = d;
+              const double l1 = cross(q - t.a, t.c - t.a) / t.area2, l2 = cross(t.b - t.a, q - t.a) / t.area2;
+              value = interpolate(i, Vec3(1 - l1 - l2, l1, l2));
+            }
+          }
+        }
       }
-    }
   }
   ADM_CHECK(best <= options_.margin, "mesh field: (u,v) = (", uv.x(), ", ", uv.y(), ") is ", best,
             " from the mesh's (u,v) coverage, beyond the margin ", options_.margin);

@@ -1,0 +1,265 @@
+// The face case study: data, base mesh, muscles, identities, retargeting [GVV §3.4, §5.1, §6].
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <set>
+
+#include "adm/face/base_mesh.h"
+#include "adm/face/face_model.h"
+#include "adm/hierarchy/hierarchy.h"
+#include "adm/mesh/build.h"
+
+namespace adm::face {
+namespace {
+
+const FaceData& data() {
+  static const FaceData d = load_face_data(std::filesystem::path(ADM_DATA_DIR) / "face");
+  return d;
+}
+
+// Coarse geometry images keep the suite fast; nothing below depends on their resolution.
+const FaceModels& models() {
+  static const FaceModels m = build_face_models(data(), {.geometry_image = 128});
+  return m;
+}
+
+std::vector<double> q_with(const Model& m, std::initializer_list<std::pair<const char*, double>> values) {
+  std::vector<double> q = m.defaults();
+  for (const auto& [name, value] : values) q[m.parameter(name)] = value;
+  return q;
+}
+
+// (u,v) points strictly inside the open face mesh (barycentric in random open triangles).
+std::vector<Vec2> random_face_points(std::size_t n, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::vector<Vec2> out;
+  const auto& tris = data().open_triangles;
+  while (out.size() < n) {
+    const auto& t = tris[rng() % tris.size()];
+    double a = u01(rng), b = u01(rng);
+    if (a + b > 1) a = 1 - a, b = 1 - b;
+    out.push_back(data().uv[t[0]] + a * (data().uv[t[1]] - data().uv[t[0]]) + b * (data().uv[t[2]] - data().uv[t[0]]));
+  }
+  return out;
+}
+
+TEST(FaceData, ThreeRegisteredPeopleAndTheHolesOfNoticeMd) {
+  const FaceData& d = data();
+  ASSERT_EQ(d.identities.size(), 3u);
+  EXPECT_EQ(d.uv.size(), 468u);
+  EXPECT_EQ(d.triangles.size(), 898u);
+  EXPECT_EQ(d.open_triangles.size(), 852u);  // 898 - 14 - 14 - 18
+  const Mesh open = build_mesh(d.identities[0].positions, d.open_triangles);
+  EXPECT_EQ(open.n_boundary_loops(), 4u);  // silhouette, mouth, two eyes
+  const auto loops = d.hole_loops();
+  ASSERT_EQ(loops.size(), 4u);
+  EXPECT_EQ(loops[0].size(), 36u);
+  EXPECT_EQ(loops[1].size(), 20u);
+  EXPECT_EQ(loops[2].size(), 16u);
+  EXPECT_EQ(loops[3].size(), 16u);
+  EXPECT_FALSE(d.identity("astronaut").texture.empty());
+  EXPECT_THROW((void)d.identity("nobody"), InvalidInput);
+  EXPECT_THROW((void)d.region("ears"), InvalidInput);
+  EXPECT_THROW((void)load_face_data("/nonexistent/face"), IOError);
+}
+
+TEST(FaceBaseMesh, ValidRbmtWithTheMouthAndEyesAsHolesAndNoInvertedTriangle) {
+  const BaseMesh greedy = face_base_mesh(data(), {.method = RbmtMethod::kGreedy});
+  const BaseMesh matching = face_base_mesh(data(), {.method = RbmtMethod::kMatching});
+  for (const BaseMesh* b : {&greedy, &matching}) {
+    const Mesh& t = b->triangulation;
+    EXPECT_LE(t.n_vertices(), 400u);  // "a few hundred or fewer"
+    EXPECT_EQ(b->report.holes, 3u);
+    EXPECT_EQ(b->report.feature_points + b->report.fill_points, t.n_vertices());
+    EXPECT_NO_THROW(t.validate());
+    // The boundary: the silhouette and three holes, whose vertices are exactly the data's loops.
+    for (const Mesh* m : {&t, &b->rbmt}) {
+      EXPECT_EQ(m->n_boundary_loops(), 4u);
+      const auto uv = *m->find_attribute<Vertex, Vec2>("v:uv");
+      std::size_t boundary_vertices = 0;
+      for (const auto& loop : m->boundary_loops()) boundary_vertices += loop.size();
+      if (m == &t) {
+        EXPECT_EQ(boundary_vertices, 36u + 20 + 16 + 16);
+      }
+      for (Face f : m->faces()) {  // no (u,v) triangle inverted or degenerate
+        const auto v = m->vertices(f);
+        const Vec2 a = uv[v[0]], bb = uv[v[1]], c = uv[v[2]];
+        const double area2 = (bb - a).x() * (c - a).y() - (bb - a).y() * (c - a).x();
+        EXPECT_GT(area2, 0) << "face " << f.idx();
+      }
+      // Hole interiors are not covered: the centre of each hole's loop is in no triangle.
+    }
+    const auto& r = b->report.rbmt;
+    EXPECT_EQ(r.faces_out, 4 * r.interior_splits + 2 * r.boundary_splits + 3 * r.face_splits);
+    EXPECT_EQ(r.vertices_out, r.vertices_in + r.interior_splits + r.boundary_splits + r.face_splits);
+    EXPECT_EQ(r.faces_in, t.n_faces());
+    EXPECT_EQ(r.faces_out, b->rbmt.n_faces());
+    Hierarchy h(b->rbmt);
+    EXPECT_NO_THROW(h.validate_hierarchy());
+  }
+  EXPECT_LE(matching.rbmt.n_faces(), greedy.rbmt.n_faces());
+  // The holes are holes: no triangle of the base contains the middle of the mouth or an eye.
+  const auto uv = *greedy.triangulation.find_attribute<Vertex, Vec2>("v:uv");
+  const auto loops = data().hole_loops();
+  for (std::size_t k = 1; k < loops.size(); ++k) {
+    Vec2 centre = Vec2::Zero();
+    for (std::uint32_t v : loops[k]) centre += data().uv[v];
+    centre /= double(loops[k].size());
+    for (Face f : greedy.triangulation.faces()) {
+      const auto v = greedy.triangulation.vertices(f);
+      const auto side = [&](const Vec2& a, const Vec2& b) {
+        return (b - a).x() * (centre - a).y() - (b - a).y() * (centre - a).x();
+      };
+      const bool in = side(uv[v[0]], uv[v[1]]) > 0 && side(uv[v[1]], uv[v[2]]) > 0 && side(uv[v[2]], uv[v[0]]) > 0;
+      EXPECT_FALSE(in) << "hole " << k << " covered by face " << f.idx();
+    }
+  }
+  // Deterministic.
+  const BaseMesh again = face_base_mesh(data(), {.method = RbmtMethod::kGreedy});
+  EXPECT_EQ(again.rbmt.n_faces(), greedy.rbmt.n_faces());
+  for (Vertex v : again.rbmt.vertices()) EXPECT_EQ(again.rbmt.point(v), greedy.rbmt.point(v));
+  EXPECT_THROW((void)face_base_mesh(data(), {.fill_spacing = 0}), InvalidInput);
+}
+
+TEST(FaceMuscles, EveryFieldIsExactlyZeroBeyondItsRadiusAndLeftMirrorsRight) {
+  const FaceMuscles& m = models().muscles;
+  ASSERT_EQ(m.muscles.size(), 6u);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u01(0, 1);
+  for (std::size_t i = 0; i < m.muscles.size(); ++i) {
+    const FalloffField& f = *m.muscles[i].field;
+    std::size_t outside = 0;
+    for (int k = 0; k < 4000; ++k) {
+      const Vec2 p(u01(rng), u01(rng));
+      if (f.distance(p) >= f.radius()) {
+        ++outside;
+        EXPECT_EQ(f.eval(p), Vec3::Zero()) << m.muscles[i].parameter;
+      } else {
+        EXPECT_GT(f.weight(p), 0);
+      }
+    }
+    EXPECT_GT(outside, 1000u) << m.muscles[i].parameter << " should be local";
+  }
+  // Pairs: *_right then *_left, mirror images in (u,v): F_left(1 - u, v) = mirror(F_right(u, v)).
+  for (std::size_t i = 0; i + 1 < m.muscles.size(); i += 2) {
+    ASSERT_EQ(m.muscles[i].parameter.substr(m.muscles[i].parameter.size() - 6), "_right");
+    ASSERT_EQ(m.muscles[i + 1].parameter.substr(m.muscles[i + 1].parameter.size() - 5), "_left");
+    for (int k = 0; k < 2000; ++k) {
+      const Vec2 p(u01(rng), u01(rng));
+      const Vec3 r = m.muscles[i].field->eval(p);
+      const Vec3 l = m.muscles[i + 1].field->eval(Vec2(1 - p.x(), p.y()));
+      EXPECT_NEAR(l.x(), -r.x(), 1e-12);
+      EXPECT_NEAR(l.y(), r.y(), 1e-12);
+      EXPECT_NEAR(l.z(), r.z(), 1e-12);
+    }
+  }
+  // The jaw's weight is symmetric too.
+  for (int k = 0; k < 2000; ++k) {
+    const Vec2 p(u01(rng), u01(rng));
+    EXPECT_NEAR(m.jaw_weight->weight(p), m.jaw_weight->weight(Vec2(1 - p.x(), p.y())), 1e-12);
+  }
+}
+
+TEST(FaceMuscles, EachMovesWhatItShouldAndNothingElse) {
+  const Model& m = *models().variant("canonical").model;
+  const FaceData& d = data();
+  const auto move = [&](const char* parameter, std::uint32_t v) {
+    return Vec3(m.eval(q_with(m, {{parameter, 1}}), d.uv[v]) - m.eval(m.defaults(), d.uv[v]));
+  };
+  const std::uint32_t chin = 152, forehead = 10, brow_r = 105, brow_l = 334, corner_r = 61, corner_l = 291,
+                      upper_lip = 0, lower_lip = 17, nose = 1, temple_r = 21;
+  // Jaw: the chin and the lower lip go down; the forehead, the nose and the upper lip stay.
+  EXPECT_LT(move("jaw_open", chin).y(), -1.0);
+  EXPECT_LT(move("jaw_open", lower_lip).y(), -1.0);
+  EXPECT_EQ(move("jaw_open", forehead), Vec3::Zero());
+  EXPECT_EQ(move("jaw_open", nose), Vec3::Zero());
+  EXPECT_LT(move("jaw_open", upper_lip).norm(), 0.02);
+  EXPECT_LT(move("jaw_open", 13).norm(), 0.1 * move("jaw_open", 14).norm());  // inner lips across the slit
+  // Brow raise: lifts its brow, not the other one, not the chin.
+  EXPECT_GT(move("brow_raise_right", brow_r).y(), 0.5);
+  EXPECT_EQ(move("brow_raise_right", brow_l), Vec3::Zero());
+  EXPECT_EQ(move("brow_raise_right", chin), Vec3::Zero());
+  EXPECT_GT(move("brow_raise_left", brow_l).y(), 0.5);
+  // Smile: the lip corner goes toward its temple (up and out), the other corner stays.
+  const Vec3 s = move("smile_right", corner_r);
+  const Vec3 toward = (d.identities[0].positions[temple_r] - d.identities[0].positions[corner_r]).normalized();
+  EXPECT_GT(s.norm(), 0.8);
+  EXPECT_GT(s.normalized().dot(toward), 0.99);
+  EXPECT_EQ(move("smile_right", corner_l), Vec3::Zero());
+  EXPECT_EQ(move("smile_left", forehead), Vec3::Zero());
+  // Stretch: the corner goes outward (-x on the right), not up much.
+  const Vec3 st = move("stretch_right", corner_r);
+  EXPECT_LT(st.x(), -0.5);
+  EXPECT_LT(std::abs(st.y()), 0.2 * std::abs(st.x()));
+  EXPECT_EQ(move("stretch_right", corner_l), Vec3::Zero());
+}
+
+TEST(FaceRetargeting, TheSameParametersMoveEveryPersonByTheSameFieldValue) {
+  const FaceModels& fm = models();
+  const auto points = random_face_points(300, 3);
+  for (const Muscle& muscle : fm.muscles.muscles) {
+    for (const FaceVariant& v : fm.variants) {
+      const Model& m = *v.model;
+      for (const Vec2& p : points) {
+        const Vec3 moved = m.eval(q_with(m, {{muscle.parameter.c_str(), 0.7}}), p) - m.eval(m.defaults(), p);
+        const Vec3 expected = 0.7 * muscle.field->eval(p);  // identity-independent
+        EXPECT_LT((moved - expected).norm(), 1e-12) << v.name << " " << muscle.parameter;
+      }
+    }
+  }
+  // The jaw is the same rotation about the same hinge for everyone.
+  const FaceMuscles& mu = fm.muscles;
+  for (const FaceVariant& v : fm.variants) {
+    const Model& m = *v.model;
+    for (const Vec2& p : points) {
+      const Vec3 rest = m.eval(m.defaults(), p);
+      const double angle = 0.6 * mu.jaw_weight->eval(p).x();
+      const Vec3 expected = mu.jaw_centre + Eigen::AngleAxisd(angle, mu.jaw_axis) * (rest - mu.jaw_centre);
+      EXPECT_LT((m.eval(q_with(m, {{"jaw_open", 0.6}}), p) - expected).norm(), 1e-9) << v.name;
+    }
+  }
+  // Same parameter names, in the same order, for every variant (besides the PCA's own).
+  for (const FaceVariant& v : fm.variants)
+    for (const std::string& name : muscle_parameters(mu)) EXPECT_NO_THROW((void)v.model->parameter(name)) << v.name;
+}
+
+TEST(FaceIdentities, RestFieldsReproduceEachPersonAndThePcaReconstructsThem) {
+  const FaceModels& fm = models();
+  ASSERT_EQ(fm.variants.size(), 4u);
+  const Model& pca = *fm.variant("pca").model;
+  const auto points = random_face_points(500, 5);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const Model& person = *fm.variants[i].model;
+    EXPECT_EQ(fm.variants[i].name, data().identities[i].name);
+    std::vector<double> q = pca.defaults();
+    q[pca.parameter("pca_0")] = fm.coefficients[i][0];
+    q[pca.parameter("pca_1")] = fm.coefficients[i][1];
+    for (const Vec2& p : points) {
+      EXPECT_LT((pca.eval(q, p) - person.eval(person.defaults(), p)).norm(), 1e-9) << data().identities[i].name;
+    }
+  }
+  // The people differ: the PCA has real variance and the coefficients are distinct.
+  EXPECT_GT(fm.pca.spectrum.variance[1], 0);
+  EXPECT_GT(std::abs(fm.coefficients[0][0] - fm.coefficients[1][0]) + std::abs(fm.coefficients[0][1] - fm.coefficients[1][1]), 0.1);
+}
+
+TEST(FaceIdentities, TheGeometryImageIsCloseToThePersonsMesh) {
+  // At the default resolution, every vertex off the mouth's inner rings (where the closed
+  // mouth's slit is thinner than the bicubic stencil) within 0.05 cm of the mesh, those within
+  // 0.25 cm.
+  const FaceData& d = data();
+  const auto rest = rest_field(d, d.identities[2].positions, 512);
+  std::set<std::uint32_t> slit(d.region("lipsUpperInner").begin(), d.region("lipsUpperInner").end());
+  slit.insert(d.region("lipsLowerInner").begin(), d.region("lipsLowerInner").end());
+  for (std::uint32_t v = 0; v < d.uv.size(); ++v) {
+    const double e = (rest->eval(d.uv[v]) - d.identities[2].positions[v]).norm();
+    EXPECT_LT(e, slit.contains(v) ? 0.25 : 0.05) << "vertex " << v;
+  }
+}
+
+}  // namespace
+}  // namespace adm::face
