@@ -29,7 +29,10 @@ find_package(nlohmann_json 3.11 REQUIRED)
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL is used only in tests and benchmarks
 find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
 find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, private)
-find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private)
+find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private), adm::render's images
+find_package(PkgConfig REQUIRED)
+# Mesa's offscreen software OpenGL (adm::render, private). admConfig.cmake makes the same target.
+pkg_check_modules(OSMesa REQUIRED IMPORTED_TARGET osmesa)
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
 find_package(OpenMP REQUIRED)  # parallel loops in adm::field (sampling, sampled evaluation)
@@ -64,6 +67,10 @@ adm_add_module(io
   PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
 target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
+adm_add_module(render
+  SOURCES src/render/image.cpp src/render/render.cpp src/render/rasterize.cpp
+  PUBLIC_DEPS adm::core
+  PRIVATE_DEPS adm::io PkgConfig::OSMesa PNG::PNG)
 
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)

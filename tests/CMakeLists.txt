@@ -11,10 +11,12 @@ add_executable(adm_tests
   mesh/build_test.cpp mesh/queries_test.cpp mesh/operators_test.cpp mesh/attributes_test.cpp
   mesh/property_test.cpp io/obj_test.cpp io/ply_test.cpp io/atomic_file_test.cpp
   hierarchy/hierarchy_test.cpp hierarchy/adaptive_test.cpp hierarchy/queue_test.cpp field/field_test.cpp field/model_test.cpp
-  field/sampled_model_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp adapt/adapt_test.cpp)
-# OpenEXR, libpng, nlohmann-json: the I/O tests write malformed files and read PNGs back.
-target_link_libraries(adm_tests PRIVATE adm_test_support adm::io adm::adapt GTest::gtest_main
-  OpenEXR::OpenEXR PNG::PNG nlohmann_json::nlohmann_json)
+  field/sampled_model_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp adapt/adapt_test.cpp
+  render/render_test.cpp)
+# OpenEXR, libpng, nlohmann-json: the I/O tests write malformed files and read PNGs back;
+# OSMesa: the render tests check no context is left current.
+target_link_libraries(adm_tests PRIVATE adm_test_support adm::io adm::adapt adm::render GTest::gtest_main
+  OpenEXR::OpenEXR PNG::PNG nlohmann_json::nlohmann_json PkgConfig::OSMesa)
 target_compile_definitions(adm_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm_tests)
 gtest_discover_tests(adm_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
@@ -47,4 +49,4 @@ set_tests_properties(consumer.configure PROPERTIES FIXTURES_REQUIRED consumer_in
 set_tests_properties(consumer.build PROPERTIES FIXTURES_REQUIRED consumer_configured
   FIXTURES_SETUP consumer_built LABELS consumer)
 set_tests_properties(consumer.run PROPERTIES FIXTURES_REQUIRED consumer_built LABELS consumer
-  PASS_REGULAR_EXPRESSION "468 vertices, 898 faces")
+  PASS_REGULAR_EXPRESSION "468 vertices, 898 faces, rendered 16 x 16")
