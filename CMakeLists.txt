@@ -32,6 +32,9 @@ find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, priva
 find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private)
 # tinyobjloader is used header-only, compiled in double precision (src/io/tinyobj_impl.cpp).
 find_path(ADM_TINYOBJ_INCLUDE_DIR tiny_obj_loader.h REQUIRED)
+# tinygltf is used header-only, without stb (src/io/tinygltf.h, src/io/tinygltf_impl.cpp); it
+# includes <nlohmann/json.hpp>. Private to adm_io: no target of it is exported.
+find_path(ADM_TINYGLTF_INCLUDE_DIR tiny_gltf.h REQUIRED)
 find_package(OpenMP REQUIRED)  # parallel loops in adm::field (sampling, sampled evaluation)
 
 # ---- modules, strictly downward -------------------------------------------------------
@@ -59,11 +62,11 @@ adm_add_module(adapt
   PUBLIC_DEPS adm::hierarchy adm::field)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
-          src/io/svg.cpp src/io/field_io.cpp src/io/model_io.cpp
+          src/io/svg.cpp src/io/field_io.cpp src/io/model_io.cpp src/io/gltf.cpp src/io/tinygltf_impl.cpp
   PUBLIC_DEPS adm::mesh adm::field
   PRIVATE_DEPS OpenEXR::OpenEXR PNG::PNG $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_io PRIVATE TINYOBJLOADER_USE_DOUBLE)
-target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR})
+target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR} ${ADM_TINYGLTF_INCLUDE_DIR})
 
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)
