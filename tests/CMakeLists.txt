@@ -29,6 +29,15 @@ if(TARGET adm)
   adm_target_defaults(adm_cli_tests)
   add_dependencies(adm_cli_tests adm)
   gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
+
+  # adm demo end to end (one run for the suite: a few tens of seconds, longer under ASan).
+  add_executable(adm_demo_tests demo/demo_test.cpp)
+  target_link_libraries(adm_demo_tests PRIVATE adm::io adm::render GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_compile_definitions(adm_demo_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+  adm_target_defaults(adm_demo_tests)
+  add_dependencies(adm_demo_tests adm)
+  add_test(NAME demo COMMAND adm_demo_tests)
+  set_tests_properties(demo PROPERTIES LABELS demo TIMEOUT 900)
 endif()
 
 # find_package(adm) from an installed tree: install, configure and build a tiny consumer, run it.

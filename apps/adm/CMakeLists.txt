@@ -1,5 +1,5 @@
 find_package(CLI11 REQUIRED)
-add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp)
-target_link_libraries(adm PRIVATE adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_demo.cpp)
+target_link_libraries(adm PRIVATE adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11 nlohmann_json::nlohmann_json)
 adm_target_defaults(adm)
 install(TARGETS adm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -23,6 +23,7 @@ Command add_split(CLI::App& app);
 Command add_svg(CLI::App& app);
 Command add_rbmt(CLI::App& app);
 Command add_refine(CLI::App& app);
+Command add_demo(CLI::App& app);
 
 /// Reads a mesh given on the command line; a file that cannot be opened is bad input.
 inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report = nullptr,

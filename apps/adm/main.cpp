@@ -5,6 +5,11 @@
 #include "adm/core/error.h"
 #include "commands.h"
 
+#if defined(__SANITIZE_ADDRESS__)
+// Mesa 22.3's OSMesa (adm::render) leaks 320 bytes once per process; not ours to report.
+extern "C" const char* __lsan_default_suppressions() { return "leak:libOSMesa.so\n"; }
+#endif
+
 int main(int argc, char** argv) {
   using namespace adm::cli;
   CLI::App app{"adm: adaptive deformable models — meshes, 4-8 refinement, deformation fields"};
@@ -21,6 +26,8 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("rbmt")] = std::move(rbmt);
   Command refine = add_refine(app);
   commands[app.get_subcommand("refine")] = std::move(refine);
+  Command demo = add_demo(app);
+  commands[app.get_subcommand("demo")] = std::move(demo);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

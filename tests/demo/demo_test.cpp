@@ -1,0 +1,198 @@
+// `adm demo` as a user runs it: every file it lists is written, its images are real renders,
+// the glTF file loads back with its morph targets, the model JSON is loadable by adm refine.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <string>
+
+#include "adm/io/gltf.h"
+#include "adm/io/mesh_io.h"
+#include "adm/io/model_io.h"
+#include "adm/render/image.h"
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string out;
+};
+
+Result run(const std::string& args) {
+  const std::string cmd = std::string(ADM_CLI) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  Result r;
+  if (p == nullptr) return r;
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+// The demo runs once for the whole suite (small renders, few frames).
+class Demo : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = std::filesystem::temp_directory_path() / ("adm-demo-" + std::to_string(::getpid()));
+    std::filesystem::remove_all(dir_);
+    result_ = run("demo --out " + dir_.string() + " --size 160 --frames 6");
+  }
+  static void TearDownTestSuite() { std::filesystem::remove_all(dir_); }
+  static nlohmann::json report() {
+    std::ifstream in(dir_ / "report.json");
+    return nlohmann::json::parse(in);
+  }
+  static std::filesystem::path dir_;
+  static Result result_;
+};
+std::filesystem::path Demo::dir_;
+Result Demo::result_;
+
+// Fraction of pixels that differ from the corner pixel (the background).
+double coverage(const adm::render::Image& img) {
+  const auto bg = img.pixel(0, 0);
+  std::size_t n = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) n += img.pixel(x, y) != bg;
+  return double(n) / (double(img.width) * img.height);
+}
+
+TEST_F(Demo, RunsAndWritesEveryFileItLists) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  EXPECT_NE(result_.out.find("[1/"), std::string::npos) << "no progress shown:\n" << result_.out;
+  for (const char* f : {"report.html", "report.json", "face.glb", "model/face.json", "meshes/base.obj",
+                        "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj", "meshes/contour.obj",
+                        "images/animation-strip-1.png", "images/animation-strip-2.png"})
+    EXPECT_TRUE(std::filesystem::is_regular_file(dir_ / f)) << f;
+  const auto j = report();
+  std::set<std::string> images;
+  for (const auto& row : j["figure2"])
+    for (const auto& i : row["images"]) images.insert(i.get<std::string>());
+  for (const auto& v : j["figure3"])
+    for (const auto& c : v["cells"]) images.insert(c["image"].get<std::string>());
+  for (const auto& f : j["animation"]) images.insert(f["image"].get<std::string>());
+  EXPECT_EQ(images.size(), 5u * 4 + 4u * 5 + 6);
+  std::ifstream html(dir_ / "report.html");
+  const std::string page((std::istreambuf_iterator<char>(html)), {});
+  for (const std::string& i : images) {
+    EXPECT_TRUE(std::filesystem::is_regular_file(dir_ / "images" / i)) << i;
+    EXPECT_NE(page.find("images/" + i), std::string::npos) << i << " is not in the report";
+  }
+  EXPECT_EQ(page.find("http"), std::string::npos) << "the report must be readable offline";
+}
+
+TEST_F(Demo, Figure2CountsFollowFromTheConstruction) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  const auto j = report();
+  const auto& rows = j["figure2"];
+  ASSERT_EQ(rows.size(), 5u);
+  std::map<std::string, nlohmann::json> by;
+  for (const auto& r : rows) by[r["row"].get<std::string>()] = r;
+  const auto& conv = j["base_mesh"]["greedy"];
+  EXPECT_EQ(by["base"]["triangles"], conv["faces_in"]);
+  EXPECT_EQ(by["rbmt"]["triangles"], conv["faces_out"]);
+  EXPECT_EQ(by["rbmt"]["vertices"], conv["vertices_out"]);
+  // Uniform refinement to depth 4 multiplies the RBMT base's faces by 16.
+  EXPECT_EQ(by["uniform"]["triangles"].get<std::size_t>(), 16 * by["rbmt"]["triangles"].get<std::size_t>());
+  // Adaptive strategies need fewer faces than uniform on this face, contour fewest.
+  EXPECT_LT(by["normals"]["triangles"].get<std::size_t>(), by["uniform"]["triangles"].get<std::size_t>());
+  EXPECT_LT(by["contour"]["triangles"].get<std::size_t>(), by["normals"]["triangles"].get<std::size_t>());
+  for (const char* r : {"uniform", "normals", "contour"}) EXPECT_GT(by[r]["seconds"].get<double>(), 0) << r;
+  // The OBJ files hold the meshes the table counts.
+  const adm::Mesh contour = adm::io::read_mesh(dir_ / "meshes/contour.obj");
+  EXPECT_EQ(contour.n_faces(), by["contour"]["triangles"].get<std::size_t>());
+  EXPECT_EQ(contour.n_boundary_loops(), 4u);  // the silhouette, the mouth, the eyes
+}
+
+TEST_F(Demo, ImagesAreRealRendersOfTheFace) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  const auto j = report();
+  for (const auto& row : j["figure2"]) {
+    for (const auto& i : row["images"]) {
+      const auto img = adm::render::read_png(dir_ / "images" / i.get<std::string>());
+      EXPECT_EQ(img.width, 160);
+      const double c = coverage(img);
+      // The face covers a good part of the frame, and not all of it.
+      EXPECT_GT(c, 0.2) << i;
+      EXPECT_LT(c, 0.9) << i;
+      // The silhouette where expected: the image centre is face, the corners background.
+      if (i.get<std::string>().find("-uv") == std::string::npos) {
+        EXPECT_NE(img.pixel(img.width / 2, img.height / 2), img.pixel(0, 0)) << i;
+        EXPECT_EQ(img.pixel(img.width - 1, img.height - 1), img.pixel(0, 0)) << i;
+      }
+    }
+  }
+  // Textured renders carry the photo's colours: many distinct colours, unlike flat shading.
+  const auto tex = adm::render::read_png(dir_ / "images" / "fig2-contour-textured.png");
+  std::set<std::uint32_t> colours;
+  for (int y = 0; y < tex.height; ++y)
+    for (int x = 0; x < tex.width; ++x) {
+      const auto p = tex.pixel(x, y);
+      colours.insert(std::uint32_t(p[0]) << 16 | std::uint32_t(p[1]) << 8 | p[2]);
+    }
+  EXPECT_GT(colours.size(), 1000u);
+  // An open jaw changes the picture below the mouth, not above the eyes.
+  const auto neutral = adm::render::read_png(dir_ / "images" / "fig3-hopper-neutral.png");
+  const auto open = adm::render::read_png(dir_ / "images" / "fig3-hopper-jaw-open.png");
+  ASSERT_EQ(neutral.width, open.width);
+  // (Re-adaptation retriangulates everywhere, which shifts shading by a few levels: count only
+  // clear changes.)
+  std::size_t top = 0, bottom = 0;
+  for (int y = 0; y < neutral.height; ++y)
+    for (int x = 0; x < neutral.width; ++x) {
+      const auto a = neutral.pixel(x, y), b = open.pixel(x, y);
+      int d = 0;
+      for (std::size_t c = 0; c < 3; ++c) d += std::abs(int(a[c]) - int(b[c]));
+      if (d > 60) (y < neutral.height / 4 ? top : bottom)++;
+    }
+  EXPECT_GT(bottom, 100u);
+  EXPECT_LT(top, bottom / 20 + 5);
+}
+
+TEST_F(Demo, GltfLoadsBackWithAMorphTargetPerMuscle) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  const adm::io::GltfMesh g = adm::io::read_gltf(dir_ / "face.glb");
+  const std::vector<std::string> expected = {"brow_raise_right", "brow_raise_left", "smile_right", "smile_left",
+                                             "stretch_right",    "stretch_left",    "jaw_open"};
+  ASSERT_EQ(g.morph_targets.size(), expected.size());
+  for (std::size_t k = 0; k < expected.size(); ++k) {
+    EXPECT_EQ(g.morph_targets[k].name, expected[k]);
+    ASSERT_EQ(g.morph_targets[k].position_deltas.size(), g.positions.size());
+    float largest = 0;
+    for (const auto& d : g.morph_targets[k].position_deltas) largest = std::max(largest, d.norm());
+    EXPECT_GT(largest, 0.3f) << expected[k] << " moves nothing";
+  }
+  EXPECT_FALSE(g.texture_png.empty());
+  EXPECT_EQ(g.uv.size(), g.positions.size());
+  EXPECT_EQ(g.triangles.size(), report()["gltf"]["triangles"].get<std::size_t>());
+}
+
+TEST_F(Demo, TheModelJsonIsLoadableByAdmRefine) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  const adm::Model m = adm::io::load_model(dir_ / "model/face.json");
+  EXPECT_NO_THROW((void)m.parameter("jaw_open"));
+  const std::string out = (dir_ / "refined.obj").string();
+  const Result r = run("refine " + (dir_ / "model/face.json").string() + " --base " +
+                       (dir_ / "meshes/base-rbmt.obj").string() +
+                       " --strategy contour --avg-error 2e-3 --max-level 5 --param jaw_open=0.5 --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_GT(adm::io::read_mesh(out).n_faces(), 792u);
+}
+
+TEST(DemoErrors, AnUnwritableOutputIsARuntimeFailureWithAMessage) {
+  const Result r = run("demo --out /proc/adm-demo-cannot-exist --frames 1");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("/proc/adm-demo-cannot-exist"), std::string::npos) << r.out;
+  const Result bad = run("demo --size 5");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+}
+
+}  // namespace
