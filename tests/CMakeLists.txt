@@ -27,6 +27,27 @@ if(TARGET adm)
   adm_target_defaults(adm_cli_tests)
   add_dependencies(adm_cli_tests adm)
   gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
+
+  # adm serve's logic, without HTTP.
+  add_executable(adm_serve_tests cli/serve_test.cpp)
+  target_link_libraries(adm_serve_tests PRIVATE adm_serve adm::io GTest::gtest_main)
+  target_compile_definitions(adm_serve_tests PRIVATE ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+  adm_target_defaults(adm_serve_tests)
+  gtest_discover_tests(adm_serve_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
+
+  # The viewer in headless Chromium and its HTTP API, run by node's test runner with
+  # playwright-core from web/node_modules (scripts/setup installs node, npm and them). Missing
+  # pieces fail the tests with a message saying so; they are never skipped.
+  find_program(ADM_NODE node)
+  if(NOT ADM_NODE)
+    message(FATAL_ERROR "node not found: the browser tests need it (run scripts/setup)")
+  endif()
+  foreach(name viewer api)
+    add_test(NAME browser.${name}
+      COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/browser/${name}.test.mjs)
+    set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120
+      ENVIRONMENT "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data;ADM_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/browser")
+  endforeach()
 endif()
 
 # find_package(adm) from an installed tree: install, configure and build a tiny consumer, run it.

@@ -73,25 +73,6 @@ int refine_mesh(const RefineCmd& o) {
   return kSuccess;
 }
 
-/// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron.
-Mesh unit_square_base() {
-  constexpr int n = 4;
-  std::vector<Vec3> p;
-  std::vector<std::array<std::uint32_t, 3>> t;
-  for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
-  auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  Mesh m = build_mesh(p, t);
-  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
-  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
-  return m;
-}
-
 std::vector<double> parameters(const Model& model, const std::vector<std::string>& assignments) {
   std::vector<double> q = model.defaults();
   for (const std::string& a : assignments) {
@@ -176,6 +157,24 @@ int refine_model(const RefineCmd& o) {
 }
 
 }  // namespace
+
+Mesh unit_square_base() {
+  constexpr int n = 4;
+  std::vector<Vec3> p;
+  std::vector<std::array<std::uint32_t, 3>> t;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
+  auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  Mesh m = build_mesh(p, t);
+  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
+  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+  return m;
+}
 
 Command add_refine(CLI::App& app) {
   auto o = std::make_shared<RefineCmd>();

@@ -23,6 +23,11 @@ Command add_split(CLI::App& app);
 Command add_svg(CLI::App& app);
 Command add_rbmt(CLI::App& app);
 Command add_refine(CLI::App& app);
+Command add_serve(CLI::App& app);
+
+/// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron of
+/// a model (adm refine, adm serve).
+Mesh unit_square_base();
 
 /// Reads a mesh given on the command line; a file that cannot be opened is bad input.
 inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report = nullptr,

@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("rbmt")] = std::move(rbmt);
   Command refine = add_refine(app);
   commands[app.get_subcommand("refine")] = std::move(refine);
+  Command serve = add_serve(app);
+  commands[app.get_subcommand("serve")] = std::move(serve);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,155 @@
+// The logic of `adm serve` (docs/viewer.md): variants of deformable models, adapted on
+// request for the browser viewer, and the HTTP server around them.
+//
+//   Variant        a named model with its base polyhedron, default parameters and texture
+//   Viewer         the HTTP-free part: describe() for GET /api/model, adapt() for
+//                  POST /api/adapt (validation, the adaptive states, the binary mesh)
+//   resolve_static which file under the web root a URL path names, if any
+//   HttpServer     cpp-httplib around a Viewer and a web root
+//
+// Concurrency: a Viewer keeps one AdaptiveModel per adaptation setting (variant, strategy,
+// thresholds, max_level, max_faces), at most ViewerLimits::max_states of them (least recently
+// used dropped). Each has its own mutex, held for the whole of one request's re-adaptation and
+// encoding, so requests for the same setting run one after the other on one mesh (each
+// re-adapts incrementally from the mesh the previous one left) and requests for different
+// settings run in parallel. The map of states has its own mutex, held only to look up, insert
+// or drop an entry; an entry dropped while a request uses it lives until that request ends.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <unordered_map>
+#include <vector>
+
+#include "adm/core/error.h"
+#include "adm/field/model.h"
+#include "adm/hierarchy/hierarchy.h"
+#include "adm/mesh/mesh.h"
+
+namespace adm {
+class AdaptiveModel;
+}
+
+namespace adm::serve {
+
+/// One individual the viewer can show.
+struct Variant {
+  std::string name;                    ///< unique, non-empty, no '/'
+  std::shared_ptr<const Model> model;  ///< shared between variants that differ only in q
+  Mesh base;                           ///< the base polyhedron: a triangle mesh with "v:uv"
+  std::filesystem::path texture;       ///< a PNG, or empty for none
+  std::vector<double> q;               ///< the variant's default parameters (empty: the model's)
+};
+
+struct ViewerLimits {
+  std::size_t max_faces = 250'000;  ///< no request may ask for more (and the default)
+  Level max_level = 24;             ///< no request may ask for more (and the default)
+  std::size_t max_states = 8;       ///< adaptive states kept (see the file comment)
+};
+
+/// A request the viewer refuses: an HTTP status (4xx) and a message naming the field.
+class RequestError : public InvalidInput {
+ public:
+  RequestError(int status, std::string field, const std::string& message)
+      : InvalidInput(message), status_(status), field_(std::move(field)) {}
+  [[nodiscard]] int status() const noexcept { return status_; }
+  [[nodiscard]] const std::string& field() const noexcept { return field_; }
+
+ private:
+  int status_;
+  std::string field_;
+};
+
+/// The body of POST /api/adapt's answer (docs/viewer.md, "The mesh"): all little-endian,
+///   0  char[4]  magic "ADMM"
+///   4  uint32   version (1)
+///   8  uint32   vertex count V
+///  12  uint32   triangle count F
+///  16  uint32   stats length S in bytes (the JSON padded with spaces to a multiple of 4)
+///  20  char[S]  stats JSON (UTF-8)
+///      float32  positions [3V], normals [3V] (unit, area-weighted), uv [2V]
+///      uint32   indices [3F] (counter-clockwise in (u,v)), into the V vertices
+/// Vertices are the mesh's live ones in index order.
+inline constexpr std::uint32_t kMeshFormatVersion = 1;
+inline constexpr std::size_t kMeshHeaderBytes = 20;
+[[nodiscard]] std::string encode_mesh(const Mesh& mesh, nlohmann::json stats);
+
+class Viewer {
+ public:
+  /// \throws InvalidInput for no variants, an empty, duplicate or '/'-containing name, a
+  /// missing model, a base without "v:uv", a q that is invalid for the model, a texture that
+  /// is not a readable file, or limits out of range.
+  Viewer(std::vector<Variant> variants, const ViewerLimits& limits = {});
+  ~Viewer();
+  Viewer(const Viewer&) = delete;
+  Viewer& operator=(const Viewer&) = delete;
+
+  /// GET /api/model: variants with their parameters, strategies with their thresholds, caps.
+  [[nodiscard]] nlohmann::json describe() const;
+  /// POST /api/adapt: parses and checks the request, re-adapts, returns the encoded mesh.
+  /// \throws RequestError (400) naming the field for malformed JSON, a wrong shape, unknown
+  /// names, non-finite or out-of-range values; anything else it throws is a server error.
+  [[nodiscard]] std::string adapt(std::string_view body);
+  /// The texture of a variant, or nullopt for an unknown variant or one without.
+  [[nodiscard]] std::optional<std::filesystem::path> texture(std::string_view variant) const;
+  /// Adaptive states currently kept.
+  [[nodiscard]] std::size_t n_states() const;
+  [[nodiscard]] const std::vector<Variant>& variants() const noexcept { return variants_; }
+  [[nodiscard]] const ViewerLimits& limits() const noexcept { return limits_; }
+
+ private:
+  struct State;
+  struct Request;
+  [[nodiscard]] Request parse(std::string_view body) const;
+  [[nodiscard]] std::shared_ptr<State> state_for(const std::string& key);
+
+  std::vector<Variant> variants_;
+  ViewerLimits limits_;
+  mutable std::mutex states_mutex_;
+  std::unordered_map<std::string, std::shared_ptr<State>> states_;
+  std::uint64_t clock_ = 0;  // LRU stamps, under states_mutex_
+};
+
+/// The file under `root` that URL path `path` (already percent-decoded, starting with '/')
+/// names: "/" is "/index.html". nullopt for anything that is not a regular file inside root
+/// once symlinks are resolved: "..", "." or empty segments, backslashes, NUL, a path that
+/// resolves outside root (so a symlink out of it), a directory, a missing file.
+[[nodiscard]] std::optional<std::filesystem::path> resolve_static(const std::filesystem::path& root,
+                                                                  std::string_view path);
+
+struct ServeOptions {
+  std::string host = "127.0.0.1";
+  int port = 8080;  ///< 0: any free port
+  std::filesystem::path web_root;
+  std::size_t max_body_bytes = 64 * 1024;  ///< larger request bodies get 413
+};
+
+/// cpp-httplib serving a Viewer (API under /api/) and the static files of a web root.
+/// Errors are JSON {"error": message, "field": name} with a 4xx or 5xx status.
+class HttpServer {
+ public:
+  /// \throws InvalidInput if the web root is not a directory.
+  HttpServer(Viewer& viewer, const ServeOptions& options);
+  ~HttpServer();
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+  /// Binds host:port. \returns the port bound. \throws IOError if it cannot.
+  int bind();
+  /// Serves until stop(); call after bind(). \returns false if the server failed.
+  bool listen();
+  /// Makes listen() return (from any thread, not from a signal handler).
+  void stop();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace adm::serve

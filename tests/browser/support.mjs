@@ -1,0 +1,113 @@
+// Shared by the browser tests: start `adm serve --port 0`, read the URL it prints, stop it;
+// raw HTTP requests (paths sent exactly as given); the headless browser.
+// Environment (set by tests/CMakeLists.txt): ADM_CLI (the adm executable), ADM_WEB_DIR (web/,
+// whose node_modules has playwright-core), ADM_TEST_OUTPUT (screenshots), ADM_DATA_DIR.
+import { spawn } from 'node:child_process';
+import { createRequire } from 'node:module';
+import fs from 'node:fs';
+import http from 'node:http';
+import path from 'node:path';
+
+export function env(name) {
+  const value = process.env[name];
+  if (!value) throw new Error(`${name} is not set (run the browser tests through ctest)`);
+  return value;
+}
+
+export function outputDir() {
+  const dir = env('ADM_TEST_OUTPUT');
+  fs.mkdirSync(dir, { recursive: true });
+  return dir;
+}
+
+/// Starts adm serve on a free loopback port; resolves {url, child, stderr(), stop(signal)}.
+export function startServer(args = []) {
+  const child = spawn(env('ADM_CLI'), ['serve', '--port', '0', ...args], { stdio: ['ignore', 'pipe', 'pipe'] });
+  let stdout = '', stderr = '';
+  const exited = new Promise((resolve) => child.on('exit', (code, signal) => resolve({ code, signal })));
+  child.stderr.on('data', (d) => { stderr += d; });
+  return new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error(`adm serve printed no URL in 30 s: ${stdout}${stderr}`)), 30000);
+    child.stdout.on('data', (d) => {
+      stdout += d;
+      const first = stdout.split('\n')[0];
+      const m = /^adm serve: listening on (http:\/\/127\.0\.0\.1:(\d+)\/)$/.exec(first);
+      if (stdout.includes('\n')) {
+        clearTimeout(timer);
+        if (!m) return reject(new Error(`unexpected first line: ${first}`));
+        resolve({
+          url: m[1],
+          port: Number(m[2]),
+          child,
+          stderr: () => stderr,
+          async stop(signal = 'SIGTERM') {
+            child.kill(signal);
+            return exited;
+          },
+        });
+      }
+    });
+    exited.then(({ code }) => { clearTimeout(timer); reject(new Error(`adm serve exited (${code}): ${stderr}`)); });
+  });
+}
+
+/// One HTTP request with the path sent byte for byte (no URL normalisation, unlike fetch).
+export function request(port, { method = 'GET', path: target = '/', body = null, headers = {} } = {}) {
+  return new Promise((resolve, reject) => {
+    const req = http.request({ host: '127.0.0.1', port, method, path: target, headers, agent: false }, (res) => {
+      const chunks = [];
+      res.on('data', (c) => chunks.push(c));
+      res.on('end', () => {
+        const data = Buffer.concat(chunks);
+        let json = null;
+        if ((res.headers['content-type'] || '').startsWith('application/json')) json = JSON.parse(data.toString('utf8'));
+        resolve({ status: res.statusCode, headers: res.headers, data, json });
+      });
+    });
+    req.on('error', reject);
+    if (body !== null) req.write(body);
+    req.end();
+  });
+}
+
+/// POST /api/adapt with a Content-Length (as browsers send), or chunked if asked.
+export function postAdapt(port, body, { chunked = false } = {}) {
+  const text = typeof body === 'string' ? body : JSON.stringify(body);
+  const headers = { 'Content-Type': 'application/json' };
+  if (!chunked) headers['Content-Length'] = Buffer.byteLength(text);
+  return request(port, { method: 'POST', path: '/api/adapt', headers, body: text });
+}
+
+/// Decodes POST /api/adapt's binary answer (docs/viewer.md), checking every length.
+export function decodeMesh(buf) {
+  if (buf.toString('latin1', 0, 4) !== 'ADMM') throw new Error('bad magic');
+  const version = buf.readUInt32LE(4), nv = buf.readUInt32LE(8), nf = buf.readUInt32LE(12), s = buf.readUInt32LE(16);
+  if (s % 4 !== 0) throw new Error(`stats length ${s} is not a multiple of 4`);
+  const stats = JSON.parse(buf.toString('utf8', 20, 20 + s));
+  const expected = 20 + s + 4 * (3 * nv + 3 * nv + 2 * nv + 3 * nf);
+  if (buf.length !== expected) throw new Error(`${buf.length} bytes, expected ${expected}`);
+  const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.length);
+  let off = 20 + s;
+  const take = (Type, n) => { const a = new Type(ab, off, n); off += 4 * n; return a; };
+  return { version, nv, nf, stats, positions: take(Float32Array, 3 * nv), normals: take(Float32Array, 3 * nv),
+           uv: take(Float32Array, 2 * nv), indices: take(Uint32Array, 3 * nf) };
+}
+
+/// playwright-core's chromium, from web/node_modules (installed by scripts/setup).
+export function chromium() {
+  const web = env('ADM_WEB_DIR');
+  const modules = path.join(web, 'node_modules', 'playwright-core');
+  if (!fs.existsSync(modules))
+    throw new Error(`${modules} is missing: run scripts/setup (it runs npm ci in web/)`);
+  return createRequire(path.resolve(web, 'package.json'))('playwright-core').chromium;
+}
+
+/// Headless Chromium with WebGL on SwiftShader (software; no GPU needed), no sandbox (CI runs
+/// as root).
+export function launchBrowser() {
+  return chromium().launch({
+    executablePath: process.env.ADM_CHROMIUM || '/usr/bin/chromium',
+    headless: true,
+    args: ['--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--ignore-gpu-blocklist'],
+  });
+}

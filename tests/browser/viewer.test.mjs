@@ -1,0 +1,130 @@
+// The viewer in a headless browser, as a user drives it: the page loads the model, draws the
+// adapted mesh, re-adapts when a parameter slider is dragged (one request in flight at a
+// time, the last setting wins), switches strategy, and shows the (u,v) domain.
+import assert from 'node:assert/strict';
+import path from 'node:path';
+import { test } from 'node:test';
+
+import { launchBrowser, outputDir, startServer } from './support.mjs';
+
+const state = (page) => page.evaluate(() => {
+  const v = window.admViewer;
+  return { ready: v.ready, requestCount: v.requestCount, responseCount: v.responseCount, inFlight: v.inFlight,
+           lastStats: v.lastStats, lastError: v.lastError, meshVersion: v.meshVersion,
+           positionsChecksum: v.positionsChecksum, strategy: v.strategy, params: v.params, renders: v.renders,
+           lastRoundTripMs: v.lastRoundTripMs, maxInFlight: window.__maxInFlight };
+});
+
+// Settled: nothing in flight and the mesh shown was made from the page's current settings.
+const settled = (page) => page.waitForFunction(() => {
+  const v = window.admViewer;
+  if (!v || !v.ready || v.inFlight || !v.lastStats) return false;
+  const s = v.lastStats;
+  return s.strategy === v.strategy && Object.entries(v.params).every(([k, x]) => s.parameters[k] === x);
+}, null, { timeout: 20000 });
+
+// The share of canvas pixels that are not the white background (after the next frame).
+const drawnFraction = (page) => page.evaluate(() => new Promise((resolve) => requestAnimationFrame(() => {
+  const c = document.querySelector('#view canvas');
+  const copy = document.createElement('canvas');
+  copy.width = c.width;
+  copy.height = c.height;
+  const g = copy.getContext('2d');
+  g.drawImage(c, 0, 0);
+  const d = g.getImageData(0, 0, copy.width, copy.height).data;
+  let n = 0;
+  for (let i = 0; i < d.length; i += 4) if (d[i] < 235 || d[i + 1] < 235 || d[i + 2] < 235) ++n;
+  resolve(n / (copy.width * copy.height));
+})));
+
+test('the viewer draws the model, re-adapts on a slider, switches strategy', { timeout: 60000 }, async () => {
+  const server = await startServer();
+  const browser = await launchBrowser();
+  const problems = [];
+  try {
+    const page = await browser.newPage({ viewport: { width: 1000, height: 640 } });
+    page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+    page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
+    // Count concurrent POST /api/adapt to check the page never has two in flight.
+    await page.addInitScript(() => {
+      const original = window.fetch;
+      let inFlight = 0;
+      window.__maxInFlight = 0;
+      window.fetch = async (...args) => {
+        const adapt = String(args[0]).includes('api/adapt');
+        if (adapt) window.__maxInFlight = Math.max(window.__maxInFlight, ++inFlight);
+        try { return await original(...args); } finally { if (adapt) --inFlight; }
+      };
+    });
+    await page.goto(server.url);
+    await page.waitForFunction(() => window.admViewer && window.admViewer.ready, null, { timeout: 20000 });
+    await settled(page);
+    const first = await state(page);
+    assert.equal(first.lastError, null);
+    assert.ok(first.meshVersion >= 1);
+    assert.ok(first.lastStats.faces > 0 && first.lastStats.vertices > 0);
+    assert.equal(first.strategy, 'contour');
+    assert.equal(await page.textContent('#stat-faces'), first.lastStats.faces.toLocaleString('en'));
+    assert.equal(await page.textContent('#stat-vertices'), first.lastStats.vertices.toLocaleString('en'));
+    assert.match(await page.textContent('#stat-seconds'), /^\d+\.\d ms$/);
+    const drawn = await drawnFraction(page);
+    assert.ok(drawn > 0.05, `the mesh covers ${(100 * drawn).toFixed(2)}% of the canvas`);
+    await page.screenshot({ path: path.join(outputDir(), 'viewer-initial.png') });
+
+    // Drag the first parameter's slider from its default to near its right end.
+    const slider = page.locator('#params input[type=range]').first();
+    const name = await slider.getAttribute('data-param');
+    const box = await slider.boundingBox();
+    const y = box.y + box.height / 2;
+    const start = box.x + box.width * (Number(await slider.inputValue()) / Number(await slider.getAttribute('max')));
+    await page.mouse.move(start, y);
+    await page.mouse.down();
+    const moves = 12;
+    for (let i = 1; i <= moves; ++i) {
+      await page.mouse.move(start + (box.x + box.width * 0.92 - start) * i / moves, y);
+      await page.waitForTimeout(15);
+    }
+    await page.mouse.up();
+    await settled(page);
+    const moved = await state(page);
+    assert.notEqual(moved.params[name], first.params[name], `slider ${name} did not move`);
+    assert.equal(moved.lastStats.parameters[name], moved.params[name]);
+    assert.ok(moved.meshVersion > first.meshVersion);
+    assert.notEqual(moved.positionsChecksum, first.positionsChecksum, 'the mesh did not change');
+    assert.ok(moved.requestCount > first.requestCount);
+    assert.equal(moved.lastStats.incremental, true, 'a slider move re-adapts the existing mesh');
+    assert.equal(moved.maxInFlight, 1, 'at most one request in flight');
+    assert.equal(moved.responseCount, moved.requestCount);
+    assert.equal(await page.textContent('#stat-faces'), moved.lastStats.faces.toLocaleString('en'));
+    console.log(`# ${name}: ${first.params[name]} -> ${moved.params[name]}; ${moved.requestCount - first.requestCount} ` +
+                `requests for ${moves} slider moves; ${moved.lastStats.faces} faces, round trip ` +
+                `${moved.lastRoundTripMs.toFixed(1)} ms (server ${(moved.lastStats.server_seconds * 1e3).toFixed(1)} ms)`);
+
+    // Another strategy: its thresholds replace the contour's, and the mesh is re-made.
+    await page.selectOption('#strategy', 'normals');
+    await settled(page);
+    const normals = await state(page);
+    assert.equal(normals.strategy, 'normals');
+    assert.equal(normals.lastStats.strategy, 'normals');
+    assert.ok('angle' in normals.lastStats.thresholds);
+    assert.ok(await page.locator('#thresholds input[data-threshold=angle]').count() === 1);
+    assert.notEqual(normals.positionsChecksum, moved.positionsChecksum);
+    assert.equal(await page.textContent('#stat-faces'), normals.lastStats.faces.toLocaleString('en'));
+    assert.ok((await drawnFraction(page)) > 0.05);
+    await page.screenshot({ path: path.join(outputDir(), 'viewer-normals.png') });
+
+    // The (u,v) view, with and without the wireframe: drawn either way.
+    await page.check('#uvview');
+    const uvDrawn = await drawnFraction(page);
+    assert.ok(uvDrawn > 0.05, `the (u,v) view covers ${(100 * uvDrawn).toFixed(2)}%`);
+    await page.screenshot({ path: path.join(outputDir(), 'viewer-uv.png') });
+    await page.uncheck('#wireframe');
+    assert.ok((await drawnFraction(page)) > 0.05);
+    assert.deepEqual(problems, []);
+  } finally {
+    await browser.close();
+    const { code, signal } = await server.stop('SIGINT');
+    assert.equal(signal, null, `adm serve died of ${signal}: ${server.stderr()}`);
+    assert.equal(code, 0, server.stderr());
+  }
+});

@@ -1,0 +1,253 @@
+// adm serve's logic without HTTP (apps/adm/server.h): request validation, the binary mesh,
+// the adaptive states under concurrent requests, and which paths map to static files.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <thread>
+
+#include "adm/io/model_io.h"
+#include "adm/mesh/build.h"
+#include "server.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using adm::serve::RequestError;
+using adm::serve::Variant;
+using adm::serve::Viewer;
+using nlohmann::json;
+
+/// The unit square as n x n cells, (u,v) = (x, y).
+adm::Mesh square(int n) {
+  std::vector<adm::Vec3> p;
+  std::vector<std::array<std::uint32_t, 3>> t;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
+  auto id = [n](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  adm::Mesh m = adm::build_mesh(p, t);
+  auto uv = m.add_attribute<adm::Vertex, adm::Vec2>("v:uv");
+  for (adm::Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+  return m;
+}
+
+std::vector<Variant> bumps(const std::string& texture = "") {
+  Variant v;
+  v.name = "bumps";
+  v.model = std::make_shared<const adm::Model>(adm::io::load_model(fs::path(ADM_EXAMPLES_DIR) / "models" / "bumps.json"));
+  v.base = square(4);
+  v.texture = texture;
+  std::vector<Variant> variants;
+  variants.push_back(std::move(v));
+  return variants;
+}
+
+struct Decoded {
+  std::uint32_t version = 0, nv = 0, nf = 0;
+  json stats;
+  std::vector<float> positions, normals, uv;
+  std::vector<std::uint32_t> indices;
+};
+
+Decoded decode(const std::string& bytes) {
+  Decoded d;
+  EXPECT_EQ(bytes.substr(0, 4), "ADMM");
+  std::uint32_t header[4];
+  std::memcpy(header, bytes.data() + 4, sizeof header);
+  d.version = header[0];
+  d.nv = header[1];
+  d.nf = header[2];
+  const std::size_t s = header[3];
+  EXPECT_EQ(s % 4, 0u);
+  d.stats = json::parse(bytes.substr(adm::serve::kMeshHeaderBytes, s));
+  EXPECT_EQ(bytes.size(), adm::serve::kMeshHeaderBytes + s + 4 * (8 * std::size_t{d.nv} + 3 * std::size_t{d.nf}));
+  const char* at = bytes.data() + adm::serve::kMeshHeaderBytes + s;
+  auto take = [&at](auto& out, std::size_t n) {
+    out.resize(n);
+    std::memcpy(out.data(), at, 4 * n);
+    at += 4 * n;
+  };
+  take(d.positions, 3 * std::size_t{d.nv});
+  take(d.normals, 3 * std::size_t{d.nv});
+  take(d.uv, 2 * std::size_t{d.nv});
+  take(d.indices, 3 * std::size_t{d.nf});
+  return d;
+}
+
+/// The field a refused request names (empty if it was accepted).
+std::string refused_field(Viewer& viewer, const std::string& body) {
+  try {
+    (void)viewer.adapt(body);
+  } catch (const RequestError& e) {
+    EXPECT_EQ(e.status(), 400);
+    EXPECT_NE(std::string(e.what()).find(e.field()), std::string::npos) << e.what();
+    return e.field();
+  }
+  return "";
+}
+
+TEST(Serve, DescribeListsParametersStrategiesAndCaps) {
+  adm::serve::ViewerLimits limits;
+  limits.max_faces = 1234;
+  limits.max_level = 9;
+  Viewer viewer(bumps(), limits);
+  const json d = viewer.describe();
+  ASSERT_EQ(d["variants"].size(), 1u);
+  EXPECT_EQ(d["variants"][0]["name"], "bumps");
+  EXPECT_EQ(d["variants"][0]["has_texture"], false);
+  EXPECT_EQ(d["parameters"].size(), 3u);
+  EXPECT_EQ(d["parameters"][0]["name"], "bump");
+  EXPECT_EQ(d["caps"]["max_faces"], 1234);
+  EXPECT_EQ(d["caps"]["max_level"], 9);
+  std::vector<std::string> names;
+  for (const json& s : d["strategies"]) names.push_back(s["name"]);
+  EXPECT_EQ(names, (std::vector<std::string>{"contour", "normals", "uniform"}));
+}
+
+TEST(Serve, RefusedRequestsNameTheirField) {
+  Viewer viewer(bumps());
+  EXPECT_EQ(refused_field(viewer, "{"), "body");
+  EXPECT_EQ(refused_field(viewer, "null"), "body");
+  EXPECT_EQ(refused_field(viewer, R"({"extra": 1})"), "extra");
+  EXPECT_EQ(refused_field(viewer, R"({"variant": "nobody"})"), "variant");
+  EXPECT_EQ(refused_field(viewer, R"({"params": {"jaw": 0}})"), "params.jaw");
+  EXPECT_EQ(refused_field(viewer, R"({"params": {"bump": 2}})"), "params.bump");
+  EXPECT_EQ(refused_field(viewer, R"({"params": {"bump": 1e999}})"), "body");  // overflows a double
+  EXPECT_EQ(refused_field(viewer, R"({"strategy": "nope"})"), "strategy");
+  EXPECT_EQ(refused_field(viewer, R"({"thresholds": {"depth": 3}})"), "thresholds.depth");
+  EXPECT_EQ(refused_field(viewer, R"({"strategy": "uniform", "thresholds": {"depth": 1.5}})"), "thresholds.depth");
+  EXPECT_EQ(refused_field(viewer, R"({"thresholds": {"avg_error": 0}})"), "thresholds");
+  EXPECT_EQ(refused_field(viewer, R"({"max_level": 25})"), "max_level");
+  EXPECT_EQ(refused_field(viewer, R"({"max_faces": 0})"), "max_faces");
+  EXPECT_EQ(viewer.n_states(), 0u) << "a refused request builds no state";
+}
+
+TEST(Serve, TheMeshFormatHoldsTheAdaptedMesh) {
+  Viewer viewer(bumps());
+  const Decoded a = decode(viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 2}})"));
+  EXPECT_EQ(a.version, adm::serve::kMeshFormatVersion);
+  EXPECT_EQ(a.stats["faces"], a.nf);
+  EXPECT_EQ(a.stats["vertices"], a.nv);
+  EXPECT_EQ(a.stats["incremental"], false);
+  for (std::uint32_t i : a.indices) ASSERT_LT(i, a.nv);
+  for (std::size_t k = 0; k < a.nv; ++k) {
+    const float n = std::hypot(a.normals[3 * k], a.normals[3 * k + 1], a.normals[3 * k + 2]);
+    EXPECT_NEAR(n, 1.0f, 1e-5f);
+  }
+  // A closed disk: V - E + F = 1, with E = (3F + boundary edges) / 2. Count boundary edges
+  // as the directed edges without a twin.
+  std::set<std::pair<std::uint32_t, std::uint32_t>> directed;
+  for (std::size_t f = 0; f < a.nf; ++f)
+    for (int c = 0; c < 3; ++c) directed.emplace(a.indices[3 * f + std::size_t(c)], a.indices[3 * f + std::size_t(c + 1) % 3]);
+  std::size_t boundary = 0;
+  for (const auto& [x, y] : directed) boundary += directed.contains({y, x}) ? 0u : 1u;
+  const std::size_t edges = (3 * std::size_t{a.nf} + boundary) / 2;
+  EXPECT_EQ(static_cast<long long>(a.nv) - static_cast<long long>(edges) + a.nf, 1);
+  // One more uniform level doubles the faces [GVV §5.2.1].
+  const Decoded b = decode(viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 3}})"));
+  EXPECT_EQ(b.nf, 2 * a.nf);
+}
+
+TEST(Serve, ASliderMoveReadaptsTheSameStateIncrementally) {
+  Viewer viewer(bumps());
+  const Decoded a = decode(viewer.adapt(R"({"params": {"bump": 0.2}})"));
+  const Decoded b = decode(viewer.adapt(R"({"params": {"bump": 0.9}})"));
+  EXPECT_EQ(a.stats["incremental"], false);
+  EXPECT_EQ(b.stats["incremental"], true);
+  EXPECT_EQ(b.stats["parameters"]["bump"], 0.9);
+  EXPECT_NE(a.positions, b.positions);
+  EXPECT_EQ(viewer.n_states(), 1u);
+  // Same q again: adaptation at a fixed q changes nothing.
+  const Decoded c = decode(viewer.adapt(R"({"params": {"bump": 0.9}})"));
+  EXPECT_EQ(c.stats["splits"], 0);
+  EXPECT_EQ(c.stats["welds"], 0);
+  EXPECT_EQ(c.positions, b.positions);
+}
+
+TEST(Serve, StatesAreBoundedLeastRecentlyUsedFirst) {
+  adm::serve::ViewerLimits limits;
+  limits.max_states = 2;
+  Viewer viewer(bumps(), limits);
+  (void)viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 1}})");
+  (void)viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 2}})");
+  (void)viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 1}})");  // depth 1 used last
+  (void)viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 3}})");  // drops depth 2
+  EXPECT_EQ(viewer.n_states(), 2u);
+  EXPECT_EQ(decode(viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 1}})")).stats["incremental"], true);
+  EXPECT_EQ(decode(viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 2}})")).stats["incremental"], false);
+}
+
+TEST(Serve, ConcurrentRequestsEachGetTheirOwnAnswer) {
+  adm::serve::ViewerLimits limits;
+  limits.max_states = 2;  // so states are also dropped while others use them
+  Viewer viewer(bumps(), limits);
+  std::vector<std::thread> threads;
+  std::atomic<int> failures{0};
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 6; ++i) {
+        const double bump = (t * 6 + i) / 24.0;
+        const std::string strategy = (i + t) % 3 == 0 ? "normals" : (i + t) % 3 == 1 ? "contour" : "uniform";
+        const json body{{"strategy", strategy}, {"params", {{"bump", bump}}}};
+        const Decoded d = decode(viewer.adapt(body.dump()));
+        if (d.stats["parameters"]["bump"] != bump || d.stats["strategy"] != strategy || d.nf == 0) ++failures;
+        for (std::uint32_t k : d.indices)
+          if (k >= d.nv) ++failures;
+      }
+    });
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(failures.load(), 0);
+  EXPECT_LE(viewer.n_states(), 2u);
+}
+
+TEST(Serve, VariantsAreChecked) {
+  auto two = bumps();
+  two.push_back(two[0]);
+  EXPECT_THROW(Viewer(std::move(two)), adm::InvalidInput);  // duplicate name
+  auto slash = bumps();
+  slash[0].name = "a/b";
+  EXPECT_THROW(Viewer(std::move(slash)), adm::InvalidInput);
+  EXPECT_THROW(Viewer(bumps("/nonexistent/texture.png")), adm::InvalidInput);
+  auto bad_q = bumps();
+  bad_q[0].q = {5, 0, 0};
+  EXPECT_THROW(Viewer(std::move(bad_q)), adm::InvalidInput);
+  EXPECT_THROW(Viewer(std::vector<Variant>{}), adm::InvalidInput);
+}
+
+TEST(Serve, StaticPathsStayInsideTheRoot) {
+  const fs::path base = fs::temp_directory_path() / ("adm-serve-" + std::to_string(::getpid()));
+  const fs::path root = base / "web";
+  fs::create_directories(root / "sub");
+  std::ofstream(root / "index.html") << "index";
+  std::ofstream(root / "sub" / "a.js") << "a";
+  std::ofstream(root / ".env") << "dot";
+  std::ofstream(base / "secret.txt") << "secret";
+  fs::create_symlink(base / "secret.txt", root / "leak.txt");
+  fs::create_directory_symlink(base, root / "up");
+  fs::create_symlink(root / "sub" / "a.js", root / "alias.js");
+  const fs::path real = fs::canonical(root);
+  using adm::serve::resolve_static;
+  EXPECT_EQ(resolve_static(root, "/"), real / "index.html");
+  EXPECT_EQ(resolve_static(root, "/index.html"), real / "index.html");
+  EXPECT_EQ(resolve_static(root, "/sub/a.js"), real / "sub" / "a.js");
+  EXPECT_EQ(resolve_static(root, "/alias.js"), real / "sub" / "a.js");  // a symlink that stays inside
+  for (const char* p : {"/../secret.txt", "/sub/../../secret.txt", "/..", "/sub/..", "/./index.html", "//index.html",
+                        "/sub//a.js", "/leak.txt", "/up/secret.txt", "/.env", "/sub",
+                        "/sub/", "/missing", "index.html", "", "/sub\\..\\..\\secret.txt"})
+    EXPECT_EQ(resolve_static(root, p), std::nullopt) << p;
+  EXPECT_EQ(resolve_static(root, std::string_view("/index.html\0.png", 16)), std::nullopt);
+  EXPECT_EQ(resolve_static(root, (base / "secret.txt").string()), std::nullopt);  // taken relative to the root
+  fs::remove_all(base);
+}
+
+}  // namespace

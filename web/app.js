@@ -1,0 +1,362 @@
+// The adm viewer: sliders for a deformable model's parameters and its refinement criterion,
+// the adapted mesh from POST /api/adapt drawn with three.js (served by adm serve itself).
+// State for tests and scripts: window.admViewer (docs/viewer.md).
+import * as THREE from './three.module.js';
+
+const $ = (id) => document.getElementById(id);
+
+const viewer = {
+  ready: false,          // the model description is loaded and the first mesh drawn
+  requestCount: 0,       // POST /api/adapt sent
+  responseCount: 0,      // answers received (meshes and errors)
+  inFlight: false,
+  lastStats: null,       // the stats JSON of the last mesh
+  lastError: null,       // {status, error, field} of the last refused request, or null
+  meshVersion: 0,        // +1 per mesh drawn
+  positionsChecksum: 0,  // FNV-1a of the last mesh's float32 positions
+  lastRoundTripMs: 0,
+  strategy: null,
+  variant: null,
+  params: {},
+  thresholds: {},
+  model: null,           // GET /api/model
+  renders: 0,
+};
+window.admViewer = viewer;
+
+// ---- scene ----------------------------------------------------------------------------------
+
+const container = $('view');
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+renderer.setClearColor(0xffffff, 1);
+container.appendChild(renderer.domElement);
+const scene = new THREE.Scene();
+const camera = new THREE.PerspectiveCamera(35, 1, 0.001, 1000);
+scene.add(new THREE.HemisphereLight(0xffffff, 0x444450, 1.4));
+const key = new THREE.DirectionalLight(0xffffff, 1.6);
+key.position.set(0.6, 0.8, 1.0);
+camera.add(key);
+scene.add(camera);
+
+const shaded = new THREE.MeshStandardMaterial({ color: 0xc9b7a4, roughness: 0.75, metalness: 0, side: THREE.DoubleSide,
+                                                polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1 });
+const flat = new THREE.MeshBasicMaterial({ color: 0xe8e2da, side: THREE.DoubleSide,
+                                           polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1 });
+const wire = new THREE.MeshBasicMaterial({ color: 0x1f2a38, wireframe: true, transparent: true, opacity: 0.35 });
+const surface = new THREE.Mesh(new THREE.BufferGeometry(), shaded);
+const wireframe = new THREE.Mesh(surface.geometry, wire);
+scene.add(surface, wireframe);
+
+let mesh = null;       // {positions, normals, uv, uvPositions, indices}
+let texture = null;    // the variant's THREE.Texture
+const orbit = { target: new THREE.Vector3(), radius: 1, azimuth: 0, elevation: 0.35 };
+let framedFor = null;  // what the camera was framed on: 'variant:...'/'uv'
+
+let renderQueued = false;
+function render() {
+  if (renderQueued) return;
+  renderQueued = true;
+  requestAnimationFrame(() => {
+    renderQueued = false;
+    const w = container.clientWidth, h = container.clientHeight;
+    if (renderer.domElement.width !== Math.floor(w * renderer.getPixelRatio()) ||
+        renderer.domElement.height !== Math.floor(h * renderer.getPixelRatio())) {
+      renderer.setSize(w, h, false);
+      camera.aspect = w / Math.max(h, 1);
+      camera.updateProjectionMatrix();
+    }
+    placeCamera();
+    renderer.render(scene, camera);
+    viewer.renders++;
+  });
+}
+window.addEventListener('resize', render);
+
+function placeCamera() {
+  const { target, radius, azimuth, elevation } = orbit;
+  camera.position.set(target.x + radius * Math.cos(elevation) * Math.sin(azimuth),
+                      target.y + radius * Math.sin(elevation),
+                      target.z + radius * Math.cos(elevation) * Math.cos(azimuth));
+  camera.near = radius / 100;
+  camera.far = radius * 100;
+  camera.updateProjectionMatrix();
+  camera.lookAt(target);
+}
+
+function frame(geometry, elevation) {
+  geometry.computeBoundingSphere();
+  const s = geometry.boundingSphere;
+  orbit.target.copy(s.center);
+  orbit.radius = Math.max(s.radius, 1e-6) / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 1.05;
+  orbit.azimuth = 0;
+  orbit.elevation = elevation;
+}
+
+// Drag to orbit, wheel to zoom (the (u,v) view only pans and zooms).
+let drag = null;
+renderer.domElement.addEventListener('pointerdown', (e) => {
+  drag = { x: e.clientX, y: e.clientY };
+  renderer.domElement.setPointerCapture(e.pointerId);
+});
+renderer.domElement.addEventListener('pointermove', (e) => {
+  if (!drag) return;
+  const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+  drag = { x: e.clientX, y: e.clientY };
+  if ($('uvview').checked) {
+    const k = orbit.radius / container.clientHeight;
+    orbit.target.x -= dx * k;
+    orbit.target.y += dy * k;
+  } else {
+    orbit.azimuth -= dx * 0.01;
+    orbit.elevation = THREE.MathUtils.clamp(orbit.elevation + dy * 0.01, -1.5, 1.5);
+  }
+  render();
+});
+renderer.domElement.addEventListener('pointerup', () => { drag = null; });
+renderer.domElement.addEventListener('wheel', (e) => {
+  e.preventDefault();
+  orbit.radius *= Math.exp(e.deltaY * 0.001);
+  render();
+}, { passive: false });
+
+// ---- the mesh -------------------------------------------------------------------------------
+
+function decodeMesh(buffer) {
+  const view = new DataView(buffer);
+  const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
+  if (magic !== 'ADMM') throw new Error(`not an adm mesh (magic '${magic}')`);
+  const version = view.getUint32(4, true);
+  if (version !== 1) throw new Error(`mesh format version ${version}, this page reads 1`);
+  const nv = view.getUint32(8, true), nf = view.getUint32(12, true), statsBytes = view.getUint32(16, true);
+  const stats = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 20, statsBytes)));
+  let offset = 20 + statsBytes;
+  const take = (Type, n) => { const a = new Type(buffer, offset, n); offset += 4 * n; return a; };
+  const positions = take(Float32Array, 3 * nv), normals = take(Float32Array, 3 * nv), uv = take(Float32Array, 2 * nv);
+  const indices = take(Uint32Array, 3 * nf);
+  if (offset !== buffer.byteLength) throw new Error(`mesh of ${buffer.byteLength} bytes, expected ${offset}`);
+  return { stats, positions, normals, uv, indices };
+}
+
+function checksum(floats) {
+  const words = new Uint32Array(floats.buffer, floats.byteOffset, floats.length);
+  let h = 0x811c9dc5;
+  for (let i = 0; i < words.length; ++i) {
+    h ^= words[i];
+    h = Math.imul(h, 0x01000193) >>> 0;
+  }
+  return h >>> 0;
+}
+
+function showMesh(m) {
+  const uvPositions = new Float32Array(m.uv.length / 2 * 3);
+  for (let i = 0, n = m.uv.length / 2; i < n; ++i) {
+    uvPositions[3 * i] = m.uv[2 * i];
+    uvPositions[3 * i + 1] = m.uv[2 * i + 1];
+  }
+  mesh = { ...m, uvPositions };
+  const old = surface.geometry;
+  const g = new THREE.BufferGeometry();
+  g.setAttribute('position', new THREE.BufferAttribute($('uvview').checked ? uvPositions : m.positions, 3));
+  g.setAttribute('normal', new THREE.BufferAttribute(m.normals, 3));
+  g.setAttribute('uv', new THREE.BufferAttribute(m.uv, 2));
+  g.setIndex(new THREE.BufferAttribute(m.indices, 1));
+  surface.geometry = g;
+  wireframe.geometry = g;
+  old.dispose();
+  const want = $('uvview').checked ? 'uv' : `variant:${viewer.variant}`;
+  if (framedFor !== want) {
+    frame(g, $('uvview').checked ? 0 : 0.35);
+    framedFor = want;
+  }
+  viewer.lastStats = m.stats;
+  viewer.positionsChecksum = checksum(m.positions);
+  viewer.meshVersion++;
+  const s = m.stats;
+  $('stat-vertices').textContent = s.vertices.toLocaleString('en');
+  $('stat-faces').textContent = s.faces.toLocaleString('en');
+  $('stat-level').textContent = s.max_level;
+  $('stat-seconds').textContent = `${(s.seconds * 1e3).toFixed(1)} ms`;
+  $('stat-ops').textContent = `${s.splits} / ${s.welds}`;
+  $('stat-stop').textContent = s.stop;
+  render();
+}
+
+function applyView() {
+  const uvView = $('uvview').checked;
+  const textured = $('texture').checked && texture !== null;
+  shaded.map = textured ? texture : null;
+  flat.map = textured ? texture : null;
+  shaded.color.set(textured ? 0xffffff : 0xc9b7a4);
+  flat.color.set(textured ? 0xffffff : 0xe8e2da);
+  shaded.needsUpdate = flat.needsUpdate = true;
+  surface.material = uvView ? flat : shaded;
+  wireframe.visible = $('wireframe').checked;
+  if (mesh) {
+    surface.geometry.setAttribute('position', new THREE.BufferAttribute(uvView ? mesh.uvPositions : mesh.positions, 3));
+    const want = uvView ? 'uv' : `variant:${viewer.variant}`;
+    if (framedFor !== want) {
+      frame(surface.geometry, uvView ? 0 : 0.35);
+      framedFor = want;
+    }
+  }
+  render();
+}
+for (const id of ['wireframe', 'texture', 'uvview']) $(id).addEventListener('change', applyView);
+
+// ---- requests: at most one in flight, the latest settings win ------------------------------
+
+let pending = false;
+
+function requestAdapt() {
+  pending = true;
+  if (!viewer.inFlight) pump();
+}
+
+async function pump() {
+  viewer.inFlight = true;
+  $('busy').style.visibility = 'visible';
+  while (pending) {
+    pending = false;
+    const body = { variant: viewer.variant, strategy: viewer.strategy, params: { ...viewer.params },
+                   thresholds: { ...viewer.thresholds } };
+    viewer.requestCount++;
+    const t0 = performance.now();
+    try {
+      const res = await fetch('api/adapt', { method: 'POST', headers: { 'Content-Type': 'application/json' },
+                                             body: JSON.stringify(body) });
+      const buffer = await res.arrayBuffer();
+      viewer.responseCount++;
+      if (!res.ok) {
+        let answer = {};
+        try { answer = JSON.parse(new TextDecoder().decode(buffer)); } catch { /* not JSON */ }
+        viewer.lastError = { status: res.status, ...answer };
+        $('error').textContent = `${res.status}: ${answer.error || res.statusText}`;
+        continue;
+      }
+      const m = decodeMesh(buffer);
+      viewer.lastRoundTripMs = performance.now() - t0;
+      $('stat-roundtrip').textContent = `${viewer.lastRoundTripMs.toFixed(1)} ms`;
+      viewer.lastError = null;
+      $('error').textContent = '';
+      showMesh(m);
+    } catch (e) {
+      viewer.lastError = { status: 0, error: String(e) };
+      $('error').textContent = String(e);
+    }
+  }
+  viewer.inFlight = false;
+  $('busy').style.visibility = 'hidden';
+}
+
+// ---- controls -------------------------------------------------------------------------------
+
+const kSteps = 1000;
+
+function formatValue(x) {
+  if (x === 0) return '0';
+  const a = Math.abs(x);
+  return a >= 100 ? x.toFixed(0) : a >= 0.01 ? x.toFixed(3) : x.toExponential(1);
+}
+
+// A slider over [min, max]: linear, integer, or logarithmic from log_min (position 0 is min).
+function slider(parent, spec, value, onChange, dataKey) {
+  const label = document.createElement('label');
+  label.className = 'slider';
+  label.title = spec.description || '';
+  const name = document.createElement('span');
+  name.textContent = spec.unit && spec.unit !== 'diagonal' ? `${spec.name} (${spec.unit})` : spec.name;
+  const out = document.createElement('output');
+  const input = document.createElement('input');
+  input.type = 'range';
+  input.dataset[dataKey] = spec.name;
+  const log = spec.log_min > 0;
+  const span = Math.log(spec.max / (spec.log_min || 1));
+  const toValue = (s) => {
+    if (log) return s <= 0 ? spec.min : Math.min(spec.max, spec.log_min * Math.exp(span * s / kSteps));
+    return spec.integer ? s : Math.min(spec.max, Math.max(spec.min, spec.min + (spec.max - spec.min) * s / kSteps));
+  };
+  const toPosition = (x) => {
+    if (log) return x <= spec.log_min ? (x > 0 ? 1 : 0) : Math.round(kSteps * Math.log(x / spec.log_min) / span);
+    return spec.integer ? x : Math.round(kSteps * (x - spec.min) / (spec.max - spec.min || 1));
+  };
+  if (spec.integer && !log) {
+    input.min = spec.min; input.max = spec.max; input.step = 1;
+  } else {
+    input.min = 0; input.max = kSteps; input.step = 1;
+  }
+  input.value = toPosition(value);
+  out.textContent = formatValue(value);
+  input.addEventListener('input', () => {
+    const x = toValue(Number(input.value));
+    out.textContent = formatValue(x);
+    onChange(x);
+  });
+  label.append(name, out, input);
+  parent.appendChild(label);
+}
+
+function buildParameters() {
+  const variant = viewer.model.variants.find((v) => v.name === viewer.variant);
+  const box = $('params');
+  box.replaceChildren();
+  viewer.params = {};
+  for (const p of variant.parameters) {
+    viewer.params[p.name] = p.default;
+    slider(box, p, p.default, (x) => { viewer.params[p.name] = x; requestAdapt(); }, 'param');
+  }
+  $('texture').disabled = !variant.has_texture;
+  $('texture').checked = variant.has_texture;
+  texture = null;
+  if (variant.has_texture) {
+    new THREE.TextureLoader().load(`api/texture/${encodeURIComponent(variant.name)}`, (t) => {
+      t.colorSpace = THREE.SRGBColorSpace;
+      texture = t;
+      applyView();
+    });
+  }
+  applyView();
+}
+
+function buildThresholds() {
+  const strategy = viewer.model.strategies.find((s) => s.name === viewer.strategy);
+  const box = $('thresholds');
+  box.replaceChildren();
+  viewer.thresholds = {};
+  for (const t of strategy.thresholds) {
+    viewer.thresholds[t.name] = t.default;
+    slider(box, t, t.default, (x) => { viewer.thresholds[t.name] = x; requestAdapt(); }, 'threshold');
+  }
+}
+
+async function main() {
+  const res = await fetch('api/model');
+  if (!res.ok) throw new Error(`GET /api/model: ${res.status}`);
+  const model = await res.json();
+  viewer.model = model;
+  for (const v of model.variants) $('variant').add(new Option(v.name, v.name));
+  for (const s of model.strategies) $('strategy').add(new Option(s.name, s.name));
+  viewer.variant = model.variants[0].name;
+  viewer.strategy = model.default_strategy;
+  $('strategy').value = viewer.strategy;
+  $('variant').addEventListener('change', () => {
+    viewer.variant = $('variant').value;
+    buildParameters();
+    requestAdapt();
+  });
+  $('strategy').addEventListener('change', () => {
+    viewer.strategy = $('strategy').value;
+    buildThresholds();
+    requestAdapt();
+  });
+  buildParameters();
+  buildThresholds();
+  requestAdapt();
+  while (viewer.inFlight) await new Promise((r) => setTimeout(r, 10));
+  viewer.ready = viewer.meshVersion > 0;
+}
+
+main().catch((e) => {
+  viewer.lastError = { status: 0, error: String(e) };
+  $('error').textContent = String(e);
+});
