@@ -279,4 +279,19 @@ TEST(Cli, RefineAModelRejectsBadParametersAndFilesWithExitCodeTwo) {
   std::filesystem::remove(broken);
 }
 
+// adm serve refuses bad input before it binds a port (its HTTP side: tests/browser/).
+TEST(Cli, ServeRefusesBadInputBeforeListening) {
+  Result r = run("serve /nonexistent/model.json --port 0");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("/nonexistent/model.json"), std::string::npos) << r.out;
+  r = run("serve " + kBumps + " --port 0 --web-root /nonexistent/web");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("/nonexistent/web"), std::string::npos) << r.out;
+  r = run("serve " + kBumps + " --port 0 --texture /nonexistent/t.png");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("/nonexistent/t.png"), std::string::npos) << r.out;
+  r = run("serve " + kBumps + " --port 70000");
+  EXPECT_EQ(r.code, 2) << r.out;
+}
+
 }  // namespace
