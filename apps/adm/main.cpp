@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("refine")] = std::move(refine);
   Command demo = add_demo(app);
   commands[app.get_subcommand("demo")] = std::move(demo);
+  Command serve = add_serve(app);
+  commands[app.get_subcommand("serve")] = std::move(serve);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
