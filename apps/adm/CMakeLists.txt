@@ -18,7 +18,7 @@ target_compile_definitions(adm PRIVATE ADM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 adm_target_defaults(adm)
 install(TARGETS adm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
-# ---- share/adm: the viewer's static files and the default model ------------------------
+# ---- share/adm: the viewer's static files, the example model and the face data ------------------------
 # Copied into <build>/share/adm at build time, the layout of an installed <prefix>/share/adm,
 # so `adm serve` finds them next to its executable in both. three.js comes from web/node_modules
 # (npm ci in web/, which scripts/setup runs): never from a CDN.
@@ -30,6 +30,12 @@ set(share_files
   "${web_src}/app.js|web/app.js"
   "${PROJECT_SOURCE_DIR}/examples/models/bumps.json|models/bumps.json"
   "${PROJECT_SOURCE_DIR}/examples/models/bumps.field0.exr|models/bumps.field0.exr")
+# The face data that adm serve and adm demo read, with its notice and licenses.
+foreach(f canonical_face_468.obj individual_astronaut_468.obj individual_hopper_468.obj mesh_annotations.json
+          texture_astronaut.png texture_hopper.png NOTICE.md LICENSE-Apache-2.0 LICENSE-MIT-human
+          LICENSE-MIT-clmtrackr)
+  list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/${f}|face/${f}")
+endforeach()
 if(EXISTS ${three_build}/three.module.js)
   list(APPEND share_files
     "${three_build}/three.module.js|web/three.module.js"

@@ -241,7 +241,7 @@ int run_demo(const DemoCmd& o) {
   nlohmann::json report;
 
   progress.step("reading the face data");
-  const face::FaceData data = o.data.empty() ? face::load_face_data() : face::load_face_data(o.data);
+  const face::FaceData data = face::load_face_data(o.data.empty() ? face_data_dir() : std::filesystem::path(o.data));
 
   progress.step("building the models: rest geometry images, muscles, PCA face");
   const face::FaceModels models = face::build_face_models(data);
@@ -490,7 +490,7 @@ Command add_demo(CLI::App& app) {
       "with the texture and a morph target per muscle).\nExamples:\n"
       "  adm demo\n  adm demo --out /tmp/face --size 512 --frames 32");
   sub->add_option("--out,-o", o->out, "Output directory (created)")->default_val("demo");
-  sub->add_option("--data", o->data, "Face data directory (default: the shipped data/face/)");
+  sub->add_option("--data", o->data, "Face data directory (default: $ADM_FACE_DATA, else the installed or source data/face/)");
   sub->add_option("--size", o->size, "Render size in pixels (Figure 2 rows)")->check(CLI::Range(64, 2048))->default_val(384);
   sub->add_option("--frames", o->frames, "Animation frames")->check(CLI::Range(1, 1000))->default_val(24);
   sub->add_option("--angle", o->angle, "normals strategy: angle, degrees")->check(CLI::Range(0.1, 90.0))->default_val(25);

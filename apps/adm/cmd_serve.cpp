@@ -1,7 +1,8 @@
 // adm serve [MODEL.json] [--host H] [--port P] [--web-root DIR] [--max-faces N] [--max-level L]
 //   [--texture PNG] [--base MESH]
 //   the interactive browser viewer (docs/viewer.md): an HTTP server adapting the model on
-//   request and serving the page. Without MODEL, the example model bumps.json.
+//   request and serving the page. Without MODEL, the face (adm::face): the canonical face,
+//   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh.
 #include <pthread.h>
 #include <unistd.h>
 
@@ -12,6 +13,8 @@
 #include <iostream>
 #include <thread>
 
+#include "adm/face/base_mesh.h"
+#include "adm/face/face_model.h"
 #include "adm/io/model_io.h"
 #include "commands.h"
 #include "server.h"
@@ -36,11 +39,35 @@ std::filesystem::path share_dir() {
   return exe.parent_path().parent_path() / "share" / "adm";
 }
 
-std::filesystem::path default_model() {
-  const std::filesystem::path shared = share_dir() / "models" / "bumps.json";
+}  // namespace
+
+std::filesystem::path face_data_dir() {
+  if (const char* env = std::getenv("ADM_FACE_DATA"); env && *env) return env;
+  const std::filesystem::path shared = share_dir() / "face";
   std::error_code ec;
-  if (std::filesystem::is_regular_file(shared, ec)) return shared;
-  return std::filesystem::path(ADM_SOURCE_DIR) / "examples" / "models" / "bumps.json";
+  if (std::filesystem::is_regular_file(shared / "canonical_face_468.obj", ec)) return shared;
+  return face::default_data_directory();
+}
+
+namespace {
+
+/// The bundled face: every person and the PCA face, the same muscles, one base mesh.
+std::vector<serve::Variant> face_variants() {
+  const face::FaceData data = face::load_face_data(face_data_dir());
+  const face::FaceModels models = face::build_face_models(data);
+  const Mesh base = face::face_base_mesh(data).rbmt;
+  std::vector<serve::Variant> out;
+  for (const face::FaceVariant& f : models.variants) {
+    serve::Variant v;
+    v.name = f.name;
+    v.model = f.model;
+    v.base = base;
+    v.texture = f.texture;
+    out.push_back(std::move(v));
+  }
+  // Hopper first: the page opens on a real, textured, neutral face.
+  std::stable_partition(out.begin(), out.end(), [](const serve::Variant& v) { return v.name == "hopper"; });
+  return out;
 }
 
 std::filesystem::path default_web_root() {
@@ -52,18 +79,35 @@ std::filesystem::path default_web_root() {
 }
 
 int run_serve(const ServeCmd& o) {
-  const std::filesystem::path model_path = o.model.empty() ? default_model() : std::filesystem::path(o.model);
-  serve::Variant v;
-  v.name = model_path.stem().string();
-  try {
-    v.model = std::make_shared<const Model>(io::load_model(model_path));
-  } catch (const IOError& e) {
-    throw InvalidInput(e.what());
-  }
-  v.base = o.base.empty() ? unit_square_base() : load_mesh(o.base);
-  v.texture = o.texture;
+  // SIGINT and SIGTERM are taken by one thread with sigwait, never by a handler, so stopping
+  // the server runs as ordinary code. Blocked first, before any thread exists (OpenMP's, while
+  // the face is built; the server's workers), since threads inherit the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::vector<serve::Variant> variants;
-  variants.push_back(std::move(v));
+  std::string what;
+  if (o.model.empty()) {
+    if (!o.base.empty() || !o.texture.empty())
+      throw InvalidInput("adm serve: --base and --texture go with a MODEL (the face has its own)");
+    variants = face_variants();
+    what = "the face (" + std::to_string(variants.size()) + " variants)";
+  } else {
+    const std::filesystem::path model_path = o.model;
+    serve::Variant v;
+    v.name = model_path.stem().string();
+    try {
+      v.model = std::make_shared<const Model>(io::load_model(model_path));
+    } catch (const IOError& e) {
+      throw InvalidInput(e.what());
+    }
+    v.base = o.base.empty() ? unit_square_base() : load_mesh(o.base);
+    v.texture = o.texture;
+    variants.push_back(std::move(v));
+    what = model_path.string();
+  }
   serve::ViewerLimits limits;
   limits.max_faces = o.max_faces;
   limits.max_level = o.max_level;
@@ -75,20 +119,12 @@ int run_serve(const ServeCmd& o) {
   options.web_root = o.web_root.empty() ? default_web_root() : std::filesystem::path(o.web_root);
   serve::HttpServer server(viewer, options);
 
-  // SIGINT and SIGTERM are taken by one thread with sigwait, never by a handler, so stopping
-  // the server runs as ordinary code. Blocked before the server starts its worker threads,
-  // which inherit the mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   const int port = server.bind();
   const bool v6 = o.host.find(':') != std::string::npos;
   std::printf("adm serve: listening on http://%s%s%s:%d/\n", v6 ? "[" : "", o.host.c_str(), v6 ? "]" : "", port);
   std::fflush(stdout);
-  std::cerr << "adm serve: " << model_path.string() << " (" << viewer.variants()[0].model->parameters().size()
+  std::cerr << "adm serve: " << what << " (" << viewer.variants()[0].model->parameters().size()
             << " parameters), web root " << options.web_root.string() << "; Ctrl-C stops\n";
 
   std::atomic<bool> done{false};
@@ -125,12 +161,13 @@ Command add_serve(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("serve", "Serve the interactive browser viewer of a deformable model");
   sub->footer(
       "Adapts the model on request (POST /api/adapt) and serves the page (docs/viewer.md).\n"
-      "Without MODEL: <prefix>/share/adm/models/bumps.json (the build tree has the same layout),\n"
-      "else examples/models/bumps.json in the source tree. The first line printed is\n"
+      "Without MODEL: the bundled face (docs/face.md), its variants canonical, astronaut, hopper and\n"
+      "pca over the face's RBMT base, data from $ADM_FACE_DATA, <prefix>/share/adm/face or the\n"
+      "source tree's data/face/. The first line printed is\n"
       "'adm serve: listening on http://HOST:PORT/'. SIGINT or SIGTERM stop it cleanly.\nExamples:\n"
       "  adm serve\n"
       "  adm serve examples/models/bumps.json --port 0 --max-faces 100000");
-  sub->add_option("MODEL", o->model, "A model (.json); default: the example bumps.json");
+  sub->add_option("MODEL", o->model, "A model (.json); default: the bundled face");
   sub->add_option("--host", o->host, "Address to bind (loopback by default)")->default_str("127.0.0.1");
   sub->add_option("--port", o->port, "TCP port (0: any free port)")->check(CLI::Range(0, 65535))->default_val(8080);
   sub->add_option("--web-root", o->web_root, "The viewer's static files (default: <prefix>/share/adm/web)");

@@ -30,6 +30,10 @@ Command add_serve(CLI::App& app);
 /// a model (adm refine, adm serve).
 Mesh unit_square_base();
 
+/// The face data (adm serve, adm demo): $ADM_FACE_DATA, else <prefix>/share/adm/face next to
+/// the executable (installed, or the build tree), else the source tree's data/face/.
+std::filesystem::path face_data_dir();
+
 /// Reads a mesh given on the command line; a file that cannot be opened is bad input.
 inline Mesh load_mesh(const std::filesystem::path& path, io::ReadReport* report = nullptr,
                       const io::ReadOptions& options = {}) {

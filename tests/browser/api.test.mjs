@@ -26,7 +26,9 @@ before(async () => {
   fs.symlinkSync(outside, path.join(root, 'leak.txt'));
   fs.symlinkSync(base, path.join(root, 'up'));
   fs.symlinkSync(path.join(root, 'sub', 'page.js'), path.join(root, 'inside.js'));  // stays inside: served
-  server = await startServer(['--web-root', root, '--max-faces', String(kMaxFaces), '--max-level', '20',
+  // The example model explicitly (the default is the face): its parameters are named below.
+  const bumps = path.join(env('ADM_WEB_DIR'), '..', 'examples', 'models', 'bumps.json');
+  server = await startServer([bumps, '--web-root', root, '--max-faces', String(kMaxFaces), '--max-level', '20',
                               '--texture', texture]);
 });
 

@@ -39,7 +39,13 @@ const drawnFraction = (page) => page.evaluate(() => new Promise((resolve) => req
 
 test('the viewer draws the model, re-adapts on a slider, switches strategy', { timeout: 60000 }, async () => {
   const server = await startServer();
-  const browser = await launchBrowser();
+  let browser;
+  try {
+    browser = await launchBrowser();
+  } catch (e) {
+    await server.stop('SIGTERM');  // or node waits for the child forever
+    throw e;
+  }
   const problems = [];
   try {
     const page = await browser.newPage({ viewport: { width: 1000, height: 640 } });
@@ -71,8 +77,9 @@ test('the viewer draws the model, re-adapts on a slider, switches strategy', { t
     assert.ok(drawn > 0.05, `the mesh covers ${(100 * drawn).toFixed(2)}% of the canvas`);
     await page.screenshot({ path: path.join(outputDir(), 'viewer-initial.png') });
 
-    // Drag the first parameter's slider from its default to near its right end.
-    const slider = page.locator('#params input[type=range]').first();
+    // Drag the jaw's slider (the default model is the face) from its default to near its
+    // right end.
+    const slider = page.locator('#params input[type=range][data-param="jaw_open"]');
     const name = await slider.getAttribute('data-param');
     const box = await slider.boundingBox();
     const y = box.y + box.height / 2;
