@@ -56,7 +56,8 @@ adm_add_module(field
 target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 adm_add_module(adapt
   SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp
-  PUBLIC_DEPS adm::hierarchy adm::field)
+  PUBLIC_DEPS adm::hierarchy adm::field
+  PRIVATE_DEPS OpenMP::OpenMP_CXX)  # the contour criterion's re-evaluation
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
           src/io/svg.cpp src/io/field_io.cpp src/io/model_io.cpp

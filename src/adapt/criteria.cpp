@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <numeric>
+
+#include <omp.h>
 
 #include "adm/core/check.h"
 
@@ -169,6 +172,8 @@ class Normals final : public Criterion {
 /// centroids first, then the lattice points other than the corners.
 struct Rule {
   std::vector<Vec2> centroids, lattice;
+  std::vector<std::array<double, 3>> weights;  // (c, a, b) of every sample, centroids first
+  [[nodiscard]] std::size_t size() const noexcept { return weights.size(); }
 };
 
 const Rule& rule(int k) {
@@ -185,11 +190,40 @@ const Rule& rule(int k) {
       for (int i = 0; i <= n; ++i)
         for (int j = 0; i + j <= n; ++j)
           if (!((i == 0 && j == 0) || (i == n && j == 0) || (i == 0 && j == n))) q.lattice.emplace_back(double(i) / n, double(j) / n);
+      for (const auto* set : {&q.centroids, &q.lattice})
+        for (const Vec2& ab : *set) q.weights.push_back({1 - ab.x() - ab.y(), ab.x(), ab.y()});
     }
     return r;
   }();
   return rules[std::size_t(k)];
 }
+
+/// A sample's (u,v) and the plane's point there: the same expressions in triangle_error and
+/// the cached path, so both see the same samples.
+Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return w[0] * uv[0] + w[1] * uv[1] + w[2] * uv[2]; }
+Vec3 at(const std::array<double, 3>& w, const std::array<Vec3, 3>& p) { return w[0] * p[0] + w[1] * p[1] + w[2] * p[2]; }
+
+/// ē and ê from S at the rule's samples (s[i] for sample i), the same arithmetic as triangle_error.
+TriangleError errors(const Rule& q, const Vec3* s, const std::array<Vec3, 3>& p) {
+  TriangleError t;
+  const std::size_t nc = q.centroids.size();
+  double sum = 0;
+  for (std::size_t i = 0; i < nc; ++i) {
+    const double e = (s[i] - at(q.weights[i], p)).norm();
+    sum += e;
+    t.maximum = std::max(t.maximum, e);
+  }
+  t.average = sum / double(nc);
+  for (std::size_t i = nc; i < q.size(); ++i) t.maximum = std::max(t.maximum, (s[i] - at(q.weights[i], p)).norm());
+  return t;
+}
+
+/// A triangle by its corners (the mesh's vertices and their (u,v)), which with q determine it.
+struct Corners {
+  std::array<Vertex, 3> v;
+  std::array<Vec2, 3> uv;
+  friend bool operator==(const Corners&, const Corners&) = default;
+};
 
 class Contour final : public Criterion {
  public:
@@ -203,31 +237,48 @@ class Contour final : public Criterion {
               " is outside [0, 1)");
     ADM_CHECK(o.quadrature_level >= 1 && o.quadrature_level <= 5, "contour criterion: the quadrature level ",
               o.quadrature_level, " is outside [1, 5]");
+    ADM_CHECK(o.threads >= 0, "contour criterion: ", o.threads, " threads (0 = all cores, 1 = serial)");
+    rule_ = &rule(o.quadrature_level);
+    // Triangles per range of the refresh: a whole number of SampledModel blocks.
+    const std::size_t n = rule_->size();
+    chunk_ = SampledModel::kLanes / std::gcd(n, SampledModel::kLanes);
+    while (chunk_ * n < 2048) chunk_ *= 2;
   }
   std::string name() const override { return "contour"; }
   RankScope rank_scope() const override { return RankScope::kFaces; }
-  void invalidate() override { cache_.clear(); }
+  void invalidate() override { stale_ = true; }
 
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
+    refresh_if_stale(s, h);
     double r = 0;
     for_each_block_face(h.mesh(), e, [&](Face f) { r = std::max(r, ratio(s, face_error(s, h, f), 1.0)); });
     return r;
   }
 
   double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
+    refresh_if_stale(s, h);
     const Mesh& m = h.mesh();
     const CoarseFaces c = coarse_faces(m, w);
+    if (w.idx() >= weld_tri_.size()) weld_tri_.resize(std::size_t(w.idx()) + 1, {kNone, kNone});
     double r = 0;
     for (std::size_t i = 0; i < c.n_faces; ++i) {
       const auto& t = c.faces[i];
-      const TriangleError err = triangle_error(s, {h.uv(t[0]), h.uv(t[1]), h.uv(t[2])},
-                                               {m.point(t[0]), m.point(t[1]), m.point(t[2])}, o_.quadrature_level);
-      r = std::max(r, ratio(s, err, 1 - o_.hysteresis));
+      const Corners k{t, {h.uv(t[0]), h.uv(t[1]), h.uv(t[2])}};
+      r = std::max(r, ratio(s, lookup(s, m, weld_tri_[w.idx()][i], k), 1 - o_.hysteresis));
     }
     return 1 / std::max(r, 1e-30);
   }
 
  private:
+  static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+  struct Triangle {
+    Corners corners;
+    TriangleError error;
+    bool live = false;
+    bool orphan = false;  // a corner is past the mesh's vertices (renumbered): to drop
+  };
+  static constexpr unsigned kSweepEvery = 16;
+
   /// max(ē / (f τ_avg), ê / (f τ_max)) over the thresholds in use.
   double ratio(const DeformableSurface& s, const TriangleError& err, double f) const {
     double r = 0;
@@ -236,29 +287,172 @@ class Contour final : public Criterion {
     return r;
   }
 
-  /// The cached errors of f, recomputed when the face slot holds a different triangle: the
-  /// key is the corners' (u,v), which with q (fixed until invalidate()) determine the triangle.
   TriangleError face_error(const DeformableSurface& s, const Hierarchy& h, Face f) {
     const Mesh& m = h.mesh();
     const auto v = m.vertices(f);
-    const std::array<Vec2, 3> uv{h.uv(v[0]), h.uv(v[1]), h.uv(v[2])};
-    if (f.idx() >= cache_.size()) cache_.resize(std::size_t(f.idx()) + 1);
-    Cached& c = cache_[f.idx()];
-    if (!c.valid || c.uv != uv) {
-      c.error = triangle_error(s, uv, {m.point(v[0]), m.point(v[1]), m.point(v[2])}, o_.quadrature_level);
-      c.uv = uv;
-      c.valid = true;
-    }
-    return c.error;
+    if (f.idx() >= face_tri_.size()) face_tri_.resize(std::size_t(f.idx()) + 1, kNone);
+    return lookup(s, m, face_tri_[f.idx()], {v, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])}});
   }
 
-  struct Cached {
-    std::array<Vec2, 3> uv;
-    TriangleError error;
-    bool valid = false;
-  };
+  /// The errors of the triangle `k`, kept in `id`: cached while id holds the same corners
+  /// (positions only change with q, i.e. at a refresh), else sampled anew.
+  const TriangleError& lookup(const DeformableSurface& s, const Mesh& m, std::uint32_t& id, const Corners& k) {
+    if (id != kNone) {
+      if (tris_[id].corners == k) return tris_[id].error;
+      release(id);
+    }
+    id = acquire(s, m, k);
+    return tris_[id].error;
+  }
+
+  std::span<const double> q(const DeformableSurface& s) const { return s.parameters(); }
+
+  /// A new triangle: its samples taken (one insertion of the rule's points), its errors at
+  /// the current q and positions.
+  std::uint32_t acquire(const DeformableSurface& s, const Mesh& m, const Corners& k) {
+    if (!samples_) {
+      samples_ = std::make_unique<SampledModel>(s.model(), SampledModelOptions{o_.threads});
+      model_ = &s.model();
+    }
+    ADM_ASSERT(model_ == &s.model());
+    const std::size_t n = rule_->size();
+    std::uint32_t id;
+    if (free_.empty()) {
+      id = static_cast<std::uint32_t>(tris_.size());
+      tris_.emplace_back();
+    } else {
+      id = free_.back();
+      free_.pop_back();
+    }
+    slots_.resize(n);
+    uvs_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      slots_[i] = static_cast<SampledModel::Slot>(std::size_t{id} * n + i);
+      uvs_[i] = at(rule_->weights[i], k.uv);
+    }
+    try {
+      samples_->insert(slots_, uvs_);
+    } catch (...) {
+      free_.push_back(id);
+      throw;
+    }
+    s.count_field_evaluations(n);
+    values_.resize(n);
+    samples_->eval_range(q(s), std::size_t{id} * n, values_);
+    Triangle& t = tris_[id];
+    t.corners = k;
+    t.error = errors(*rule_, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+    t.live = true;
+    return id;
+  }
+
+  void release(std::uint32_t id) {
+    const std::size_t n = rule_->size();
+    for (std::size_t i = 0; i < n; ++i) samples_->erase(static_cast<SampledModel::Slot>(std::size_t{id} * n + i));
+    tris_[id].live = false;
+    tris_[id].orphan = false;
+    free_.push_back(id);
+  }
+
+  /// After a new q (invalidate()), before the first rank: drops the triangles that are gone,
+  /// then re-evaluates every kept one from its samples — one pass over them, in parallel over
+  /// ranges of whole blocks, each triangle's errors computed from its own samples (the same
+  /// result for any thread count).
+  void refresh_if_stale(const DeformableSurface& s, const Hierarchy& h) {
+    if (!stale_) return;
+    stale_ = false;
+    if (!samples_) return;
+    // Triangles that are gone are dropped every kSweepEvery refreshes (in between they are
+    // re-evaluated needlessly but harmlessly: a lookup always checks the corners first).
+    if (++refreshes_ % kSweepEvery == 0) sweep(h);
+    const Mesh& m = h.mesh();
+    const std::size_t n = rule_->size(), n_tris = tris_.size();
+    const std::size_t n_chunks = (n_tris + chunk_ - 1) / chunk_;
+    const std::size_t nv = m.vertices_size();
+    const std::span<const double> qs = q(s);
+    std::size_t live = 0;
+    for (const Triangle& t : tris_) live += t.live ? 1 : 0;
+    s.count_field_evaluations(live * n);
+    // Returns whether a triangle's corners are past the mesh's vertices (renumbered): such
+    // orphans are dropped below.
+    auto run = [&](std::size_t c, std::vector<Vec3>& buffer) {
+      bool orphans = false;
+      const std::size_t t0 = c * chunk_, t1 = std::min(n_tris, t0 + chunk_);
+      buffer.resize((t1 - t0) * n);
+      samples_->eval_range(qs, t0 * n, buffer);
+      for (std::size_t t = t0; t < t1; ++t) {
+        Triangle& tri = tris_[t];
+        if (!tri.live) continue;
+        const Corners& k = tri.corners;
+        if (k.v[0].idx() >= nv || k.v[1].idx() >= nv || k.v[2].idx() >= nv) {
+          tri.orphan = true;
+          orphans = true;
+          continue;
+        }
+        tri.error = errors(*rule_, buffer.data() + (t - t0) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+      }
+      return orphans;
+    };
+    bool orphans = false;
+    const int threads = o_.threads > 0 ? o_.threads : omp_get_max_threads();
+    if (threads > 1 && n_chunks > 1) {
+#pragma omp parallel num_threads(threads) reduction(|| : orphans)
+      {
+        std::vector<Vec3> buffer;
+#pragma omp for schedule(static)
+        for (std::size_t c = 0; c < n_chunks; ++c) orphans = run(c, buffer) || orphans;
+      }
+    } else {
+      for (std::size_t c = 0; c < n_chunks; ++c) orphans = run(c, values_) || orphans;
+    }
+    if (orphans) sweep(h);
+  }
+
+  /// Drops the triangles whose face or weld candidate is gone.
+  void sweep(const Hierarchy& h) {
+    const Mesh& m = h.mesh();
+    auto same = [&](std::uint32_t id) {
+      const Corners& k = tris_[id].corners;
+      for (std::size_t i = 0; i < 3; ++i)
+        if (k.v[i].idx() >= m.vertices_size() || !m.is_live(k.v[i]) || h.uv(k.v[i]) != k.uv[i]) return false;
+      return true;
+    };
+    for (std::size_t f = 0; f < face_tri_.size(); ++f) {
+      std::uint32_t& id = face_tri_[f];
+      if (id == kNone) continue;
+      const Face face(static_cast<std::uint32_t>(f));
+      if (tris_[id].orphan || !m.is_live(face) || m.vertices(face) != tris_[id].corners.v || !same(id)) {
+        release(id);
+        id = kNone;
+      }
+    }
+    for (std::size_t w = 0; w < weld_tri_.size(); ++w) {
+      const Vertex v(static_cast<std::uint32_t>(w));
+      const bool weldable = m.is_live(v) && h.is_weldable(v);
+      for (std::uint32_t& id : weld_tri_[w])
+        if (id != kNone && (tris_[id].orphan || !(weldable && same(id)))) {
+          release(id);
+          id = kNone;
+        }
+    }
+    for (std::uint32_t id = 0; id < tris_.size(); ++id)  // orphans not owned by a live index
+      if (tris_[id].live && tris_[id].orphan) release(id);
+  }
+
   ContourOptions o_;
-  std::vector<Cached> cache_;
+  const Rule* rule_ = nullptr;
+  std::size_t chunk_ = 1;  // triangles per range of the refresh
+  const Model* model_ = nullptr;
+  std::unique_ptr<SampledModel> samples_;  // slot id * rule size + i: sample i of triangle id
+  std::vector<Triangle> tris_;
+  std::vector<std::uint32_t> free_;
+  std::vector<std::uint32_t> face_tri_;                 // per face index
+  std::vector<std::array<std::uint32_t, 2>> weld_tri_;  // per vertex index: its coarse faces
+  bool stale_ = false;
+  unsigned refreshes_ = 0;
+  std::vector<SampledModel::Slot> slots_;
+  std::vector<Vec2> uvs_;
+  std::vector<Vec3> values_;
 };
 
 }  // namespace
@@ -268,21 +462,9 @@ TriangleError triangle_error(const DeformableSurface& s, const std::array<Vec2, 
   ADM_CHECK(quadrature_level >= 1 && quadrature_level <= 5, "triangle_error: the quadrature level ", quadrature_level,
             " is outside [1, 5]");
   const Rule& q = rule(quadrature_level);
-  auto error = [&](const Vec2& ab) {
-    const double a = ab.x(), b = ab.y(), c = 1 - a - b;
-    const Vec2 x = c * uv[0] + a * uv[1] + b * uv[2];
-    return (s.eval(x) - (c * p[0] + a * p[1] + b * p[2])).norm();
-  };
-  TriangleError t;
-  double sum = 0;
-  for (const Vec2& ab : q.centroids) {
-    const double e = error(ab);
-    sum += e;
-    t.maximum = std::max(t.maximum, e);
-  }
-  t.average = sum / double(q.centroids.size());
-  for (const Vec2& ab : q.lattice) t.maximum = std::max(t.maximum, error(ab));
-  return t;
+  std::vector<Vec3> values(q.size());
+  for (std::size_t i = 0; i < q.size(); ++i) values[i] = s.eval(at(q.weights[i], uv));
+  return errors(q, values.data(), p);
 }
 
 std::unique_ptr<Criterion> uniform_criterion(Level depth) {

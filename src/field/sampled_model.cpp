@@ -449,6 +449,29 @@ void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const
 
 void SampledModel::eval(std::span<const double> q, std::span<Vec3> out) const { eval_all(q, out); }
 
+void SampledModel::eval_range(std::span<const double> q, std::size_t first, std::span<Vec3> out) const {
+  const Prepared pre = prepare(q);
+  ADM_CHECK(first + out.size() <= slot_count_, "sampled model: slots [", first, ", ", first + out.size(),
+            ") are past the ", slot_count_, " slots");
+  if (out.empty()) return;
+  const std::size_t stride = block_floats();
+  const std::size_t last = first + out.size();
+  for (std::size_t b = first / kL; b * kL < last; ++b) {
+    if (block_live_[b] == 0) continue;
+    // The block's lead run as in eval_all (the same function, so the same float operations).
+    alignas(64) float acc[kColumn];
+    combine(samples_.data() + b * stride, pre.c.data(), lead_, acc);
+    const std::size_t l0 = std::max(first, b * kL) - b * kL, l1 = std::min(last, (b + 1) * kL) - b * kL;
+    for (std::size_t l = l0; l < l1; ++l) {
+      const std::size_t s = b * kL + l;
+      if (live_[s] != 1) continue;
+      Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
+      if (!steps_.empty()) finish(pre, q, static_cast<Slot>(s), p, nullptr);
+      out[s - first] = p;
+    }
+  }
+}
+
 void SampledModel::eval(std::span<const double> q, std::span<Vec3f> out) const { eval_all(q, out); }
 
 }  // namespace adm

@@ -147,6 +147,30 @@ TEST(SampledModel, SinglePointsAreTheBatchsAndJacobiansMatchTheModel) {
   }
 }
 
+TEST(SampledModel, RangesAreTheBatchsWithHolesAndAnyAlignment) {
+  std::mt19937 rng(13);
+  for (const Case& c : cases()) {
+    const std::vector<Vec2> uv = random_uv(203, 3);
+    SampledModel sm(c.model, uv);
+    for (SampledModel::Slot s : {5u, 16u, 17u, 100u, 202u}) sm.erase(s);
+    const std::vector<double> q = random_q(c.model, rng);
+    std::vector<Vec3> all(sm.slot_count());
+    sm.eval(q, all);
+    for (const auto& [first, n] : std::vector<std::pair<std::size_t, std::size_t>>{{0, 203}, {3, 28}, {16, 16}, {31, 2}, {190, 13}, {7, 0}}) {
+      const Vec3 unwritten(-7, -7, -7);
+      std::vector<Vec3> out(n, unwritten);
+      sm.eval_range(q, first, out);
+      for (std::size_t i = 0; i < n; ++i) {
+        const auto s = static_cast<SampledModel::Slot>(first + i);
+        if (sm.is_live(s)) EXPECT_EQ(out[i], all[s]) << "slot " << s;
+        else EXPECT_EQ(out[i], unwritten) << "slot " << s;
+      }
+    }
+    std::vector<Vec3> past(5);
+    EXPECT_THROW(sm.eval_range(q, 200, past), InvalidInput);
+  }
+}
+
 TEST(SampledModel, SerialAndParallelAreBitIdentical) {
   std::mt19937 rng(3);
   for (const Case& c : cases()) {

@@ -45,6 +45,9 @@ struct ContourOptions {
   double max_error = 0;
   double hysteresis = 0.1;  ///< h in [0, 1): weld when the coarse errors are below (1-h) τ
   int quadrature_level = 2;  ///< k in [1, 5]: 4^k sub-triangles (see below)
+  /// Threads for re-evaluating the cached samples after a new q (0: OpenMP's default, all
+  /// cores; 1: serial). The results are the same for any number.
+  int threads = 0;
 };
 /// [GVV §5.2.3] For triangle T with (u,v) corners u_i and 3D corners P_i, the error at
 /// (u,v) = Σ λ_i u_i is e = |S(u,v) - Σ λ_i P_i|. ē (eq. 6, the integral over the (u,v)
@@ -53,9 +56,19 @@ struct ContourOptions {
 /// smooth e); ê (eq. 7) is the maximum of e over those centroids and the sub-triangle corners
 /// ((n+1)(n+2)/2 - 3 lattice points with n = 2^k, which include the edge midpoints where the
 /// next split inserts its vertex; e = 0 at the corners). k = 2: 16 + 12 = 28 evaluations of S.
-/// A front edge is ranked by the worst of its faces, max(ē/τ_avg, ê/τ_max); per-face errors are
-/// cached until invalidate(). \throws InvalidInput for negative or non-finite thresholds, both
-/// zero, h outside [0, 1) or k outside [1, 5].
+/// A front edge is ranked by the worst of its faces, max(ē/τ_avg, ê/τ_max).
+///
+/// Caching [GVV §3.2]: every triangle the criterion has ranked (each face, and the one or two
+/// coarse faces of each weld candidate) keeps the model's field samples at its rule points
+/// (a SampledModel, one slot per point, taken when the triangle is first ranked, freed when
+/// it is gone) and its errors. A new q (invalidate()) re-evaluates S at every kept point in
+/// one streaming pass, in parallel, before the next rank: no field is evaluated again. S then
+/// comes from the float samples instead of Model::eval, so the errors differ from
+/// triangle_error() by the SampledModel's float bound (about 1e-7 of the surface's size);
+/// non-linear nodes (rigid, weighted rotations) are applied per point in double, as in
+/// SampledModel, so any model is exact up to that bound.
+/// \throws InvalidInput for negative or non-finite thresholds, both zero, h outside [0, 1),
+/// k outside [1, 5] or negative threads.
 [[nodiscard]] std::unique_ptr<Criterion> contour_criterion(const ContourOptions& options);
 
 /// The errors of one triangle by the rule above (exposed for tests and tools).

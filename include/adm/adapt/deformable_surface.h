@@ -69,6 +69,9 @@ class DeformableSurface final : public Surface {
   [[nodiscard]] Vec3 eval(const Vec2& uv) const;
   /// Evaluations of the model so far (sampling and criteria).
   [[nodiscard]] std::size_t field_evaluations() const noexcept { return evaluations_.load(std::memory_order_relaxed); }
+  /// Adds n to field_evaluations(): for a criterion that evaluates the model through its own
+  /// samples (one per point sampled or re-evaluated).
+  void count_field_evaluations(std::size_t n) const noexcept { evaluations_.fetch_add(n, std::memory_order_relaxed); }
   /// Length of the diagonal of the surface's bounding box at construction (sampled densely
   /// over the base faces): the unit of scale-dependent thresholds.
   [[nodiscard]] double diagonal() const noexcept { return diagonal_; }

@@ -121,6 +121,12 @@ class SampledModel {
   void eval(std::span<const double> q, std::span<Vec3> out) const;
   /// The same in float32 (equal to the double output rounded to float).
   void eval(std::span<const double> q, std::span<Vec3f> out) const;
+  /// out[i] = the point in slot first + i for i < out.size() (the live ones; other entries are
+  /// not written), bit-identical to eval()'s, in the calling thread (for callers that split
+  /// the slots into ranges themselves). \pre first + out.size() <= slot_count().
+  /// \throws InvalidInput for a bad q or a range past slot_count(). Cost: the blocks that
+  /// overlap the range, plus the non-linear nodes per live point.
+  void eval_range(std::span<const double> q, std::size_t first, std::span<Vec3> out) const;
   /// The point in slot s, bit-identical to eval()'s. \pre is_live(s).
   [[nodiscard]] Vec3 eval(std::span<const double> q, Slot s) const;
   /// The point in slot s and its Jacobian dp/dq (3 x P). \pre is_live(s).
