@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 
 #include "adm/adapt/criteria.h"
 #include "adm/mesh/build.h"
@@ -22,6 +23,14 @@
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+/// CPU seconds of the calling thread: on a shared machine, what the timed work cost this
+/// thread whatever the other processes did (wall time is the target; this is the check).
+double thread_cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+}
 
 double gauss(const adm::Vec2& uv, double cu, double cv, double su, double sv) {
   const double du = (uv.x() - cu) / su, dv = (uv.y() - cv) / sv;
@@ -88,17 +97,23 @@ std::unique_ptr<adm::Criterion> criterion(Strategy s, bool readapt) {
 }
 
 void paper_scale(benchmark::State& state, Strategy strategy) {
-  double faces = 0, evaluations = 0;
+  double faces = 0, evaluations = 0, cpu = 0, iterations = 0, ranks = 0;
   for (auto _ : state) {
     adm::AdaptiveModel am(face_model(), paper_base(), criterion(strategy, false));
+    const double c0 = thread_cpu_seconds();
     const auto t0 = Clock::now();
     const adm::AdaptiveStats s = am.adapt();
     state.SetIterationTime(std::chrono::duration<double>(Clock::now() - t0).count());
+    cpu += thread_cpu_seconds() - c0;
+    ++iterations;
     faces = double(am.mesh().n_faces());
     evaluations = double(s.field_evaluations);
+    ranks = double(s.adapt.rank_evaluations);
   }
   state.counters["faces"] = faces;
   state.counters["field_evaluations"] = evaluations;
+  state.counters["rank_evaluations"] = ranks;
+  state.counters["thread_cpu_us"] = 1e6 * cpu / std::max(iterations, 1.0);
 }
 
 void readapt(benchmark::State& state, Strategy strategy) {
@@ -107,16 +122,18 @@ void readapt(benchmark::State& state, Strategy strategy) {
   adm::AdaptiveModel am(face_model(), paper_base(), criterion(strategy, true), limits);
   am.adapt();
   const double start_faces = double(am.mesh().n_faces());
-  std::vector<double> frame_seconds;
+  std::vector<double> frame_seconds, frame_cpu;
   double splits = 0, welds = 0, faces = 0;
   int frame = 0;
   for (auto _ : state) {
     // A smooth path through both parameters, one frame every 1/60 s.
     const double t = frame++ / 60.0;
     const std::vector<double> q{0.8 * std::sin(2.1 * t), 0.5 - 0.5 * std::cos(1.3 * t)};
+    const double c0 = thread_cpu_seconds();
     const auto t0 = Clock::now();
     const adm::AdaptiveStats s = am.set_parameters(q);
     const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
+    frame_cpu.push_back(thread_cpu_seconds() - c0);
     state.SetIterationTime(dt);
     frame_seconds.push_back(dt);
     splits += double(s.adapt.splits);
@@ -127,6 +144,8 @@ void readapt(benchmark::State& state, Strategy strategy) {
                    frame_seconds.end());
   const double n = double(std::max(frame, 1));
   state.counters["median_frame_ms"] = 1e3 * frame_seconds[frame_seconds.size() / 2];
+  std::nth_element(frame_cpu.begin(), frame_cpu.begin() + std::ptrdiff_t(frame_cpu.size() / 2), frame_cpu.end());
+  state.counters["median_frame_thread_cpu_ms"] = 1e3 * frame_cpu[frame_cpu.size() / 2];
   state.counters["splits_per_frame"] = splits / n;
   state.counters["welds_per_frame"] = welds / n;
   state.counters["faces"] = faces / n;

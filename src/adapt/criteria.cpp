@@ -28,18 +28,6 @@ Vec3 unit_normal(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
   return l > 0 ? Vec3(n / l) : Vec3::Zero();
 }
 
-Vec3 face_normal(const Mesh& m, Face f) {
-  const auto v = m.vertices(f);
-  return unit_normal(m.point(v[0]), m.point(v[1]), m.point(v[2]));
-}
-
-Vec3 vertex_normal(const Mesh& m, Vertex v) {
-  Vec3 n = Vec3::Zero();
-  for (Face f : m.faces(v)) n += face_normal(m, f);
-  const double l = n.norm();
-  return l > 0 ? Vec3(n / l) : n;
-}
-
 /// The faces that have e as their subdivision edge (one or two).
 template <class F>
 void for_each_block_face(const Mesh& m, Edge e, F&& f) {
@@ -126,23 +114,28 @@ class Normals final : public Criterion {
   std::string name() const override { return "normals"; }
   RankScope rank_scope() const override { return RankScope::kAdjacentFaces; }
 
-  double refine_rank(const DeformableSurface&, const Hierarchy& h, Edge e) override {
+  void invalidate() override { ++epoch_; }
+
+  double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
     // The largest chord ratio over the edges of the faces with e as subdivision edge: >= 1
     // exactly when an angle reaches its threshold.
+    // The largest chords first, divided once: division by a positive constant is monotone,
+    // so max(a / θ, b / θ) == max(a, b) / θ exactly.
     const Mesh& m = h.mesh();
-    double r = 0;
+    double ridge = 0, boundary = 0;
     for_each_block_face(m, e, [&](Face f) {
-      const Vec3 nf = face_normal(m, f);
+      const Vec3 nf = normal(s, m, f);
       for (Halfedge x : m.halfedges(f)) {
         const Halfedge t = twin(x);
-        if (m.is_boundary(t)) r = std::max(r, chord2(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / boundary_);
-        else r = std::max(r, chord2(nf, face_normal(m, m.face(t))) / ridge_);
+        if (m.is_boundary(t))
+          boundary = std::max(boundary, chord2(vertex_normal(s, m, m.from_vertex(x)), vertex_normal(s, m, m.to_vertex(x))));
+        else ridge = std::max(ridge, chord2(nf, normal(s, m, m.face(t))));
       }
     });
-    return r;
+    return std::max(ridge / ridge_, boundary / boundary_);
   }
 
-  double simplify_rank(const DeformableSurface&, const Hierarchy& h, Vertex w) override {
+  double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
     const Mesh& m = h.mesh();
     const CoarseFaces c = coarse_faces(m, w);
     std::array<Vec3, 2> n;
@@ -150,16 +143,49 @@ class Normals final : public Criterion {
       n[i] = unit_normal(m.point(c.faces[i][0]), m.point(c.faces[i][1]), m.point(c.faces[i][2]));
     double r = 0;  // the worst chord ratio the weld would leave, against the margins
     if (c.n_faces == 2) r = chord2(n[0], n[1]) / weld_ridge_;
-    else r = chord2(vertex_normal(m, c.p0), vertex_normal(m, c.p1)) / weld_boundary_;  // a boundary edge
+    else r = chord2(vertex_normal(s, m, c.p0), vertex_normal(s, m, c.p1)) / weld_boundary_;  // a boundary edge
     for (std::size_t i = 0; i < c.n_outer; ++i) {
       const Halfedge x = c.outer[i];
-      if (m.is_boundary(twin(x))) r = std::max(r, chord2(vertex_normal(m, m.from_vertex(x)), vertex_normal(m, m.to_vertex(x))) / weld_boundary_);
-      else r = std::max(r, chord2(n[coarse_face_of(c, m, x)], face_normal(m, m.face(twin(x)))) / weld_ridge_);
+      if (m.is_boundary(twin(x)))
+        r = std::max(r, chord2(vertex_normal(s, m, m.from_vertex(x)), vertex_normal(s, m, m.to_vertex(x))) / weld_boundary_);
+      else r = std::max(r, chord2(n[coarse_face_of(c, m, x)], normal(s, m, m.face(twin(x)))) / weld_ridge_);
     }
     return 1 / std::max(r, 1e-300);
   }
 
  private:
+  /// f's unit normal, cached per face slot: valid while the slot holds the same vertices,
+  /// none of them created since (DeformableSurface::birth, which tells a reused vertex index)
+  /// and q has not changed (invalidate()). The same value face_normal() computes.
+  const Vec3& normal(const DeformableSurface& s, const Mesh& m, Face f) {
+    const auto v = m.vertices(f);
+    if (f.idx() >= normals_.size()) normals_.resize(std::size_t(f.idx()) + 64);
+    CachedNormal& c = normals_[f.idx()];
+    if (c.epoch != epoch_ || c.v != v || s.birth(v[0]) > c.stamp || s.birth(v[1]) > c.stamp ||
+        s.birth(v[2]) > c.stamp) {
+      c.n = unit_normal(m.point(v[0]), m.point(v[1]), m.point(v[2]));
+      c.v = v;
+      c.epoch = epoch_;
+      c.stamp = s.stamp();
+    }
+    return c.n;
+  }
+  Vec3 vertex_normal(const DeformableSurface& s, const Mesh& m, Vertex v) {
+    Vec3 n = Vec3::Zero();
+    for (Face f : m.faces(v)) n += normal(s, m, f);
+    const double l = n.norm();
+    return l > 0 ? Vec3(n / l) : n;
+  }
+
+  struct CachedNormal {
+    std::array<Vertex, 3> v;
+    std::uint32_t epoch = 0;  // 0: never computed (epoch_ starts at 1)
+    std::uint64_t stamp = 0;
+    Vec3 n;
+  };
+  std::vector<CachedNormal> normals_;
+  std::uint32_t epoch_ = 1;
+
   NormalsOptions o_;
   double ridge_ = chord2(o_.ridge_angle), boundary_ = chord2(o_.boundary_angle);
   double weld_ridge_ = chord2((1 - o_.hysteresis) * o_.ridge_angle);

@@ -56,6 +56,8 @@ Mesh DeformableSurface::base_mesh() {
 
 Vec3 DeformableSurface::sample(Vertex v, const Vec2& uv) {
   samples_->insert(v.idx(), uv);
+  if (v.idx() >= born_.size()) born_.resize(std::max(std::size_t(v.idx()) + 1, 2 * born_.size()), 0);
+  born_[v.idx()] = ++stamp_;
   evaluations_.fetch_add(1, std::memory_order_relaxed);
   return samples_->eval(q_, v.idx());
 }
@@ -78,6 +80,7 @@ void DeformableSurface::renumbered(const Mesh& mesh) {
     slots.push_back(v.idx());
     at.push_back((*uv)[v]);
   }
+  born_.assign(mesh.vertices_size(), ++stamp_);  // every index may now hold another vertex
   samples_ = std::make_unique<SampledModel>(*model_);
   samples_->reserve(mesh.vertices_size());
   samples_->insert(slots, at);

@@ -145,9 +145,22 @@ void AdaptiveMesh::rank_new_faces(std::span<const Face> faces) {
       return;
     case RankScope::kAdjacentFaces:
     case RankScope::kVertexNeighbourhood: {
-      // The faces whose rank may read a new face, each subdivision edge ranked once.
+      // The faces whose rank may read a new face, each subdivision edge ranked once (a stamp
+      // per edge marks those already taken; ranks do not depend on the order).
       std::vector<Edge>& edges = scratch_edges_;
       edges.clear();
+      if (++seen_stamp_ == 0) {  // wrapped: forget every mark
+        std::fill(seen_.begin(), seen_.end(), 0u);
+        seen_stamp_ = 1;
+      }
+      if (seen_.size() < m.edges_size()) seen_.resize(std::max(m.edges_size(), 2 * seen_.size()), 0u);
+      auto take = [&](Edge e) {
+        std::uint32_t& mark = seen_[e.idx()];
+        if (mark != seen_stamp_) {
+          mark = seen_stamp_;
+          edges.push_back(e);
+        }
+      };
       std::array<Vertex, 12> corners;
       std::size_t n_corners = 0;
       auto add_corner = [&](Vertex c) {
@@ -157,14 +170,12 @@ void AdaptiveMesh::rank_new_faces(std::span<const Face> faces) {
       };
       for (Face f : faces)
         for (Halfedge h : m.halfedges(f)) {
-          edges.push_back(edge(h));  // f's own subdivision edge is among them
-          if (!m.is_boundary(twin(h))) edges.push_back(edge(m.halfedge(m.face(twin(h)))));
+          take(edge(h));  // f's own subdivision edge is among them
+          if (!m.is_boundary(twin(h))) take(edge(m.halfedge(m.face(twin(h)))));
           if (scope == RankScope::kVertexNeighbourhood || m.is_boundary(m.from_vertex(h))) add_corner(m.from_vertex(h));
         }
       for (std::size_t i = 0; i < n_corners; ++i)
-        for (Face g : m.faces(corners[i])) edges.push_back(edge(m.halfedge(g)));
-      std::sort(edges.begin(), edges.end());
-      edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+        for (Face g : m.faces(corners[i])) take(edge(m.halfedge(g)));
       for (Edge e : edges)
         if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
       return;

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <atomic>
+#include <cstdint>
 #include <memory>
 #include <span>
 #include <string>
@@ -72,6 +73,12 @@ class DeformableSurface final : public Surface {
   /// Adds n to field_evaluations(): for a criterion that evaluates the model through its own
   /// samples (one per point sampled or re-evaluated).
   void count_field_evaluations(std::size_t n) const noexcept { evaluations_.fetch_add(n, std::memory_order_relaxed); }
+  /// A counter that grows with every vertex sampled (and every renumbering): birth(v) is its
+  /// value when vertex v was created, so a criterion caching per element by vertex indices
+  /// can tell a reused index (a value cached at stamp() is stale once a corner's birth
+  /// exceeds it). \pre v is a vertex of the mesh being adapted.
+  [[nodiscard]] std::uint64_t stamp() const noexcept { return stamp_; }
+  [[nodiscard]] std::uint64_t birth(Vertex v) const noexcept { return born_[v.idx()]; }
   /// Length of the diagonal of the surface's bounding box at construction (sampled densely
   /// over the base faces): the unit of scale-dependent thresholds.
   [[nodiscard]] double diagonal() const noexcept { return diagonal_; }
@@ -95,6 +102,8 @@ class DeformableSurface final : public Surface {
   std::vector<double> q_;
   std::unique_ptr<SampledModel> samples_;  // per vertex index
   std::vector<Vec3> scratch_;
+  std::vector<std::uint64_t> born_;  // per vertex index: stamp_ when it was sampled
+  std::uint64_t stamp_ = 0;
   mutable std::atomic<std::size_t> evaluations_{0};
   double diagonal_ = 0;
 };

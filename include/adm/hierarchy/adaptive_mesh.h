@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <span>
@@ -141,6 +142,8 @@ class AdaptiveMesh : private HierarchyObserver {
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;
   std::vector<Edge> scratch_edges_;  // rank_new_faces()
+  std::vector<std::uint32_t> seen_;   // rank_new_faces(): per edge, the call that took it
+  std::uint32_t seen_stamp_ = 0;
   std::vector<Vertex> split_log_;     // the splits of one refine(), while logging_
   bool logging_ = false;
   std::size_t rank_evaluations_ = 0;
