@@ -280,3 +280,136 @@ TEST(Readapt, EveryVertexIsWhereTheSampledModelPutsItsUvWhateverThePath) {
 
 }  // namespace
 }  // namespace adm
+
+namespace adm {
+namespace {
+
+/// A surface and its adaptive mesh held directly, so a test can ask the criterion itself.
+struct Live {
+  DeformableSurface surface;
+  AdaptiveMesh mesh;
+  Live(std::unique_ptr<Criterion> c, const AdaptOptions& a = {}) : surface(bump_model(), base(), std::move(c)), mesh(surface, a) {}
+  void move_to(double q) {
+    surface.set_parameters(std::vector<double>{q});
+    mesh.resample();
+    mesh.adapt(1, 1);
+  }
+};
+
+TEST(Contour, CachedErrorsAreFreshSamplesBitForBitAndDirectEvaluationWithinTheFloatBound) {
+  // After many new q, splits and welds, the errors a criterion keeps (samples taken when each
+  // triangle was first ranked, re-evaluated at every q) equal those of a criterion that
+  // samples everything now, exactly, and Model::eval's (triangle_error) within float rounding.
+  ContourOptions o;
+  o.avg_error = 4e-4;
+  o.max_error = 2e-3;
+  Live live(contour_criterion(o));
+  const Hierarchy& h = live.mesh.hierarchy();
+  const Mesh& m = h.mesh();
+  const double d = live.surface.diagonal();
+  // |S_sampled - S| <= gamma_4 (|V_0| + |q| |V_1|) < 1e-6 here; errors inherit it.
+  constexpr double kFloat = 1e-6;
+  std::size_t checked_edges = 0, checked_welds = 0;
+  for (double q : {0.3, 0.9, 0.1, 0.6, 0.6, 1.0, 0.0, 0.45}) {
+    live.move_to(q);
+    ASSERT_NO_THROW(live.mesh.validate());
+    Criterion& cached = live.surface.criterion();
+    const auto fresh = contour_criterion(o);
+    for (Edge e : m.edges()) {
+      if (!h.is_subdivision_edge(e)) continue;
+      const double r = cached.refine_rank(live.surface, h, e);
+      ASSERT_EQ(r, fresh->refine_rank(live.surface, h, e)) << "q " << q << ", " << e;
+      double direct = 0;
+      for (unsigned i = 0; i < 2; ++i) {
+        const Halfedge he = halfedge(e, i);
+        if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
+        const auto v = m.vertices(m.face(he));
+        const TriangleError t = triangle_error(live.surface, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])},
+                                               {m.point(v[0]), m.point(v[1]), m.point(v[2])}, o.quadrature_level);
+        direct = std::max({direct, t.average / (o.avg_error * d), t.maximum / (o.max_error * d)});
+      }
+      EXPECT_NEAR(r, direct, kFloat / (o.avg_error * d)) << "q " << q << ", " << e;
+      ++checked_edges;
+    }
+    for (Vertex w : m.vertices()) {
+      if (!h.is_weldable(w)) continue;
+      const double r = cached.simplify_rank(live.surface, h, w);
+      ASSERT_EQ(r, fresh->simplify_rank(live.surface, h, w)) << "q " << q << ", " << w;
+      ++checked_welds;
+    }
+  }
+  EXPECT_GT(checked_edges, 1000u);
+  EXPECT_GT(checked_welds, 100u);
+}
+
+TEST(Normals, CachedNormalsGiveTheRanksOfAFreshCriterionAfterManyChanges) {
+  const NormalsOptions o{0.12, 0.12, 0.1};
+  Live live(normals_criterion(o));
+  const Hierarchy& h = live.mesh.hierarchy();
+  const Mesh& m = h.mesh();
+  for (double q : {0.3, 0.9, 0.1, 1.0, 0.0, 0.7}) {
+    live.move_to(q);
+    const auto fresh = normals_criterion(o);
+    for (Edge e : m.edges())
+      if (h.is_subdivision_edge(e)) {
+        ASSERT_EQ(live.surface.criterion().refine_rank(live.surface, h, e), fresh->refine_rank(live.surface, h, e)) << e;
+      }
+    for (Vertex w : m.vertices())
+      if (h.is_weldable(w)) {
+        ASSERT_EQ(live.surface.criterion().simplify_rank(live.surface, h, w), fresh->simplify_rank(live.surface, h, w)) << w;
+      }
+  }
+  // After a renumbering (every vertex index may now hold another vertex) too.
+  live.mesh.reset_to_base();
+  live.move_to(0.8);
+  const auto fresh = normals_criterion(o);
+  for (Edge e : m.edges())
+    if (h.is_subdivision_edge(e)) {
+      ASSERT_EQ(live.surface.criterion().refine_rank(live.surface, h, e), fresh->refine_rank(live.surface, h, e)) << e;
+    }
+}
+
+TEST(Contour, OneAndTwoThreadsGiveTheSameMeshes) {
+  auto run = [](int threads) {
+    ContourOptions o;
+    o.avg_error = 3e-4;
+    o.threads = threads;
+    AdaptiveModel am(bump_model(), base(), contour_criterion(o));
+    std::vector<double> trace;
+    for (double q : {0.0, 0.7, 0.3, 1.0, 0.5}) {
+      const AdaptiveStats s = am.set_parameters(std::vector<double>{q});
+      trace.push_back(double(s.adapt.splits));
+      trace.push_back(double(s.adapt.welds));
+      for (Vertex v : am.mesh().vertices()) {
+        trace.push_back(am.hierarchy().uv(v).x());
+        trace.push_back(am.hierarchy().uv(v).y());
+      }
+    }
+    return trace;
+  };
+  EXPECT_EQ(run(1), run(2));
+}
+
+TEST(Contour, AResetToBaseDropsNoCacheItStillNeedsAndKeepsNoneItDoesNot) {
+  // reset_to_base() renumbers every vertex and face: cached triangles must not be mistaken
+  // for the ones now at their indices.
+  ContourOptions o;
+  o.avg_error = 4e-4;
+  Live live(contour_criterion(o));
+  live.move_to(0.9);
+  const std::size_t faces = live.mesh.mesh().n_faces();
+  live.mesh.reset_to_base();
+  live.move_to(0.2);
+  live.move_to(0.9);
+  ASSERT_NO_THROW(live.mesh.validate());
+  const Hierarchy& h = live.mesh.hierarchy();
+  const auto fresh = contour_criterion(o);
+  for (Edge e : h.mesh().edges())
+    if (h.is_subdivision_edge(e)) {
+      ASSERT_EQ(live.surface.criterion().refine_rank(live.surface, h, e), fresh->refine_rank(live.surface, h, e)) << e;
+    }
+  EXPECT_NEAR(double(h.mesh().n_faces()), double(faces), 0.1 * double(faces));
+}
+
+}  // namespace
+}  // namespace adm
