@@ -25,6 +25,7 @@
 #include "adm/io/model_io.h"
 #include "adm/render/render.h"
 #include "commands.h"
+#include "progress.h"
 
 namespace adm::cli {
 
@@ -45,18 +46,17 @@ struct DemoCmd {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Progress on stderr: one line per step, so a long run shows where it is.
+// The demo's steps on a progress bar (stderr, when it is a terminal; see progress.h).
 class Progress {
  public:
-  explicit Progress(int steps) : steps_(steps), t0_(Clock::now()) {}
-  void step(const std::string& what) {
-    std::cerr << "adm demo: [" << ++done_ << "/" << steps_ << "] " << what << "  (" << std::fixed
-              << std::setprecision(1) << since(t0_) << " s)\n";
-  }
+  explicit Progress(int steps) : steps_(steps), bar_("adm demo", steps), t0_(Clock::now()) {}
+  void step(const std::string& what) { bar_.update(done_++, what); }
+  void done() { bar_.update(steps_, "done"); bar_.finish(); }
   [[nodiscard]] double seconds() const { return since(t0_); }
 
  private:
   int steps_, done_ = 0;
+  ProgressBar bar_;
   Clock::time_point t0_;
 };
 
@@ -232,12 +232,13 @@ io::GltfMesh gltf_of(const Mesh& mesh, const Model& model, const std::vector<std
 int run_demo(const DemoCmd& o) {
   const std::filesystem::path out = o.out;
   const std::filesystem::path images = out / "images", meshes = out / "meshes", model_dir = out / "model";
+  Progress progress(10);
+  progress.step("creating " + out.string());
   for (const auto& d : {out, images, meshes, model_dir}) {
     std::error_code ec;
     std::filesystem::create_directories(d, ec);
     if (ec) throw IOError(detail::concat(d.string(), ": cannot create the directory: ", ec.message()));
   }
-  Progress progress(9);
   nlohmann::json report;
 
   progress.step("reading the face data");
@@ -465,6 +466,7 @@ int run_demo(const DemoCmd& o) {
     << "<p>" << renderer.count() << " renders, " << fixed(progress.seconds(), 1) << " s in all.</p></body></html>\n";
   io::write_atomically(out / "report.html", [&](std::ostream& s) { s << h.str(); });
 
+  progress.done();
   if (o.json) {
     std::cout << report.dump(2) << "\n";
   } else {

@@ -14,6 +14,15 @@ int main(int argc, char** argv) {
   using namespace adm::cli;
   CLI::App app{"adm: adaptive deformable models — meshes, 4-8 refinement, deformation fields"};
   app.require_subcommand(1);
+  app.footer(
+      "Exit codes: 0 success, 1 runtime failure, 2 bad input. `adm SUBCOMMAND --help` for each.\n"
+      "Examples:\n"
+      "  adm demo --out demo                         the face case study (Figures 2 and 3)\n"
+      "  adm serve                                   the browser viewer at http://127.0.0.1:8080/\n"
+      "  adm info data/face/canonical_face_468.obj   counts and topology of a mesh\n"
+      "  adm rbmt face.obj --method matching --out face-rbmt.obj\n"
+      "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj\n"
+      "  adm refine examples/models/bumps.json --strategy contour --avg-error 1e-3 --out bumps.obj");
   app.set_version_flag("--version", "adm 0.1.0");
   std::map<CLI::App*, Command> commands;
   Command info = add_info(app);

@@ -295,3 +295,37 @@ TEST(Cli, ServeRefusesBadInputBeforeListening) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(Cli, EverySubcommandsHelpDocumentsItsOptionsWithAnExample) {
+  const Result top = run("--help");
+  ASSERT_EQ(top.code, 0) << top.out;
+  EXPECT_NE(top.out.find("Examples:"), std::string::npos) << top.out;
+  for (const char* sub : {"info", "split", "svg", "rbmt", "refine", "demo", "serve"}) {
+    EXPECT_NE(top.out.find(sub), std::string::npos) << sub << " missing from adm --help";
+    const Result r = run(std::string(sub) + " --help");
+    EXPECT_EQ(r.code, 0) << sub << ": " << r.out;
+    EXPECT_NE(r.out.find("Example"), std::string::npos) << sub << " --help has no example:\n" << r.out;
+    EXPECT_NE(r.out.find("adm " + std::string(sub)), std::string::npos) << sub << ": the example runs adm " << sub;
+  }
+}
+
+TEST(Cli, EverySubcommandThatWritesAcceptsJson) {
+  const auto out = temp("json-out");
+  std::filesystem::create_directories(out);
+  const std::string face = kFace;
+  const std::vector<std::string> commands = {
+      "split " + face + " --out " + (out / "s.obj").string() + " --json",
+      "svg " + face + " --out " + (out / "s.svg").string() + " --json",
+      "rbmt " + face + " --out " + (out / "r.obj").string() + " --json",
+      "refine " + (out / "r.obj").string() + " --uniform 1 --out " + (out / "u.obj").string() + " --json"};
+  for (const std::string& c : commands) {
+    const Result r = run(c);
+    ASSERT_EQ(r.code, 0) << c << ": " << r.out;
+    EXPECT_TRUE(nlohmann::json::accept(r.out)) << c << " printed:\n" << r.out;
+  }
+  std::filesystem::remove_all(out);
+}
+
+}  // namespace

@@ -24,8 +24,8 @@ struct Result {
   std::string out;
 };
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(ADM_CLI) + " " + args + " 2>&1";
+Result run(const std::string& args, const std::string& env = "") {
+  const std::string cmd = env + std::string(ADM_CLI) + " " + args + " 2>&1";
   FILE* p = popen(cmd.c_str(), "r");
   Result r;
   if (p == nullptr) return r;
@@ -43,7 +43,8 @@ class Demo : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = std::filesystem::temp_directory_path() / ("adm-demo-" + std::to_string(::getpid()));
     std::filesystem::remove_all(dir_);
-    result_ = run("demo --out " + dir_.string() + " --size 160 --frames 6");
+    // ADM_PROGRESS=1: the progress bar, which a terminal would show, in the captured output.
+    result_ = run("demo --out " + dir_.string() + " --size 160 --frames 6", "ADM_PROGRESS=1 ");
   }
   static void TearDownTestSuite() { std::filesystem::remove_all(dir_); }
   static nlohmann::json report() {
@@ -67,7 +68,8 @@ double coverage(const adm::render::Image& img) {
 
 TEST_F(Demo, RunsAndWritesEveryFileItLists) {
   ASSERT_EQ(result_.code, 0) << result_.out;
-  EXPECT_NE(result_.out.find("[1/"), std::string::npos) << "no progress shown:\n" << result_.out;
+  EXPECT_NE(result_.out.find("adm demo ["), std::string::npos) << "no progress shown:\n" << result_.out;
+  EXPECT_NE(result_.out.find("10/10"), std::string::npos) << result_.out;
   for (const char* f : {"report.html", "report.json", "face.glb", "model/face.json", "meshes/base.obj",
                         "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj", "meshes/contour.obj",
                         "images/animation-strip-1.png", "images/animation-strip-2.png"})
@@ -193,6 +195,11 @@ TEST(DemoErrors, AnUnwritableOutputIsARuntimeFailureWithAMessage) {
   EXPECT_NE(r.out.find("/proc/adm-demo-cannot-exist"), std::string::npos) << r.out;
   const Result bad = run("demo --size 5");
   EXPECT_EQ(bad.code, 2) << bad.out;
+  // Not a terminal, not forced: no progress bar on stderr; forced: the bar's first step.
+  const Result quiet = run("demo --out /proc/adm-demo-cannot-exist --frames 1", "ADM_PROGRESS= ");
+  EXPECT_EQ(quiet.out.find("adm demo ["), std::string::npos) << quiet.out;
+  const Result shown = run("demo --out /proc/adm-demo-cannot-exist --frames 1", "ADM_PROGRESS=1 ");
+  EXPECT_NE(shown.out.find("adm demo ["), std::string::npos) << shown.out;
 }
 
 }  // namespace
