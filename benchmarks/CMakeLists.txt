@@ -7,14 +7,14 @@ find_package(CGAL REQUIRED)
 
 add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp eval_bench.cpp
   baselines/openmesh_bench.cpp baselines/cgal_bench.cpp
-  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp baselines/eigen_eval.cpp adapt_bench.cpp)
+  baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp baselines/eigen_eval.cpp adapt_bench.cpp face_bench.cpp)
 # Eigen's GEMV at its best on this machine (its SSE2 build is much slower at k = 50).
 set_source_files_properties(baselines/eigen_eval.cpp PROPERTIES
   COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-march=native>")
 target_include_directories(adm-bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(adm-bench PRIVATE adm::adapt adm::hierarchy adm::mesh adm::field benchmark::benchmark
+target_link_libraries(adm-bench PRIVATE adm::face adm::adapt adm::hierarchy adm::mesh adm::field benchmark::benchmark
   OpenMeshCore CGAL::CGAL OpenMP::OpenMP_CXX)
-target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES)
+target_compile_definitions(adm-bench PRIVATE _USE_MATH_DEFINES ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm-bench)
 
 # Smoke test: every workload runs once and passes its own result checks (no timing asserted).
