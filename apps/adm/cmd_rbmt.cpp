@@ -10,6 +10,7 @@
 #include "adm/hierarchy/rbmt.h"
 #include "adm/io/atomic_file.h"
 #include "commands.h"
+#include "progress.h"
 
 namespace adm::cli {
 
@@ -22,16 +23,23 @@ struct RbmtCmd {
 };
 
 int run_rbmt(const RbmtCmd& o) {
+  ProgressBar bar("adm rbmt", 4);
+  bar.update(0, "reading " + o.in);
   Mesh mesh = load_mesh(o.in);
+  bar.update(1, "converting");
   RbmtOptions options;
   options.method = o.method;
   RbmtReport r;
   const auto t0 = std::chrono::steady_clock::now();
   Mesh out = to_rbmt(std::move(mesh), options, &r);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  bar.update(2, "validating");
   Hierarchy check(std::move(out));
   check.validate_hierarchy();
+  bar.update(3, "writing " + o.out);
   io::write_mesh(check.mesh(), o.out);
+  bar.update(4, "done");
+  bar.finish();
   nlohmann::json j = conversion_json(r);
   j["seconds"] = seconds;
   write_stats(o.stats, j);

@@ -15,6 +15,7 @@
 #include "adm/io/model_io.h"
 #include "adm/mesh/build.h"
 #include "commands.h"
+#include "progress.h"
 
 namespace adm::cli {
 
@@ -48,17 +49,24 @@ int refine_mesh(const RefineCmd& o) {
     throw InvalidInput(detail::concat(o.in, ": a mesh is refined uniformly: give --uniform DEPTH (adaptive "
                                       "strategies need a model, MODEL.json)"));
   if (o.strategy_given) throw InvalidInput(detail::concat(o.in, ": --strategy applies to models (MODEL.json)"));
+  ProgressBar bar("adm refine", 4);
+  bar.update(0, "reading " + o.in);
   Mesh mesh = load_mesh(o.in);
+  bar.update(1, "RBMT form");
   RbmtOptions options;
   options.method = o.method;
   RbmtReport r;
   Hierarchy h(to_rbmt(std::move(mesh), options, &r));
+  bar.update(2, "uniform refinement");
   const auto t0 = std::chrono::steady_clock::now();
   h.reserve_faces(r.faces_out << o.uniform);
   const std::size_t splits = refine_uniform(h, o.uniform);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   h.validate_hierarchy();
+  bar.update(3, "writing " + o.out);
   io::write_mesh(h.mesh(), o.out);
+  bar.update(4, "done");
+  bar.finish();
   nlohmann::json j{{"vertices", h.mesh().n_vertices()}, {"faces", h.mesh().n_faces()}, {"max_level", h.max_level()},
                    {"splits", splits}, {"depth", o.uniform}, {"seconds", seconds},
                    {"converted", !r.already_rbmt}, {"conversion", conversion_json(r)}};
@@ -113,6 +121,8 @@ std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
 
 int refine_model(const RefineCmd& o) {
   if (o.uniform >= 0) throw InvalidInput(detail::concat(o.in, ": for a model use --strategy uniform --depth N"));
+  ProgressBar bar("adm refine", 4);
+  bar.update(0, "reading " + o.in);
   std::shared_ptr<const Model> model;
   try {
     model = std::make_shared<const Model>(io::load_model(o.in));
@@ -124,10 +134,15 @@ int refine_model(const RefineCmd& o) {
   AdaptOptions limits;
   limits.max_level = o.max_level;
   limits.max_faces = o.max_faces;
+  bar.update(1, "sampling the base");
   AdaptiveModel am(model, std::move(base), make_criterion(o), limits, q);
+  bar.update(2, "adapting");
   const AdaptiveStats s = am.adapt();
+  bar.update(3, "writing " + o.out);
   am.adaptive_mesh().validate();
   io::write_mesh(am.mesh(), o.out);
+  bar.update(4, "done");
+  bar.finish();
   nlohmann::json params = nlohmann::json::object();
   for (std::size_t k = 0; k < q.size(); ++k) params[model->parameters()[k].name] = q[k];
   const RbmtReport& r = am.adaptive_mesh().conversion();
