@@ -18,19 +18,10 @@
 
 #include "adm/adapt/criteria.h"
 #include "adm/mesh/build.h"
+#include "adapt_common.h"
 #include "grid.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-/// CPU seconds of the calling thread: on a shared machine, what the timed work cost this
-/// thread whatever the other processes did (wall time is the target; this is the check).
-double thread_cpu_seconds() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
-}
 
 double gauss(const adm::Vec2& uv, double cu, double cv, double su, double sv) {
   const double du = (uv.x() - cu) / su, dv = (uv.y() - cv) / sv;
@@ -97,59 +88,19 @@ std::unique_ptr<adm::Criterion> criterion(Strategy s, bool readapt) {
 }
 
 void paper_scale(benchmark::State& state, Strategy strategy) {
-  double faces = 0, evaluations = 0, cpu = 0, iterations = 0, ranks = 0;
-  for (auto _ : state) {
-    adm::AdaptiveModel am(face_model(), paper_base(), criterion(strategy, false));
-    const double c0 = thread_cpu_seconds();
-    const auto t0 = Clock::now();
-    const adm::AdaptiveStats s = am.adapt();
-    state.SetIterationTime(std::chrono::duration<double>(Clock::now() - t0).count());
-    cpu += thread_cpu_seconds() - c0;
-    ++iterations;
-    faces = double(am.mesh().n_faces());
-    evaluations = double(s.field_evaluations);
-    ranks = double(s.adapt.rank_evaluations);
-  }
-  state.counters["faces"] = faces;
-  state.counters["field_evaluations"] = evaluations;
-  state.counters["rank_evaluations"] = ranks;
-  state.counters["thread_cpu_us"] = 1e6 * cpu / std::max(iterations, 1.0);
+  adm::bench::time_adapt(state, [&] {
+    return std::make_unique<adm::AdaptiveModel>(face_model(), paper_base(), criterion(strategy, false));
+  });
 }
 
 void readapt(benchmark::State& state, Strategy strategy) {
   adm::AdaptOptions limits;
   limits.max_faces = 200'000;
   adm::AdaptiveModel am(face_model(), paper_base(), criterion(strategy, true), limits);
-  am.adapt();
-  const double start_faces = double(am.mesh().n_faces());
-  std::vector<double> frame_seconds, frame_cpu;
-  double splits = 0, welds = 0, faces = 0;
-  int frame = 0;
-  for (auto _ : state) {
-    // A smooth path through both parameters, one frame every 1/60 s.
-    const double t = frame++ / 60.0;
-    const std::vector<double> q{0.8 * std::sin(2.1 * t), 0.5 - 0.5 * std::cos(1.3 * t)};
-    const double c0 = thread_cpu_seconds();
-    const auto t0 = Clock::now();
-    const adm::AdaptiveStats s = am.set_parameters(q);
-    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
-    frame_cpu.push_back(thread_cpu_seconds() - c0);
-    state.SetIterationTime(dt);
-    frame_seconds.push_back(dt);
-    splits += double(s.adapt.splits);
-    welds += double(s.adapt.welds);
-    faces += double(am.mesh().n_faces());
-  }
-  std::nth_element(frame_seconds.begin(), frame_seconds.begin() + std::ptrdiff_t(frame_seconds.size() / 2),
-                   frame_seconds.end());
-  const double n = double(std::max(frame, 1));
-  state.counters["median_frame_ms"] = 1e3 * frame_seconds[frame_seconds.size() / 2];
-  std::nth_element(frame_cpu.begin(), frame_cpu.begin() + std::ptrdiff_t(frame_cpu.size() / 2), frame_cpu.end());
-  state.counters["median_frame_thread_cpu_ms"] = 1e3 * frame_cpu[frame_cpu.size() / 2];
-  state.counters["splits_per_frame"] = splits / n;
-  state.counters["welds_per_frame"] = welds / n;
-  state.counters["faces"] = faces / n;
-  state.counters["start_faces"] = start_faces;
+  // A smooth path through both parameters.
+  adm::bench::time_readapt(state, am, [](double t) {
+    return std::vector<double>{0.8 * std::sin(2.1 * t), 0.5 - 0.5 * std::cos(1.3 * t)};
+  });
 }
 
 BENCHMARK_CAPTURE(paper_scale, uniform, kUniform)->Name("AdaptPaperScale/uniform")->UseManualTime()->Unit(benchmark::kMicrosecond);

@@ -18,16 +18,9 @@
 #include "adm/adapt/criteria.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
+#include "adapt_common.h"
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double thread_cpu_seconds() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
-}
 
 struct Face {
   std::shared_ptr<const adm::Model> model;
@@ -70,64 +63,25 @@ adm::AdaptOptions limits(Strategy s, bool readapt) {
 }
 
 void paper_scale_face(benchmark::State& state, Strategy strategy) {
-  double faces = 0, evaluations = 0, cpu = 0, iterations = 0, ranks = 0;
-  for (auto _ : state) {
-    adm::AdaptiveModel am(face().model, face().base, criterion(strategy, false), limits(strategy, false));
-    const double c0 = thread_cpu_seconds();
-    const auto t0 = Clock::now();
-    const adm::AdaptiveStats s = am.adapt();
-    state.SetIterationTime(std::chrono::duration<double>(Clock::now() - t0).count());
-    cpu += thread_cpu_seconds() - c0;
-    ++iterations;
-    faces = double(am.mesh().n_faces());
-    evaluations = double(s.field_evaluations);
-    ranks = double(s.adapt.rank_evaluations);
-  }
-  state.counters["faces"] = faces;
-  state.counters["field_evaluations"] = evaluations;
-  state.counters["rank_evaluations"] = ranks;
-  state.counters["thread_cpu_us"] = 1e6 * cpu / std::max(iterations, 1.0);
+  adm::bench::time_adapt(state, [&] {
+    return std::make_unique<adm::AdaptiveModel>(face().model, face().base, criterion(strategy, false),
+                                                limits(strategy, false));
+  });
 }
 
 void readapt_face(benchmark::State& state, Strategy strategy) {
   const adm::Model& m = *face().model;
   adm::AdaptiveModel am(face().model, face().base, criterion(strategy, true), limits(strategy, true));
-  am.adapt();
-  const double start_faces = double(am.mesh().n_faces());
   const std::size_t jaw = m.parameter("jaw_open"), sl = m.parameter("smile_left"), sr = m.parameter("smile_right"),
                     bl = m.parameter("brow_raise_left"), br = m.parameter("brow_raise_right");
-  std::vector<double> frame_seconds, frame_cpu;
-  double splits = 0, welds = 0, faces = 0;
-  int frame = 0;
-  for (auto _ : state) {
-    const double t = frame++ / 60.0;  // one frame every 1/60 s
+  adm::bench::time_readapt(state, am, [&](double t) {
     std::vector<double> q = m.defaults();
     q[jaw] = 0.35 - 0.35 * std::cos(1.7 * t);
     q[sl] = q[sr] = 0.5 - 0.5 * std::cos(1.1 * t);
     q[bl] = 0.5 - 0.5 * std::cos(2.3 * t);
     q[br] = 0.5 - 0.5 * std::cos(1.9 * t);
-    const double c0 = thread_cpu_seconds();
-    const auto t0 = Clock::now();
-    const adm::AdaptiveStats s = am.set_parameters(q);
-    const double dt = std::chrono::duration<double>(Clock::now() - t0).count();
-    frame_cpu.push_back(thread_cpu_seconds() - c0);
-    state.SetIterationTime(dt);
-    frame_seconds.push_back(dt);
-    splits += double(s.adapt.splits);
-    welds += double(s.adapt.welds);
-    faces += double(am.mesh().n_faces());
-  }
-  const auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
-    return v[v.size() / 2];
-  };
-  const double n = double(std::max(frame, 1));
-  state.counters["median_frame_ms"] = 1e3 * median(frame_seconds);
-  state.counters["median_frame_thread_cpu_ms"] = 1e3 * median(frame_cpu);
-  state.counters["splits_per_frame"] = splits / n;
-  state.counters["welds_per_frame"] = welds / n;
-  state.counters["faces"] = faces / n;
-  state.counters["start_faces"] = start_faces;
+    return q;
+  });
 }
 
 BENCHMARK_CAPTURE(paper_scale_face, uniform, kUniform)->Name("AdaptPaperScaleFace/uniform")->UseManualTime()->Unit(benchmark::kMicrosecond);

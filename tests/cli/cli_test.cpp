@@ -1,6 +1,5 @@
 // The adm command as a user runs it: output, JSON, exit codes, error messages.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
@@ -11,25 +10,13 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "support/run_command.h"
+
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out;  // stdout and stderr together
-};
+using Result = adm::test::CommandResult;
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(ADM_CLI) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  Result r;
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+Result run(const std::string& args) { return adm::test::run_command(std::string(ADM_CLI) + " " + args); }
 
 const std::string kFace = std::string(ADM_DATA_DIR) + "/face/canonical_face_468.obj";
 

@@ -1,7 +1,6 @@
 // `adm demo` as a user runs it: every file it lists is written, its images are real renders,
 // the glTF file loads back with its morph targets, the model JSON is loadable by adm refine.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
@@ -16,25 +15,14 @@
 #include "adm/io/mesh_io.h"
 #include "adm/io/model_io.h"
 #include "adm/render/image.h"
+#include "support/run_command.h"
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out;
-};
+using Result = adm::test::CommandResult;
 
 Result run(const std::string& args, const std::string& env = "") {
-  const std::string cmd = env + std::string(ADM_CLI) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  Result r;
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+  return adm::test::run_command(std::string(ADM_CLI) + " " + args, env);
 }
 
 // The demo runs once for the whole suite (small renders, few frames).
