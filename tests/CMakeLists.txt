@@ -81,4 +81,5 @@ set_tests_properties(consumer.configure PROPERTIES FIXTURES_REQUIRED consumer_in
 set_tests_properties(consumer.build PROPERTIES FIXTURES_REQUIRED consumer_configured
   FIXTURES_SETUP consumer_built LABELS consumer)
 set_tests_properties(consumer.run PROPERTIES FIXTURES_REQUIRED consumer_built LABELS consumer
+  ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp"
   PASS_REGULAR_EXPRESSION "468 vertices, 898 faces, rendered 16 x 16")
