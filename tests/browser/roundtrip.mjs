@@ -1,13 +1,18 @@
 // Measures POST /api/adapt round trips as the viewer makes them: a slider swept back and forth
 // at a setting that gives about TARGET faces, one request at a time (docs/viewer.md).
 // Not a test (timings depend on the machine):
-//   ADM_CLI=build/release/bin/adm node tests/browser/roundtrip.mjs [TARGET] [STRATEGY]
-import { decodeMesh, postAdapt, startServer } from './support.mjs';
+//   ADM_CLI=build/release/bin/adm node tests/browser/roundtrip.mjs [TARGET] [STRATEGY] [MODEL.json]
+// (without MODEL, the default face; the slider is jaw_open when the model has it).
+import { decodeMesh, postAdapt, request, startServer } from './support.mjs';
 
 const target = Number(process.argv[2] || 20000);
 const strategy = process.argv[3] || 'contour';
-const server = await startServer();
+const server = await startServer(process.argv[4] ? [process.argv[4]] : []);
 try {
+  // The parameter a slider moves: the face's jaw, else the model's first.
+  const model = (await request(server.port, { path: '/api/model' })).json;
+  const names = model.parameters.map((p) => p.name);
+  const param = names.includes('jaw_open') ? 'jaw_open' : names[0];
   // Find the threshold that gives about `target` faces (bisection on a log scale).
   const name = strategy === 'contour' ? 'avg_error' : strategy === 'normals' ? 'angle' : 'depth';
   let lo = strategy === 'contour' ? 1e-5 : strategy === 'normals' ? 0.5 : 0;
@@ -23,9 +28,9 @@ try {
   const times = [], server_ms = [];
   let last = null;
   for (let i = 0; i < 40; ++i) {
-    const bump = 0.5 + 0.4 * Math.sin(i / 3);
+    const x = 0.5 + 0.4 * Math.sin(i / 3);
     const t0 = performance.now();
-    const r = await postAdapt(server.port, { strategy, thresholds: { [name]: value }, params: { bump } });
+    const r = await postAdapt(server.port, { strategy, thresholds: { [name]: value }, params: { [param]: x } });
     last = decodeMesh(r.data);
     times.push(performance.now() - t0);
     server_ms.push(last.stats.server_seconds * 1e3);
@@ -34,7 +39,7 @@ try {
     const s = [...a].sort((x, y) => x - y);
     return `median ${s[s.length >> 1].toFixed(1)} ms, p90 ${s[Math.floor(s.length * 0.9)].toFixed(1)} ms`;
   };
-  console.log(`${strategy} ${name}=${value.toPrecision(3)}: ~${last.nf} faces, ${last.nv} vertices, ` +
+  console.log(`${strategy} ${name}=${value.toPrecision(3)}, moving ${param}: ~${last.nf} faces, ${last.nv} vertices, ` +
               `${(last.positions.byteLength * 2 + last.uv.byteLength + last.indices.byteLength) / 1024 | 0} KiB`);
   console.log(`  round trip (client): ${stat(times)}`);
   console.log(`  server (parse + re-adapt, before encoding): ${stat(server_ms)}`);
