@@ -70,7 +70,7 @@ struct FaceVariant {
   std::string name;                    ///< "canonical", "astronaut", "hopper", "pca"
   std::string description;
   std::shared_ptr<const Model> model;
-  std::filesystem::path texture;       ///< empty if none
+  std::filesystem::path texture;       ///< the person's photo; none for canonical; Hopper's for pca
   std::shared_ptr<const GridField> rest;  ///< the person's rest field (PCA: the mean)
 };
 
