@@ -252,7 +252,8 @@ int run_demo(const DemoCmd& o) {
 
   progress.step("base mesh: constrained Delaunay triangulation in (u,v), RBMT conversion");
   const face::BaseMesh base = face::face_base_mesh(data, {.method = RbmtMethod::kGreedy});
-  const face::BaseMesh matched = face::face_base_mesh(data, {.method = RbmtMethod::kMatching});
+  RbmtReport matched;  // the other conversion of the same triangulation, for the report
+  (void)to_rbmt(base.triangulation, {.method = RbmtMethod::kMatching}, &matched);
   const Mesh base_mesh = posed(base.triangulation, model, model.defaults());
   const Mesh rbmt_mesh = posed(base.rbmt, model, model.defaults());
   io::write_mesh(base_mesh, meshes / "base.obj");
@@ -320,7 +321,7 @@ int run_demo(const DemoCmd& o) {
                          {"constraint_edges", base.report.constraint_edges},
                          {"holes", base.report.holes},
                          {"greedy", conversion_json(base.report.rbmt)},
-                         {"matching", conversion_json(matched.report.rbmt)}};
+                         {"matching", conversion_json(matched)}};
 
   progress.step("figure 3: every person under the same expressions");
   nlohmann::json fig3 = nlohmann::json::array();
@@ -419,8 +420,8 @@ int run_demo(const DemoCmd& o) {
     << " fill points, " << base.report.constraint_edges << " constraint edges, " << base.report.holes
     << " holes (mouth, eyes). RBMT conversion (greedy): k = " << base.report.rbmt.interior_splits
     << " interior, b = " << base.report.rbmt.boundary_splits << " boundary, u = " << base.report.rbmt.face_splits
-    << " face splits; by matching: " << matched.report.rbmt.vertices_out << " V / "
-    << matched.report.rbmt.faces_out << " T. Times are one adapt() from the RBMT base.</p>\n"
+    << " face splits; by matching: " << matched.vertices_out << " V / "
+    << matched.faces_out << " T. Times are one adapt() from the RBMT base.</p>\n"
     << "<table><tr><th>row</th><th>vertices</th><th>triangles</th><th>max level</th><th>field evaluations</th>"
        "<th>time (ms)</th><th>mesh in (u,v)</th><th>polygonal mesh</th><th>textured face</th><th>three-quarter</th></tr>\n";
   for (const Row& r : rows) {

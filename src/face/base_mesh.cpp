@@ -8,6 +8,7 @@
 #include <set>
 
 #include "adm/core/check.h"
+#include "adm/core/planar.h"
 #include "adm/field/mesh_field.h"
 #include "adm/mesh/build.h"
 
@@ -21,22 +22,8 @@ using Fb = CGAL::Constrained_triangulation_face_base_2<K>;
 using Tds = CGAL::Triangulation_data_structure_2<Vb, Fb>;
 using Cdt = CGAL::Constrained_Delaunay_triangulation_2<K, Tds, CGAL::Exact_predicates_tag>;
 
-bool inside(const std::vector<Vec2>& polygon, const Vec2& p) {
-  bool in = false;  // even-odd rule
-  for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) {
-    const Vec2& a = polygon[i];
-    const Vec2& b = polygon[j];
-    if ((a.y() > p.y()) != (b.y() > p.y()) && p.x() < (b.x() - a.x()) * (p.y() - a.y()) / (b.y() - a.y()) + a.x())
-      in = !in;
-  }
-  return in;
-}
-
 double segment_distance(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return (a + t * d - p).norm();
+  return (detail::nearest_on_segment(p, a, b) - p).norm();
 }
 
 }  // namespace
@@ -78,9 +65,9 @@ BaseMesh face_base_mesh(const FaceData& data, const BaseMeshOptions& options) {
     for (std::size_t i = 0; i + 1 < r.size(); ++i) segments.emplace_back(data.uv[r[i]], data.uv[r[i + 1]]);
   }
   const auto in_domain = [&](const Vec2& p) {
-    if (!inside(polygons[0], p)) return false;
+    if (!detail::inside_polygon(polygons[0], p)) return false;
     for (std::size_t k = 1; k < polygons.size(); ++k)
-      if (inside(polygons[k], p)) return false;
+      if (detail::inside_polygon(polygons[k], p)) return false;
     return true;
   };
 

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "adm/core/check.h"
+#include "adm/core/planar.h"
 
 namespace adm {
 
@@ -24,20 +25,13 @@ void check_region(const FalloffRegion& r, double radius) {
   ADM_CHECK(std::isfinite(radius) && radius > 0, "falloff field: radius ", radius, " must be positive");
 }
 
-// Nearest point of segment ab to p.
-Vec2 segment_nearest(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return a + t * d;
-}
-
-double cross(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
+using detail::cross2;
+using detail::nearest_on_segment;
 
 // Segments pq and ab cross at a point interior to both (touching is not crossing).
 bool crosses(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& b) {
-  const double d1 = cross(q - p, a - p), d2 = cross(q - p, b - p);
-  const double d3 = cross(b - a, p - a), d4 = cross(b - a, q - a);
+  const double d1 = cross2(q - p, a - p), d2 = cross2(q - p, b - p);
+  const double d3 = cross2(b - a, p - a), d4 = cross2(b - a, q - a);
   return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
 }
 
@@ -99,15 +93,13 @@ double FalloffField::straight(const Vec2& p, Vec2& nearest) const {
       for (const Vec2& q : pts) consider(q);
       break;
     case FalloffRegion::Kind::kPolyline:
-      for (std::size_t i = 0; i + 1 < pts.size(); ++i) consider(segment_nearest(p, pts[i], pts[i + 1]));
+      for (std::size_t i = 0; i + 1 < pts.size(); ++i) consider(nearest_on_segment(p, pts[i], pts[i + 1]));
       break;
     case FalloffRegion::Kind::kPolygon: {
       bool inside = false;  // even-odd rule
       for (std::size_t i = 0, j = pts.size() - 1; i < pts.size(); j = i++) {
-        consider(segment_nearest(p, pts[j], pts[i]));
-        if ((pts[i].y() > p.y()) != (pts[j].y() > p.y()) &&
-            p.x() < (pts[j].x() - pts[i].x()) * (p.y() - pts[i].y()) / (pts[j].y() - pts[i].y()) + pts[i].x())
-          inside = !inside;
+        consider(nearest_on_segment(p, pts[j], pts[i]));
+        inside ^= detail::ray_crosses(p, pts[i], pts[j]);
       }
       if (inside) {
         nearest = p;

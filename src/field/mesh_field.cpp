@@ -5,22 +5,12 @@
 #include <limits>
 
 #include "adm/core/check.h"
+#include "adm/core/planar.h"
 
 namespace adm {
 
-namespace {
-
-double cross(const Vec2& a, const Vec2& b) { return a.x() * b.y() - a.y() * b.x(); }
-
-// The point of segment ab nearest p.
-Vec2 nearest_on_segment(const Vec2& p, const Vec2& a, const Vec2& b) {
-  const Vec2 d = b - a;
-  const double l2 = d.squaredNorm();
-  const double t = l2 > 0 ? std::clamp((p - a).dot(d) / l2, 0.0, 1.0) : 0.0;
-  return a + t * d;
-}
-
-}  // namespace
+using detail::cross2;
+using detail::nearest_on_segment;
 
 MeshUVField::MeshUVField(std::span<const Vec2> uv, std::span<const std::array<std::uint32_t, 3>> triangles,
                          std::vector<Vec3> values, const MeshFieldOptions& options)
@@ -40,7 +30,7 @@ MeshUVField::MeshUVField(std::span<const Vec2> uv, std::span<const std::array<st
     for (std::uint32_t v : tv)
       ADM_CHECK(v < uv.size(), "mesh field: triangle ", f, " uses vertex ", v, ", but there are ", uv.size());
     Tri t{uv[tv[0]], uv[tv[1]], uv[tv[2]], {tv[0], tv[1], tv[2]}, 0};
-    t.area2 = cross(t.b - t.a, t.c - t.a);
+    t.area2 = cross2(t.b - t.a, t.c - t.a);
     ADM_CHECK(t.area2 > 0, "mesh field: triangle ", f, (t.area2 == 0 ? " has zero (u,v) area" : " is flipped in (u,v)"));
     lo_ = lo_.cwiseMin(t.a).cwiseMin(t.b).cwiseMin(t.c);
     hi_ = hi_.cwiseMax(t.a).cwiseMax(t.b).cwiseMax(t.c);
@@ -86,8 +76,8 @@ bool MeshUVField::locate(const Vec2& p, std::size_t& tri, Vec3& bary) const {
     const Tri& t = tris_[bucket_tris_[k]];
     // Barycentric coordinates with the formulas that give exactly (1,0,0), (0,1,0), (0,0,1)
     // at the corners, so the field reproduces the mesh's vertex values exactly.
-    const double l1 = cross(p - t.a, t.c - t.a) / t.area2;
-    const double l2 = cross(t.b - t.a, p - t.a) / t.area2;
+    const double l1 = cross2(p - t.a, t.c - t.a) / t.area2;
+    const double l2 = cross2(t.b - t.a, p - t.a) / t.area2;
     const double l0 = 1 - l1 - l2;
     // A point on an edge may come out a rounding error outside both of its triangles.
     constexpr double eps = -1e-12;
@@ -143,7 +133,7 @@ Vec3 MeshUVField::eval(const Vec2& uv) const {
             const double d = (q - uv).norm();
             if (d < best) {
               best = d;
-              const double l1 = cross(q - t.a, t.c - t.a) / t.area2, l2 = cross(t.b - t.a, q - t.a) / t.area2;
+              const double l1 = cross2(q - t.a, t.c - t.a) / t.area2, l2 = cross2(t.b - t.a, q - t.a) / t.area2;
               value = interpolate(i, Vec3(1 - l1 - l2, l1, l2));
             }
           }
