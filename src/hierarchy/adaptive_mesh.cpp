@@ -10,6 +10,10 @@ namespace adm {
 
 namespace {
 
+// The depth of adapt_refine()'s software pipeline: the refinement k pops ahead gets stage
+// kPrefetchStages - k of its loads started (see prefetch_refinement()).
+constexpr unsigned kPrefetchStages = 4;
+
 constexpr float kNever = -std::numeric_limits<float>::infinity();
 // A vertex enters SF unranked, on top: it is ranked when it is popped (the lazy re-validation
 // does that anyway), so vertices whose star changes before the next simplification — most
@@ -67,6 +71,51 @@ bool AdaptiveMesh::too_deep(Edge e) const {
     if (!m.is_boundary(h)) l = std::max(l, hierarchy_.level(m.face(h)));
   }
   return l + 1 > options_.max_level;
+}
+
+// A refinement's loads form a chain — the edge's halfedges give its vertices and faces, the
+// faces give the other halfedges, those give the apexes — and on a large mesh each link is a
+// cache miss, since the front jumps across the mesh. Each stage reads only what the previous
+// stage (one refinement earlier) started loading and starts the next link, so the misses of
+// the next few refinements overlap the work of the current one. The entries come from the
+// front's upcoming() and may be stale: every handle is checked before it is followed.
+void AdaptiveMesh::prefetch_refinement(Edge e, unsigned stage) const noexcept {
+  const Mesh& m = hierarchy_.mesh();
+  if (!m.is_valid(e)) return;
+  if (stage == 0) {
+    m.prefetch(halfedge(e, 0));
+    rf_.prefetch(e.idx());
+    return;
+  }
+  if (m.is_deleted(e)) return;
+  for (unsigned i = 0; i < 2; ++i) {
+    const Halfedge h = halfedge(e, i);
+    if (stage == 1) hierarchy_.prefetch(m.to_vertex(h));
+    if (m.is_boundary(h)) continue;
+    const Face f = m.face(h);
+    switch (stage) {
+      case 1: m.prefetch(f); break;
+      case 2:
+        for (const Halfedge x : m.halfedges(f))
+          if (x != h) {
+            m.prefetch(x);
+            rf_.prefetch(edge(x).idx());
+          }
+        break;
+      default: {
+        hierarchy_.prefetch(hierarchy_.apex(f));
+        // A coarser face on this side is refined first (a forced split of its subdivision
+        // edge): start on the face beyond that edge too.
+        const Halfedge s = m.halfedge(f);
+        if (s != h && !m.is_boundary(twin(s))) {
+          const Face g = m.face(twin(s));
+          m.prefetch(g);
+          hierarchy_.prefetch(m.to_vertex(s));
+        }
+        break;
+      }
+    }
+  }
 }
 
 float AdaptiveMesh::rank_edge(Edge e) {
@@ -220,14 +269,22 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   const Mesh& m = hierarchy_.mesh();
   std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
   std::size_t undone = 0;      // splits welded back to keep the face budget
+  // Keys of kEdge surfaces never go stale (fill_fronts() re-ranks everything when the surface
+  // changes), so only the other scopes re-validate the top.
+  const bool revalidate = surface_.rank_scope() != RankScope::kEdge;
   while (!rf_.empty()) {
     const BucketMaxQueue::Entry top = rf_.top();
     if (!(double(top.key) >= threshold)) break;
+    const std::span<const BucketMaxQueue::Entry> next = rf_.upcoming();
+    for (unsigned k = 0; k < kPrefetchStages && k < next.size(); ++k)
+      prefetch_refinement(Edge(next[k].id), kPrefetchStages - 1 - k);
     const Edge e(top.id);
-    const float fresh = rank_edge(e);
-    if (fresh != top.key) {  // stale: the neighbourhood changed since it was ranked
-      rf_.insert(top.id, fresh);
-      continue;
+    if (revalidate) {
+      const float fresh = rank_edge(e);
+      if (fresh != top.key) {  // stale: the neighbourhood changed since it was ranked
+        rf_.insert(top.id, fresh);
+        continue;
+      }
     }
     if (too_deep(e)) {
       s.max_level_reached = true;

@@ -139,3 +139,30 @@ TEST(BucketMaxQueue, MemoryStaysProportionalToTheLiveIdsUnderChurn) {
 }
 
 }  // namespace
+
+TEST(BucketMaxQueue, UpcomingShowsTheNextPopsWhenNothingIsInsertedInBetween) {
+  // upcoming() is a prefetch hint: it must be a prefix of what pop() returns after top(),
+  // as long as no key is inserted in between (stale entries aside, which it may show).
+  std::mt19937 rng(11);
+  adm::BucketMaxQueue q;
+  for (std::uint32_t id = 0; id < 5000; ++id) q.insert(id, float(rng() % 64) * 0.125f);
+  for (std::uint32_t id = 0; id < 5000; id += 7) q.remove(id);
+  std::size_t checked = 0;
+  while (!q.empty()) {
+    (void)q.top();
+    const auto next = q.upcoming();
+    std::vector<adm::BucketMaxQueue::Entry> shown;
+    for (const auto& e : next)
+      if (q.contains(e.id) && q.key(e.id) == e.key) shown.push_back(e);  // drop stale ones
+    if (shown.size() > 4) shown.resize(4);
+    q.pop();
+    for (const auto& e : shown) {
+      ASSERT_FALSE(q.empty());
+      const auto p = q.pop();
+      ASSERT_EQ(p.id, e.id);
+      ASSERT_EQ(p.key, e.key);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 1000u);  // the run really does look ahead
+}

@@ -9,7 +9,9 @@
 //        built by the first adapt_simplify() (a refinement-only user never pays for it),
 // each a BucketMaxQueue (bucket_queue.h) keyed by rank, ties broken by the smaller index, re-validated
 // lazily: a popped element's rank is recomputed and, if it changed, the element goes back
-// in with the new rank. Refinement of a front edge is restricted (forced splits of coarser
+// in with the new rank (except for RankScope::kEdge, whose keys never go stale). While one
+// refinement runs, the loads of the next few (the front's upcoming entries) are started, in
+// stages, so their cache misses overlap (prefetch_refinement()). Refinement of a front edge is restricted (forced splits of coarser
 // neighbours); welds are plain.
 #pragma once
 
@@ -130,6 +132,9 @@ class AdaptiveMesh : private HierarchyObserver {
   void fill_fronts();
   void fill_sf();
   [[nodiscard]] bool too_deep(Edge e) const;
+  /// Stage `stage` (0..kPrefetchStages-1) of loading what refining e will read; see
+  /// adapt_refine().
+  void prefetch_refinement(Edge e, unsigned stage) const noexcept;
   /// Ranks the subdivision edges of the new faces `faces` (those of a split or a weld) and
   /// re-ranks the front edges they may have made stale, by the surface's rank scope.
   void rank_new_faces(std::span<const Face> faces);

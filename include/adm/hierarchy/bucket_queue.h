@@ -6,18 +6,24 @@
 // Structure (a bucket queue as in ROAM [ROAMq], made exact):
 //  * keys are cut into kBuckets buckets by their leading bits, order-preserving (sign,
 //    exponent and 3 mantissa bits: 8 buckets per octave), so bucket order is key order;
-//  * the entries of the highest buckets sit in a small binary heap ("hot"), exactly ordered;
-//    an entry of a lower bucket is appended to that bucket's chunk list, unordered, in O(1);
-//  * when the hot heap runs dry, the highest non-empty bucket is moved into it and heapified
-//    in O(its size);
+//  * the highest bucket is taken out whole and sorted into extraction order (the "run"); an
+//    entry inserted later at or above that bucket goes into a small binary heap ("hot"), an
+//    entry of a lower bucket is appended to that bucket's chunk list, unordered, in O(1);
+//    the top is the better of the run's head and the hot heap's;
+//  * when both run dry, the highest non-empty bucket becomes the next run, sorted in
+//    O(n log n) for its n entries;
 //  * each id's current key is kept in a per-id array, which gives membership and makes
 //    removal and re-keying lazy: the superseded entry stays where it is and is dropped when
 //    it reaches the top of the hot heap (or at a compaction, which runs when stale entries
 //    outnumber live ones, so memory stays O(live ids)).
 // top() therefore always shows a present id with its current key.
 //
+// Because the run is sorted, what pop() will return next is known ahead of time (upcoming(),
+// exact unless a later insert outranks it): the adaptation loop uses that to start loading
+// the neighbourhoods of the next refinements while it performs the current one.
+//
 // Cost: insert O(1) below the hot heap, O(log hot) into it; remove O(1); top/pop amortised
-// O(log hot) plus the O(1) share of moving a bucket. Memory: 4 bytes per id (the key array)
+// O(log run) for sorting plus O(log hot). Memory: 4 bytes per id (the key array)
 // plus 8 bytes per entry, in 1 KiB chunks allocated 512 KiB at a time (growth never copies
 // or doubles; at most one partly used block).
 #pragma once
@@ -29,6 +35,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "adm/core/check.h"
@@ -66,6 +73,8 @@ class BucketMaxQueue {
   void clear() {
     std::fill(key_.begin(), key_.end(), kAbsent);
     hot_.clear();
+    run_.clear();
+    run_pos_ = 0;
     for (std::size_t w = 0; w < kWords; ++w)
       while (nonempty_[w] != 0) {
         const auto b = static_cast<std::uint32_t>(w * 64 + 63 - std::size_t(std::countl_zero(nonempty_[w])));
@@ -100,24 +109,46 @@ class BucketMaxQueue {
   [[nodiscard]] Entry top() {
     ADM_ASSERT(!empty());
     for (;;) {
-      if (hot_.empty()) {
+      while (run_pos_ < run_.size() && !is_current(run_[run_pos_])) {
+        ++run_pos_;
+        --entries_;
+      }
+      while (!hot_.empty() && !is_current(hot_.front())) pop_hot();
+      const bool have_run = run_pos_ < run_.size();
+      if (!have_run && hot_.empty()) {
         refill();
         continue;  // the bucket may have held only stale entries
       }
-      if (is_current(hot_.front())) return hot_.front();
-      pop_hot();
+      top_in_run_ = have_run && (hot_.empty() || above(run_[run_pos_], hot_.front()));
+      return top_in_run_ ? run_[run_pos_] : hot_.front();
     }
   }
   Entry pop() {
     const Entry e = top();
     remove(e.id);
-    pop_hot();
+    if (top_in_run_) {
+      ++run_pos_;
+      --entries_;
+    } else {
+      pop_hot();
+    }
     return e;
+  }
+  /// The entries pop() returns after the last top(), in order, as far as they are known now:
+  /// exact unless a key inserted later outranks them, and possibly stale (superseded or
+  /// removed since). For prefetching only: never a substitute for top().
+  [[nodiscard]] std::span<const Entry> upcoming() const noexcept {
+    const std::size_t from = std::min(run_pos_ + (top_in_run_ ? 1 : 0), run_.size());
+    return {run_.data() + from, run_.size() - from};
+  }
+  /// Starts loading id's key (the first thing top() reads of an entry). No effect on results.
+  void prefetch(std::uint32_t id) const noexcept {
+    if (id < key_.size()) __builtin_prefetch(key_.data() + id);
   }
 
   /// Heap bytes held.
   [[nodiscard]] std::size_t bytes() const noexcept {
-    return key_.capacity() * sizeof(float) + hot_.capacity() * sizeof(Entry) +
+    return key_.capacity() * sizeof(float) + (hot_.capacity() + run_.capacity()) * sizeof(Entry) +
            blocks_.size() * kChunksPerBlock * kChunk * sizeof(Entry) + blocks_.capacity() * sizeof(blocks_[0]) +
            (chunk_next_.capacity() + free_chunks_.capacity() + head_.capacity() + fill_.capacity()) * sizeof(std::uint32_t) +
            sizeof(BucketMaxQueue);
@@ -177,31 +208,35 @@ class BucketMaxQueue {
     hot_.pop_back();
     --entries_;
   }
-  /// Moves the highest non-empty bucket into the (empty) hot heap, dropping stale entries.
+  /// Makes the highest non-empty bucket the run (both run and hot heap being empty): its
+  /// current entries, sorted into extraction order.
   void refill() {
-    ADM_ASSERT(hot_.empty() && summary_ != 0);
+    ADM_ASSERT(hot_.empty() && run_pos_ == run_.size() && summary_ != 0);
     const auto w = std::size_t(63 - std::countl_zero(summary_));
     const auto b = static_cast<std::uint32_t>(w * 64 + 63 - std::size_t(std::countl_zero(nonempty_[w])));
+    run_.clear();
+    run_pos_ = 0;
     for (std::uint32_t c = head_[b], n = fill_[b]; c != kNone; c = chunk_next_[c], n = kChunk) {
       const Entry* entries = chunk(c);
       for (std::uint32_t i = 0; i < n; ++i)
-        if (is_current(entries[i])) hot_.push_back(entries[i]);
+        if (is_current(entries[i])) run_.push_back(entries[i]);
         else --entries_;
     }
     free_bucket(b);
     floor_ = b;
-    std::make_heap(hot_.begin(), hot_.end(), Below{});
+    std::sort(run_.begin(), run_.end(), [](const Entry& x, const Entry& y) { return above(x, y); });
   }
   /// Keeps exactly one entry per present id: drops superseded entries and the duplicates that
   /// a remove followed by an insert with the same key leaves (both match the key array).
   void compact() {
-    std::vector<Entry> cold, hot;
+    std::vector<Entry> cold, hot, run;
     cold.reserve(size_);
     auto keep = [this](const Entry& e, std::vector<Entry>& into) {
       if (!is_current(e)) return;
       into.push_back(e);
       key_[e.id] = kSeen;  // a later duplicate no longer matches
     };
+    for (std::size_t i = run_pos_; i < run_.size(); ++i) keep(run_[i], run);  // stays sorted
     for (const Entry& e : hot_) keep(e, hot);
     for (std::size_t w = 0; w < kWords; ++w)
       while (nonempty_[w] != 0) {
@@ -210,10 +245,13 @@ class BucketMaxQueue {
           for (std::uint32_t i = 0; i < n; ++i) keep(chunk(c)[i], cold);
         free_bucket(b);
       }
+    for (const Entry& e : run) key_[e.id] = e.key;
     for (const Entry& e : hot) key_[e.id] = e.key;
     for (const Entry& e : cold) key_[e.id] = e.key;
-    ADM_ASSERT(hot.size() + cold.size() == size_);
-    entries_ = hot.size();
+    ADM_ASSERT(run.size() + hot.size() + cold.size() == size_);
+    entries_ = run.size() + hot.size();
+    run_.swap(run);
+    run_pos_ = 0;
     hot_.swap(hot);
     std::make_heap(hot_.begin(), hot_.end(), Below{});
     for (const Entry& e : cold) push_entry(e);  // all below floor_: back to their buckets
@@ -251,7 +289,10 @@ class BucketMaxQueue {
   }
 
   std::vector<float> key_;              // per id: current key, or kAbsent
-  std::vector<Entry> hot_;              // binary max-heap of the buckets >= floor_
+  std::vector<Entry> run_;              // the bucket floor_, sorted; run_[run_pos_..] are left
+  std::size_t run_pos_ = 0;
+  bool top_in_run_ = false;             // top() returned run_[run_pos_] (else hot_.front())
+  std::vector<Entry> hot_;              // binary max-heap of later inserts into buckets >= floor_
   std::uint32_t floor_ = kBuckets;      // lowest bucket that goes to the hot heap
   std::vector<std::unique_ptr<Entry[]>> blocks_;  // kChunksPerBlock chunks of kChunk entries each
   std::vector<std::uint32_t> chunk_next_, free_chunks_;

@@ -104,6 +104,13 @@ class Hierarchy {
   /// The face's newest vertex, opposite its subdivision edge.
   [[nodiscard]] Vertex apex(Face f) const { return mesh_.to_vertex(mesh_.next(mesh_.halfedge(f))); }
   [[nodiscard]] const Vec2& uv(Vertex v) const { return uv_[v]; }
+  /// Cache hint: starts loading what a split reads of v (connectivity, position, level,
+  /// (u,v)). No effect on results.
+  void prefetch(Vertex v) const noexcept {
+    mesh_.prefetch(v);
+    __builtin_prefetch(&level_[v]);
+    if (has_uv()) __builtin_prefetch(&uv_[v]);
+  }
 
   // ---- restricted refinement and simplification (§3) ----------------------------------
   /// Refines the edge of h, splitting coarser neighbours first so the mesh stays

@@ -412,6 +412,17 @@ class Mesh {
 
   /// Checks every half-edge invariant; throws TopologyError naming the first one broken
   /// (and the element). O(E log E).
+  // ---- cache hints ---------------------------------------------------------------------
+  /// Start loading what a caller will read soon: h's record (shared with its twin), f's
+  /// halfedges, v's halfedge and position. Hints only: no effect on any result, any valid
+  /// handle (live or not) allowed.
+  void prefetch(Halfedge h) const noexcept { __builtin_prefetch(he_.data() + h.idx()); }
+  void prefetch(Face f) const noexcept { __builtin_prefetch(fh_.data() + f.idx()); }
+  void prefetch(Vertex v) const noexcept {
+    __builtin_prefetch(vh_.data() + v.idx());
+    __builtin_prefetch(&points_[v]);
+  }
+
   void validate() const;
 
  private:
