@@ -56,6 +56,13 @@ void FalloffField::init() {
   ADM_CHECK(std::isfinite(s.x()) && std::isfinite(s.y()) && s.x() > 0 && s.y() > 0, "falloff field: scale (",
             s.x(), ", ", s.y(), ") must be positive and finite");
   for (const Vec2& p : region_.points) scaled_.push_back(p.cwiseProduct(s));
+  support_lo_ = support_hi_ = scaled_.front();
+  for (const Vec2& p : scaled_) {
+    support_lo_ = support_lo_.cwiseMin(p);
+    support_hi_ = support_hi_.cwiseMax(p);
+  }
+  support_lo_.array() -= radius_;
+  support_hi_.array() += radius_;
   for (std::size_t b = 0; b < options_.barriers.size(); ++b) {
     const auto& wall = options_.barriers[b];
     ADM_CHECK(wall.size() >= 2, "falloff field: barrier ", b, " needs at least 2 points, got ", wall.size());
@@ -114,7 +121,10 @@ double FalloffField::straight(const Vec2& p, Vec2& nearest) const {
 double FalloffField::distance(const Vec2& uv) const {
   const Vec2 p = uv.cwiseProduct(options_.scale);
   Vec2 q;
-  const double d = straight(p, q);
+  return around_barriers(p, q, straight(p, q));
+}
+
+double FalloffField::around_barriers(const Vec2& p, const Vec2& q, double d) const {
   if (walls_.empty() || d == 0 || !blocked(p, q)) return d;
   double best = std::numeric_limits<double>::infinity();
   for (const auto& [e, de] : ends_)
@@ -124,7 +134,14 @@ double FalloffField::distance(const Vec2& uv) const {
 
 double FalloffField::weight(const Vec2& uv) const {
   ADM_CHECK(std::isfinite(uv.x()) && std::isfinite(uv.y()), "falloff field evaluated at a non-finite (u,v)");
-  return falloff_profile(distance(uv) / radius_);
+  const Vec2 p = uv.cwiseProduct(options_.scale);
+  // Outside the support box, or farther than the radius in a straight line: the weight is 0,
+  // as the profile would give, since a way around a barrier is never shorter.
+  if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) return 0;
+  Vec2 q;
+  const double d = straight(p, q);
+  if (d >= radius_) return 0;
+  return falloff_profile(around_barriers(p, q, d) / radius_);
 }
 
 Vec3 FalloffField::eval(const Vec2& uv) const {

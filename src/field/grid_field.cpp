@@ -90,11 +90,32 @@ bool GridField::is_valid(const Vec2& uv) const {
 
 Vec3 GridField::eval(const Vec2& uv) const {
   ADM_CHECK(std::isfinite(uv.x()) && std::isfinite(uv.y()), "grid field evaluated at a non-finite (u,v)");
-  if (!mask_.empty()) ADM_CHECK(is_valid(uv), "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
   int i, j;
   double s, t;
   cell(uv.y(), h_, i, t);
   cell(uv.x(), w_, j, s);
+  if (interp_ == Interpolation::kBicubic && i >= 1 && i + 2 < h_ && j >= 1 && j + 2 < w_) {
+    // Inside: the whole 4 x 4 stencil is samples (no extrapolation); the same sums, in the
+    // same order, as the general path below.
+    const auto w = static_cast<std::size_t>(w_);
+    const std::size_t first = static_cast<std::size_t>(i - 1) * w + static_cast<std::size_t>(j - 1);
+    if (!mask_.empty()) {
+      bool all = true;
+      for (std::size_t a = 0; a < 4; ++a)
+        for (std::size_t b = 0; b < 4; ++b) all &= mask_[first + a * w + b] != 0;
+      ADM_CHECK(all, "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
+    }
+    const auto wi = catmull_rom(t), wj = catmull_rom(s);
+    Vec3 v = Vec3::Zero();
+    for (std::size_t a = 0; a < 4; ++a) {
+      const Vec3* r = s_.data() + first + a * w;
+      Vec3 row = Vec3::Zero();
+      for (std::size_t b = 0; b < 4; ++b) row += wj[b] * r[b];
+      v += wi[a] * row;
+    }
+    return v;
+  }
+  if (!mask_.empty()) ADM_CHECK(is_valid(uv), "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
   if (interp_ == Interpolation::kBilinear) {
     return (1 - t) * ((1 - s) * sample(i, j) + s * sample(i, j + 1)) + t * ((1 - s) * sample(i + 1, j) + s * sample(i + 1, j + 1));
   }

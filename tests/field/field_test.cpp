@@ -228,6 +228,28 @@ TEST(FalloffField, ScaleMeasuresDistancesPerAxis) {
   EXPECT_THROW(FalloffField(point, 1, Vec3::Zero(), FalloffOptions{Vec2(1, std::nan("")), {}}), InvalidInput);
 }
 
+TEST(FalloffField, TheWeightIsTheProfileOfTheDistanceEverywhere) {
+  // weight() skips the distance where it cannot matter (outside the support box, or straight
+  // farther than the radius); it must still equal profile(distance / radius) bit for bit.
+  const FalloffRegion lip{FalloffRegion::Kind::kPolyline, {{0.35, 0.42}, {0.5, 0.40}, {0.65, 0.42}}};
+  const FalloffRegion jaw{FalloffRegion::Kind::kPolygon, {{0.3, 0.1}, {0.7, 0.1}, {0.65, 0.38}, {0.35, 0.38}}};
+  const FalloffOptions opts{Vec2(15.8, 20.8), {{{0.3, 0.39}, {0.5, 0.395}, {0.7, 0.39}}}};
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> coord(-0.2, 1.2);
+  for (const auto& region : {lip, jaw})
+    for (const double radius : {0.5, 2.0, 6.0}) {
+      const FalloffField f(region, radius, Vec3(0, 1, 0), opts);
+      std::size_t inside = 0;
+      for (int k = 0; k < 20000; ++k) {
+        const Vec2 p(coord(rng), coord(rng));
+        const double w = f.weight(p);
+        ASSERT_EQ(w, falloff_profile(f.distance(p) / radius)) << p.transpose();
+        inside += w > 0;
+      }
+      EXPECT_GT(inside, 100u);  // the support was sampled, not only its outside
+    }
+}
+
 TEST(FalloffField, BarriersMakePathsGoAroundTheirEnds) {
   // The region: a square below the wall y = 0.5 (x in [0.3, 0.7]); a point just above the wall
   // reaches it around one of the wall's ends.

@@ -66,6 +66,9 @@ class FalloffField final : public VectorField {
   // Straight distance in the scaled frame to the region, and the nearest region point.
   [[nodiscard]] double straight(const Vec2& p, Vec2& nearest) const;
   [[nodiscard]] bool blocked(const Vec2& a, const Vec2& b) const;
+  /// The distance from p (scaled frame) given its straight distance d to the nearest region
+  /// point q: d itself, or the shortest way around the barriers when they block p-q.
+  [[nodiscard]] double around_barriers(const Vec2& p, const Vec2& q, double d) const;
 
   FalloffRegion region_;
   double radius_;
@@ -76,6 +79,9 @@ class FalloffField final : public VectorField {
   std::vector<Vec2> scaled_;
   std::vector<std::pair<Vec2, Vec2>> walls_;
   std::vector<std::pair<Vec2, double>> ends_;
+  // The region's bounding box grown by the radius: the weight is 0 outside it (every path is
+  // at least the straight distance, which is at least the distance to the box).
+  Vec2 support_lo_, support_hi_;
 };
 
 /// The falloff profile: 1 at t <= 0, 0 at t >= 1, smootherstep in between (C2, monotone).
