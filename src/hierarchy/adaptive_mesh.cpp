@@ -136,6 +136,7 @@ void AdaptiveMesh::fill_fronts() {
   for (Edge e : m.edges())
     if (hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
   if (sf_active_) fill_sf();
+  fronts_exact_ = true;
 }
 
 void AdaptiveMesh::fill_sf() {
@@ -147,7 +148,18 @@ void AdaptiveMesh::fill_sf() {
   sf_active_ = true;
 }
 
-void AdaptiveMesh::invalidate() { fill_fronts(); }
+void AdaptiveMesh::invalidate() {
+  if (!fronts_exact_) {
+    fill_fronts();
+    return;
+  }
+  // The same members, new ranks: no walk over the mesh to find them again. A rank that
+  // throws leaves a front partly filled: rebuilt from the mesh next time.
+  fronts_exact_ = false;
+  rf_.rekey_all([this](std::uint32_t e) { return rank_edge(Edge(e)); });
+  if (sf_active_) sf_.rekey_all([this](std::uint32_t v) { return rank_vertex(Vertex(v)); });
+  fronts_exact_ = true;
+}
 
 void AdaptiveMesh::resample() {
   hierarchy_.resample();
@@ -268,6 +280,7 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   AdaptStats s;
   const std::size_t splits0 = hierarchy_.splits(), evals0 = rank_evaluations_;
   const Mesh& m = hierarchy_.mesh();
+  fronts_exact_ = false;       // until the deferred edges are back (an exception skips that)
   std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
   std::size_t undone = 0;      // splits welded back to keep the face budget
   // Keys of kEdge surfaces never go stale (fill_fronts() re-ranks everything when the surface
@@ -313,6 +326,7 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   }
   for (Edge e : deferred)
     if (m.is_live(e) && hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
+  fronts_exact_ = true;
   s.splits = hierarchy_.splits() - splits0 - undone;
   s.rank_evaluations = rank_evaluations_ - evals0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -324,6 +338,7 @@ AdaptStats AdaptiveMesh::adapt_simplify(double threshold) {
   AdaptStats s;
   const std::size_t welds0 = hierarchy_.welds(), evals0 = rank_evaluations_;
   if (!sf_active_) fill_sf();
+  fronts_exact_ = false;
   while (!sf_.empty()) {
     const BucketMaxQueue::Entry top = sf_.top();
     if (!(double(top.key) >= threshold)) break;
@@ -335,6 +350,7 @@ AdaptStats AdaptiveMesh::adapt_simplify(double threshold) {
     }
     hierarchy_.weld(w);
   }
+  fronts_exact_ = true;
   s.welds = hierarchy_.welds() - welds0;
   s.rank_evaluations = rank_evaluations_ - evals0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 
 #include "adm/hierarchy/adaptive_mesh.h"
 #include "support/shapes.h"
@@ -71,6 +72,41 @@ TEST(AdaptiveMesh, RefinesUntilEveryFrontEdgePassesOrIsTooDeep) {
   const AdaptStats again = am.adapt(tau, -1e-12);
   EXPECT_EQ(am.mesh().n_faces(), faces);
   EXPECT_EQ(again.splits, 0u);
+}
+
+TEST(AdaptiveMesh, InvalidateReRanksTheSameMembersAndRecoversFromARankThatThrew) {
+  // invalidate() re-ranks RF and SF in place (their members depend on the mesh only): the
+  // result must be what a rebuild gives — and after a rank threw half-way, it must rebuild.
+  class Throwing final : public BumpSurface {
+   public:
+    bool fail = false;
+    double refine_rank(const Hierarchy& h, Edge e) override {
+      if (fail) throw std::runtime_error("rank failed");
+      return BumpSurface::refine_rank(h, e);
+    }
+  };
+  Throwing s;
+  AdaptiveMesh am(s);
+  am.adapt(2e-3, -1e-4);
+  ASSERT_NO_THROW(am.validate());
+  for (const double u : {0.45, 0.55, 0.4}) {
+    s.centre_u = u;
+    am.resample();  // re-samples, then invalidate()
+    ASSERT_NO_THROW(am.validate());
+    const AdaptStats st = am.adapt(2e-3, -1e-4);
+    ASSERT_NO_THROW(am.validate());
+    EXPECT_GT(st.splits + st.welds, 0u);
+  }
+  s.fail = true;
+  EXPECT_THROW(am.invalidate(), std::runtime_error);
+  EXPECT_THROW(am.validate(), TopologyError);  // RF lost its members
+  s.fail = false;
+  am.invalidate();  // rebuilt from the mesh: every member is back
+  ASSERT_NO_THROW(am.validate());
+  const auto faces = am.mesh().n_faces();
+  const AdaptStats st = am.adapt(2e-3, -1e-4);
+  EXPECT_EQ(st.splits, 0u);  // nothing to do at the same position
+  EXPECT_EQ(am.mesh().n_faces(), faces);
 }
 
 // The refinement rank of an edge is the largest centroid error of the faces that have it as

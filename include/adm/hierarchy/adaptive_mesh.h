@@ -112,8 +112,9 @@ class AdaptiveMesh : private HierarchyObserver {
   AdaptStats adapt_simplify(double threshold);
   /// adapt_simplify(simplify_threshold), then adapt_refine(refine_threshold) [ADM].
   AdaptStats adapt(double refine_threshold, double simplify_threshold);
-  /// The surface changed (new parameters): re-rank both fronts. Positions are the surface's
-  /// business (it re-evaluates its vertices before calling this).
+  /// The surface changed (new parameters): re-rank both fronts (their members are topological
+  /// and stay). Positions are the surface's business (it re-evaluates its vertices before
+  /// calling this).
   void invalidate();
   /// Re-samples every vertex's position from the surface (sample(v, uv)), then invalidate().
   void resample();
@@ -158,6 +159,9 @@ class AdaptiveMesh : private HierarchyObserver {
   bool logging_ = false;
   std::size_t rank_evaluations_ = 0;
   bool sf_active_ = false;  // SF is built by the first adapt_simplify, then kept up to date
+  // RF and SF hold exactly the subdivision edges and weldable vertices (false while an
+  // adaptation runs, so one left by an exception is rebuilt rather than re-ranked).
+  bool fronts_exact_ = false;
 };
 
 /// Refines every face to `depth` levels (a face's level is the largest of its vertices'):

@@ -86,6 +86,19 @@ class BucketMaxQueue {
     entries_ = 0;
   }
 
+  /// Gives every present id the key key_of(id) (ids are visited in increasing order), as
+  /// removing them all and inserting them again would, without the caller having to know
+  /// which ids are present.
+  template <class KeyOf>
+  void rekey_all(KeyOf&& key_of) {
+    std::vector<std::uint32_t> ids;
+    ids.reserve(size_);
+    for (std::size_t i = 0; i < key_.size(); ++i)
+      if (std::bit_cast<std::uint32_t>(key_[i]) != kAbsentBits) ids.push_back(static_cast<std::uint32_t>(i));
+    clear();
+    for (const std::uint32_t id : ids) insert(id, key_of(id));
+  }
+
   /// Inserts id with key, or changes the key of a present id. \pre key is not NaN.
   void insert(std::uint32_t id, float key) {
     ADM_ASSERT(!std::isnan(key));
