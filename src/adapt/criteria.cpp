@@ -117,6 +117,7 @@ class Normals final : public Criterion {
   void invalidate() override { ++epoch_; }
 
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
+    refresh(s, h.mesh());
     // The largest chord ratio over the edges of the faces with e as subdivision edge: >= 1
     // exactly when an angle reaches its threshold.
     // The largest chords first, divided once: division by a positive constant is monotone,
@@ -137,6 +138,7 @@ class Normals final : public Criterion {
 
   double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
     const Mesh& m = h.mesh();
+    refresh(s, m);
     const CoarseFaces c = coarse_faces(m, w);
     std::array<Vec3, 2> n;
     for (std::size_t i = 0; i < c.n_faces; ++i)
@@ -170,6 +172,26 @@ class Normals final : public Criterion {
     }
     return c.n;
   }
+  /// The first rank after a new q: every live face's normal in one pass over the faces, in
+  /// order (as normal() would compute them one by one, but streaming through the mesh rather
+  /// than jumping around it; measured faster than both the lazy fill and an OpenMP pass here).
+  void refresh(const DeformableSurface& s, const Mesh& m) {
+    if (refreshed_ == epoch_) return;
+    refreshed_ = epoch_;
+    const std::size_t n = m.faces_size();
+    if (normals_.size() < n) normals_.resize(n + 64);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Face f(static_cast<std::uint32_t>(i));
+      if (!m.is_live(f)) continue;
+      const auto v = m.vertices(f);
+      CachedNormal& c = normals_[i];
+      c.n = unit_normal(m.point(v[0]), m.point(v[1]), m.point(v[2]));
+      c.v = v;
+      c.epoch = epoch_;
+      c.stamp = s.stamp();
+    }
+  }
+
   Vec3 vertex_normal(const DeformableSurface& s, const Mesh& m, Vertex v) {
     Vec3 n = Vec3::Zero();
     for (Face f : m.faces(v)) n += normal(s, m, f);
@@ -185,6 +207,7 @@ class Normals final : public Criterion {
   };
   std::vector<CachedNormal> normals_;
   std::uint32_t epoch_ = 1;
+  std::uint32_t refreshed_ = 0;  // the epoch of the last refresh()
 
   NormalsOptions o_;
   double ridge_ = chord2(o_.ridge_angle), boundary_ = chord2(o_.boundary_angle);
