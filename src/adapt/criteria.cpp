@@ -297,40 +297,6 @@ class Contour final : public Criterion {
   RankScope rank_scope() const override { return RankScope::kFaces; }
   void invalidate() override { stale_ = true; }
 
-  /// The new faces of a split (4, or 2 at the boundary) or weld: their errors in one batch,
-  /// so their 28 points each are sampled on both cores. A face whose model evaluation fails
-  /// is left to refine_rank(), which reports it where it would without this.
-  void prepare(const DeformableSurface& s, const Hierarchy& h, std::span<const Face> faces) override {
-    if (faces.size() < 2) return;
-    refresh_if_stale(s, h);
-    const Mesh& m = h.mesh();
-    std::array<Corners, 4> ks;
-    std::array<Face, 4> todo;
-    std::size_t n = 0;
-    for (Face f : faces) {
-      if (n == ks.size()) break;
-      const auto v = m.vertices(f);
-      const Corners k{v, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])}};
-      if (f.idx() >= face_tri_.size()) face_tri_.resize(std::size_t(f.idx()) + 1, kNone);
-      const std::uint32_t id = face_tri_[f.idx()];
-      if (id != kNone && tris_[id].corners == k) continue;
-      todo[n] = f;
-      ks[n++] = k;
-    }
-    if (n < 2) return;  // one face: nothing to gain over refine_rank()
-    std::array<std::uint32_t, 4> ids;
-    try {
-      acquire(s, m, {ks.data(), n}, {ids.data(), n});
-    } catch (const InvalidInput&) {
-      return;
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-      std::uint32_t& id = face_tri_[todo[i].idx()];
-      if (id != kNone) release(id);
-      id = ids[i];
-    }
-  }
-
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
     refresh_if_stale(s, h);
     double r = 0;
@@ -390,52 +356,42 @@ class Contour final : public Criterion {
 
   std::span<const double> q(const DeformableSurface& s) const { return s.parameters(); }
 
-  /// New triangles: their samples taken (one insertion of all their rule points, which the
-  /// SampledModel spreads over the cores when there are enough), their errors at the current
-  /// q and positions; ids[i] receives triangle i's id. On an exception nothing is kept.
-  void acquire(const DeformableSurface& s, const Mesh& m, std::span<const Corners> ks, std::span<std::uint32_t> ids) {
-    ADM_ASSERT(ks.size() == ids.size());
+  /// A new triangle: its samples taken (one insertion of the rule's points), its errors at
+  /// the current q and positions.
+  std::uint32_t acquire(const DeformableSurface& s, const Mesh& m, const Corners& k) {
     if (!samples_) {
       samples_ = std::make_unique<SampledModel>(s.model(), SampledModelOptions{o_.threads});
       model_ = &s.model();
     }
     ADM_ASSERT(model_ == &s.model());
     const std::size_t n = rule_->size();
-    for (std::uint32_t& id : ids) {
-      if (free_.empty()) {
-        id = static_cast<std::uint32_t>(tris_.size());
-        tris_.emplace_back();
-      } else {
-        id = free_.back();
-        free_.pop_back();
-      }
+    std::uint32_t id;
+    if (free_.empty()) {
+      id = static_cast<std::uint32_t>(tris_.size());
+      tris_.emplace_back();
+    } else {
+      id = free_.back();
+      free_.pop_back();
     }
-    slots_.resize(n * ks.size());
-    uvs_.resize(n * ks.size());
-    for (std::size_t t = 0; t < ks.size(); ++t)
-      for (std::size_t i = 0; i < n; ++i) {
-        slots_[t * n + i] = static_cast<SampledModel::Slot>(std::size_t{ids[t]} * n + i);
-        uvs_[t * n + i] = at(rule_->weights[i], ks[t].uv);
-      }
+    slots_.resize(n);
+    uvs_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      slots_[i] = static_cast<SampledModel::Slot>(std::size_t{id} * n + i);
+      uvs_[i] = at(rule_->weights[i], k.uv);
+    }
     try {
       samples_->insert(slots_, uvs_);
     } catch (...) {
-      for (std::uint32_t id : ids) free_.push_back(id);
+      free_.push_back(id);
       throw;
     }
-    s.count_field_evaluations(n * ks.size());
+    s.count_field_evaluations(n);
     values_.resize(n);
-    for (std::size_t t = 0; t < ks.size(); ++t) {
-      samples_->eval_range(q(s), std::size_t{ids[t]} * n, values_);
-      Triangle& tri = tris_[ids[t]];
-      tri.corners = ks[t];
-      tri.error = errors(*rule_, values_.data(), {m.point(ks[t].v[0]), m.point(ks[t].v[1]), m.point(ks[t].v[2])});
-      tri.live = true;
-    }
-  }
-  std::uint32_t acquire(const DeformableSurface& s, const Mesh& m, const Corners& k) {
-    std::uint32_t id = kNone;
-    acquire(s, m, std::span<const Corners>(&k, 1), std::span<std::uint32_t>(&id, 1));
+    samples_->eval_range(q(s), std::size_t{id} * n, values_);
+    Triangle& t = tris_[id];
+    t.corners = k;
+    t.error = errors(*rule_, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+    t.live = true;
     return id;
   }
 

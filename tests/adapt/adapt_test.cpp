@@ -390,46 +390,6 @@ TEST(Contour, OneAndTwoThreadsGiveTheSameMeshes) {
   EXPECT_EQ(run(1), run(2));
 }
 
-TEST(Contour, BatchedRanksGiveTheSameMeshesAsOneAtATime) {
-  // prepare() (the new faces of a split sampled in one batch, over both cores) is an
-  // optimisation: without it every rank, split and weld must be the same.
-  class OneAtATime final : public Criterion {
-   public:
-    explicit OneAtATime(std::unique_ptr<Criterion> c) : c_(std::move(c)) {}
-    std::string name() const override { return c_->name(); }
-    double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override { return c_->refine_rank(s, h, e); }
-    double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
-      return c_->simplify_rank(s, h, w);
-    }
-    RankScope rank_scope() const override { return c_->rank_scope(); }
-    void invalidate() override { c_->invalidate(); }
-    // prepare(): the default, which does nothing.
-   private:
-    std::unique_ptr<Criterion> c_;
-  };
-  auto run = [](bool batched) {
-    ContourOptions o;
-    o.avg_error = 3e-4;
-    o.threads = 2;
-    std::unique_ptr<Criterion> c = contour_criterion(o);
-    if (!batched) c = std::make_unique<OneAtATime>(std::move(c));
-    AdaptiveModel am(bump_model(), base(), std::move(c));
-    std::vector<double> trace;
-    for (double q : {0.0, 0.7, 0.3, 1.0, 0.5}) {
-      const AdaptiveStats s = am.set_parameters(std::vector<double>{q});
-      trace.push_back(double(s.adapt.splits));
-      trace.push_back(double(s.adapt.welds));
-      trace.push_back(double(s.field_evaluations));
-      for (Vertex v : am.mesh().vertices()) {
-        trace.push_back(am.hierarchy().uv(v).x());
-        trace.push_back(am.hierarchy().uv(v).y());
-      }
-    }
-    return trace;
-  };
-  EXPECT_EQ(run(true), run(false));
-}
-
 TEST(Contour, AResetToBaseDropsNoCacheItStillNeedsAndKeepsNoneItDoesNot) {
   // reset_to_base() renumbers every vertex and face: cached triangles must not be mistaken
   // for the ones now at their indices.

@@ -42,9 +42,6 @@ class Criterion {
   [[nodiscard]] virtual RankScope rank_scope() const = 0;
   /// The surface's positions changed (new q): forget cached values.
   virtual void invalidate() {}
-  /// New faces about to be ranked (Surface::prepare_ranks): a criterion with per-face values
-  /// may compute them here in one batch. Ranks must not depend on whether it ran.
-  virtual void prepare(const DeformableSurface& /*s*/, const Hierarchy& /*h*/, std::span<const Face> /*faces*/) {}
 };
 
 /// The Surface of an adaptive deformable model: p(u,v) = F(q; u, v).
@@ -97,7 +94,6 @@ class DeformableSurface final : public Surface {
   [[nodiscard]] double refine_rank(const Hierarchy& h, Edge e) override;
   [[nodiscard]] double simplify_rank(const Hierarchy& h, Vertex w) override;
   [[nodiscard]] RankScope rank_scope() const override { return criterion_->rank_scope(); }
-  void prepare_ranks(const Hierarchy& h, std::span<const Face> faces) override { criterion_->prepare(*this, h, faces); }
 
  private:
   std::shared_ptr<const Model> model_;

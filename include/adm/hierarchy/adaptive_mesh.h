@@ -55,11 +55,6 @@ class Surface : public Sampler {
   /// edges whose rank may have changed: the subdivision edges of the faces that the scope
   /// says read the new faces (none for kEdge, whose keys never go stale).
   [[nodiscard]] virtual RankScope rank_scope() const { return RankScope::kVertexNeighbourhood; }
-  /// The faces a split or weld just made, before their subdivision edges (and those the
-  /// scope says they affect) are ranked: a surface whose rank reads per-face values can
-  /// compute them here for all of them at once — in one batch, on several cores — rather
-  /// than one refine_rank() at a time. Optional; ranks must not depend on whether it ran.
-  virtual void prepare_ranks(const Hierarchy& /*h*/, std::span<const Face> /*faces*/) {}
 };
 
 struct AdaptOptions {
