@@ -70,7 +70,7 @@ adm::AdaptOptions budget() {
 }
 
 void adaptive_refine(benchmark::State& state) {
-  double bytes = 0, splits = 0, max_level = 0, faces = 0, refinements = 0;
+  double bytes = 0, splits = 0, max_level = 0, faces = 0, refinements = 0, ranks = 0;
   for (auto _ : state) {
     FieldSurface surface(adm::bench::kGridCells);
     const std::size_t heap_before = adm::bench::live_heap_bytes();
@@ -81,6 +81,7 @@ void adaptive_refine(benchmark::State& state) {
     bytes = (double(adm::bench::live_heap_bytes()) - double(heap_before)) / double(am.mesh().n_faces());
     splits = double(s.splits);
     refinements = double(s.refinements);
+    ranks = double(s.rank_evaluations);
     faces = double(am.mesh().n_faces());
     max_level = am.hierarchy().max_level();
     if (am.mesh().n_faces() + 2 * 40 < adm::bench::kTargetFaces || s.stop != adm::AdaptStop::kFaceBudget) {
@@ -102,6 +103,7 @@ void adaptive_refine(benchmark::State& state) {
   state.counters["bytes_per_face"] = bytes;
   state.counters["splits"] = splits;
   state.counters["refinements"] = refinements;  // front edges popped; the rest were forced
+  state.counters["rank_evaluations"] = ranks;   // during the timed refinement
   state.counters["faces"] = faces;
   state.counters["max_level"] = max_level;
 }

@@ -133,6 +133,7 @@ class Adaptive {
 
   /// Refinement rank: how far the field's midpoint is from the edge's midpoint.
   float key(Edge e) const {
+    ++keys_;
     const Halfedge h = mesh_.halfedge(e);
     const Vertex a = mesh_.source(h), b = mesh_.target(h);
     const UV& ua = p_.uv[a];
@@ -196,6 +197,8 @@ class Adaptive {
   }
 
   std::size_t splits() const { return splits_; }
+  /// Refinement ranks computed so far (key() calls).
+  std::size_t rank_evaluations() const { return keys_; }
   int max_level() const { return max_level_; }
 
  private:
@@ -253,6 +256,7 @@ class Adaptive {
   EdgeFront* front_;
   std::vector<SplitRecord>* records_;
   std::size_t splits_ = 0;
+  mutable std::size_t keys_ = 0;
   int max_level_ = 0;
 };
 
@@ -288,7 +292,7 @@ const char* check_hierarchy(const Mesh& mesh, const Props& p, const Adaptive& ad
 
 void adaptive_refine(benchmark::State& state) {
   static_cast<void>(grid(adm::bench::kGridCells));  // the shared input exists before any heap baseline
-  double bytes = 0.0;
+  double bytes = 0.0, ranks = 0.0;
   std::size_t splits = 0, faces = 0;
   int max_level = 0;
   for (auto _ : state) {
@@ -300,10 +304,12 @@ void adaptive_refine(benchmark::State& state) {
     EdgeFront front;
     Adaptive adaptive(mesh, props, &front, nullptr);
     adaptive.fill_front();
+    const std::size_t keys_before = adaptive.rank_evaluations();
 
     const Clock::time_point start = Clock::now();
     refine_to_target(mesh, adaptive);
     state.SetIterationTime(seconds_since(start));
+    ranks = static_cast<double>(adaptive.rank_evaluations() - keys_before);
 
     faces = mesh.number_of_faces();
     bytes = (static_cast<double>(adm::bench::live_heap_bytes()) - static_cast<double>(heap_before)) /
@@ -330,6 +336,7 @@ void adaptive_refine(benchmark::State& state) {
   state.counters["bytes_per_face"] = bytes;
   state.counters["splits"] = static_cast<double>(splits);
   state.counters["max_level"] = max_level;
+  state.counters["rank_evaluations"] = ranks;
   state.counters["faces"] = static_cast<double>(faces);
 }
 

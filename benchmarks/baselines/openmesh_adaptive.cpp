@@ -137,6 +137,7 @@ class Adaptive {
 
   /// Refinement rank: how far the field's midpoint is from the edge's midpoint.
   float key(EH e) const {
+    ++keys_;
     const HH h = mesh_.halfedge_handle(e, 0);
     const VH a = mesh_.from_vertex_handle(h), b = mesh_.to_vertex_handle(h);
     const UV& ua = mesh_.property(p_.uv, a);
@@ -200,6 +201,8 @@ class Adaptive {
   }
 
   std::size_t splits() const { return splits_; }
+  /// Refinement ranks computed so far (key() calls).
+  std::size_t rank_evaluations() const { return keys_; }
   int max_level() const { return max_level_; }
 
  private:
@@ -250,6 +253,7 @@ class Adaptive {
   EdgeFront* front_;
   std::vector<SplitRecord>* records_;
   std::size_t splits_ = 0;
+  mutable std::size_t keys_ = 0;
   int max_level_ = 0;
 };
 
@@ -284,7 +288,7 @@ const char* check_hierarchy(const Mesh& mesh, const Props& p, const Adaptive& ad
 
 void adaptive_refine(benchmark::State& state) {
   static_cast<void>(grid(adm::bench::kGridCells));  // the shared input exists before any heap baseline
-  double bytes = 0.0;
+  double bytes = 0.0, ranks = 0.0;
   std::size_t splits = 0, faces = 0;
   int max_level = 0;
   for (auto _ : state) {
@@ -296,10 +300,12 @@ void adaptive_refine(benchmark::State& state) {
     EdgeFront front;
     Adaptive adaptive(mesh, props, &front, nullptr);
     adaptive.fill_front();
+    const std::size_t keys_before = adaptive.rank_evaluations();
 
     const Clock::time_point start = Clock::now();
     refine_to_target(mesh, adaptive);
     state.SetIterationTime(seconds_since(start));
+    ranks = static_cast<double>(adaptive.rank_evaluations() - keys_before);
 
     faces = mesh.n_faces();
     bytes = (static_cast<double>(adm::bench::live_heap_bytes()) - static_cast<double>(heap_before)) /
@@ -326,6 +332,7 @@ void adaptive_refine(benchmark::State& state) {
   state.counters["bytes_per_face"] = bytes;
   state.counters["splits"] = static_cast<double>(splits);
   state.counters["max_level"] = max_level;
+  state.counters["rank_evaluations"] = ranks;
   state.counters["faces"] = static_cast<double>(faces);
 }
 
