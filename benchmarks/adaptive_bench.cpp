@@ -1,6 +1,7 @@
 // adm's side of the adaptive 4-8 workloads (adaptive_workload.h; baselines in baselines/):
 //
 //   AdaptiveRefine1M/adm    heap-driven restricted refinement of the 100,352-face grid to 1M faces
+//   AdaptiveRefineInCache/adm  the same from the 968-face grid to 20,000 faces (fits in cache)
 //   SimplifyAll/adm         weld the result back to the base, then garbage_collection()
 //   UniformPaperScale/adm   the 392-face grid refined uniformly to depth 4 (6,272 faces)
 //
@@ -150,7 +151,31 @@ void uniform_paper_scale(benchmark::State& state) {
   state.counters["faces"] = faces;
 }
 
+// The same refinement on a mesh that stays in cache (the 22 x 22-cell grid, 968 faces, to
+// 20,000 faces, about 2 MB): time per split without the cache misses of the 1M-face run, to
+// tell how much of that run is memory. adm only: a diagnostic, not a comparison.
+void adaptive_refine_in_cache(benchmark::State& state) {
+  double splits = 0;
+  for (auto _ : state) {
+    FieldSurface surface(22);
+    adm::AdaptOptions o = budget();
+    o.max_faces = 20'000;
+    adm::AdaptiveMesh am(surface, o);
+    const auto start = Clock::now();
+    const adm::AdaptStats s = am.adapt_refine(kEverything);
+    state.SetIterationTime(seconds_since(start));
+    splits = double(s.splits);
+    if (s.stop != adm::AdaptStop::kFaceBudget) {
+      state.SkipWithError("AdaptiveRefineInCache/adm: did not reach the face budget");
+      break;
+    }
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(splits) * state.iterations());
+  state.counters["splits"] = splits;
+}
+
 BENCHMARK(adaptive_refine)->Name("AdaptiveRefine1M/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK(adaptive_refine_in_cache)->Name("AdaptiveRefineInCache/adm")->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(simplify_all)->Name("SimplifyAll/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(uniform_paper_scale)->Name("UniformPaperScale/adm")->Unit(benchmark::kMicrosecond)->UseManualTime();
 
