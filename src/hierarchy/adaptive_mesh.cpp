@@ -282,8 +282,9 @@ AdaptStats AdaptiveMesh::adapt_refine(double threshold) {
   fronts_exact_ = false;       // until the deferred edges are back (an exception skips that)
   std::vector<Edge> deferred;  // passed the test but too deep: kept out until the next call
   std::size_t undone = 0;      // splits welded back to keep the face budget
-  // Keys of kEdge surfaces never go stale (fill_fronts() re-ranks everything when the surface
-  // changes), so only the other scopes re-validate the top.
+  // Keys of kEdge surfaces never go stale (an edge's endpoints do not move while it exists,
+  // and invalidate() re-ranks every member when the surface changes), so only the other
+  // scopes re-validate the top.
   const bool revalidate = surface_.rank_scope() != RankScope::kEdge;
   while (!rf_.empty()) {
     const BucketMaxQueue::Entry top = rf_.top();

@@ -14,8 +14,9 @@
 //    O(n log n) for its n entries;
 //  * each id's current key is kept in a per-id array, which gives membership and makes
 //    removal and re-keying lazy: the superseded entry stays where it is and is dropped when
-//    it reaches the top of the hot heap (or at a compaction, which runs when stale entries
-//    outnumber live ones, so memory stays O(live ids)).
+//    it reaches the head of the run or of the hot heap, or when its bucket becomes the run
+//    (or at a compaction, which runs when stale entries outnumber live ones by a quarter,
+//    so memory stays O(live ids)).
 // top() therefore always shows a present id with its current key.
 //
 // Because the run is sorted, what pop() will return next is known ahead of time (upcoming(),
