@@ -126,6 +126,16 @@ void check_gl(const Gl& gl, const char* during) {
   if (e != GL_NO_ERROR) fail(detail::concat("OpenGL reported ", error_name(e), " while ", during));
 }
 
+// glDrawElements of `count` primitives of `per` indices each, in chunks: the index count of
+// one call is a GLsizei.
+void draw_elements(const Gl& gl, GLenum mode, std::size_t per, const std::uint32_t* indices, std::size_t count) {
+  constexpr std::size_t kChunk = std::size_t{1} << 24;
+  for (std::size_t first = 0; first < count; first += kChunk) {
+    const std::size_t n = std::min(kChunk, count - first);
+    gl.glDrawElements(mode, static_cast<GLsizei>(per * n), GL_UNSIGNED_INT, indices + per * first);
+  }
+}
+
 GLuint compile(const Gl& gl, GLenum kind, const char* source) {
   const GLuint shader = gl.glCreateShader(kind);
   if (shader == 0) fail("glCreateShader failed");
@@ -292,12 +302,7 @@ void draw(Context& c, const DrawList& f) {
       gl.glEnable(GL_POLYGON_OFFSET_FILL);
       gl.glPolygonOffset(1.0f, 1.0f);
     }
-    // In chunks: the count of one call is a GLsizei.
-    constexpr std::size_t kChunk = std::size_t{1} << 24;
-    for (std::size_t first = 0; first < f.n_triangles; first += kChunk) {
-      const std::size_t n = std::min(kChunk, f.n_triangles - first);
-      gl.glDrawElements(GL_TRIANGLES, static_cast<GLsizei>(3 * n), GL_UNSIGNED_INT, f.triangles + 3 * first);
-    }
+    draw_elements(gl, GL_TRIANGLES, 3, f.triangles, f.n_triangles);
     gl.glDisable(GL_POLYGON_OFFSET_FILL);
     check_gl(gl, "drawing the triangles");
   }
@@ -308,11 +313,7 @@ void draw(Context& c, const DrawList& f) {
     gl.glUniform4f(c.u_colour, f.wire.r, f.wire.g, f.wire.b, 1.0f);
     gl.glLineWidth(std::min(f.line_width, c.max_line_width));
     gl.glDepthMask(GL_FALSE);
-    constexpr std::size_t kChunk = std::size_t{1} << 24;
-    for (std::size_t first = 0; first < f.n_edges; first += kChunk) {
-      const std::size_t n = std::min(kChunk, f.n_edges - first);
-      gl.glDrawElements(GL_LINES, static_cast<GLsizei>(2 * n), GL_UNSIGNED_INT, f.edges + 2 * first);
-    }
+    draw_elements(gl, GL_LINES, 2, f.edges, f.n_edges);
     gl.glDepthMask(GL_TRUE);
     check_gl(gl, "drawing the edges");
   }
