@@ -414,6 +414,20 @@ Vec3 SampledModel::eval(std::span<const double> q, Slot s, Jacobian& jacobian) c
   return point(prepare(q), q, s, &jacobian);
 }
 
+void SampledModel::eval(std::span<const double> q, std::span<Vec3> out, std::span<double> jacobians) const {
+  const Prepared pre = prepare(q);
+  const std::size_t n = 3 * q.size();
+  ADM_CHECK(out.size() >= slot_count_ && jacobians.size() >= n * slot_count_, "sampled model: room for ", out.size(),
+            " points and ", jacobians.size(), " Jacobian entries; ", slot_count_, " slots need ", slot_count_, " and ",
+            n * slot_count_);
+  Jacobian J(3, static_cast<Eigen::Index>(q.size()));
+  for (Slot s = 0; s < slot_count_; ++s) {
+    if (!is_live(s)) continue;
+    out[s] = point(pre, q, s, &J);
+    std::copy(J.data(), J.data() + n, jacobians.data() + n * s);
+  }
+}
+
 template <class Out>
 void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const {
   const Prepared pre = prepare(q);

@@ -131,6 +131,12 @@ class SampledModel {
   [[nodiscard]] Vec3 eval(std::span<const double> q, Slot s) const;
   /// The point in slot s and its Jacobian dp/dq (3 x P). \pre is_live(s).
   [[nodiscard]] Vec3 eval(std::span<const double> q, Slot s, Jacobian& jacobian) const;
+  /// Every live slot's point and Jacobian at one q, serially (a fitter's batch): out[s] as
+  /// eval(q, s) and jacobians[3 P s .. 3 P (s + 1)) the 3 x P Jacobian of slot s, column-major
+  /// (entries of other slots are not written). \pre out.size() >= slot_count(),
+  /// jacobians.size() >= 3 P slot_count() (checked: InvalidInput). Cost: one preparation of q,
+  /// then per live point its samples and the non-linear nodes with their derivatives.
+  void eval(std::span<const double> q, std::span<Vec3> out, std::span<double> jacobians) const;
 
  private:
   // One step of the output's chain after the first linear run, applied per point in double.

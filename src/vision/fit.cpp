@@ -1,0 +1,963 @@
+#include "adm/vision/fit.h"
+
+#include <ceres/ceres.h>
+#include <ceres/covariance.h>
+#include <ceres/manifold.h>
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+#include <set>
+
+#include "adm/core/check.h"
+
+namespace adm::vision {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kMadToSigma = 1.482602218505602;  // 1 / Phi^-1(3/4): MAD -> sigma for Gaussian noise
+constexpr std::size_t kMinLandmarks = 6;
+
+// ---- LandmarkModel's roles ---------------------------------------------------------------
+
+SampledModel sample_landmarks(const Model& model, const std::vector<Vec2>& uv) {
+  SampledModelOptions o;
+  o.threads = 1;  // 468 points: threads cost more than they save, and a fit runs on one core
+  try {
+    return SampledModel(model, uv, o);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(adm::detail::concat("landmark model: the model cannot be evaluated at a landmark's (u,v): ", e.what()));
+  }
+}
+
+// Mirror partners on the canonical face: the nearest vertex to (-x, y, z). The canonical mesh
+// is mirror-symmetric, so this must be an involution (a bijection paired with itself).
+std::vector<std::size_t> mirror_pairs(const std::vector<Vec3>& p) {
+  std::vector<std::size_t> m(p.size());
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    const Vec3 r(-p[i].x(), p[i].y(), p[i].z());
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t j = 0; j < p.size(); ++j) {
+      const double d = (p[j] - r).squaredNorm();
+      if (d < best) {
+        best = d;
+        m[i] = j;
+      }
+    }
+  }
+  for (std::size_t i = 0; i < p.size(); ++i)
+    ADM_CHECK(m[m[i]] == i, "landmark model: the canonical face is not mirror-symmetric at vertex ", i,
+              " (its mirror partner ", m[i], " pairs with ", m[m[i]], ")");
+  return m;
+}
+
+std::vector<std::size_t> mirror_parameters(const Model& model) {
+  const auto& ps = model.parameters();
+  std::vector<std::size_t> out(ps.size());
+  for (std::size_t k = 0; k < ps.size(); ++k) {
+    out[k] = k;
+    std::string name = ps[k].name;
+    for (const auto& [a, b] : {std::pair<std::string, std::string>{"_left", "_right"}, {"_right", "_left"}}) {
+      const auto at = name.rfind(a);
+      if (at == std::string::npos) continue;
+      std::string other = name.substr(0, at) + b + name.substr(at + a.size());
+      for (std::size_t j = 0; j < ps.size(); ++j)
+        if (ps[j].name == other) out[k] = j;
+      break;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+LandmarkModel::LandmarkModel(std::shared_ptr<const Model> model, const face::FaceData& data)
+    : model_(model != nullptr ? std::move(model) : throw InvalidInput("landmark model: no model")),
+      uv_(data.uv),
+      sampled_(sample_landmarks(*model_, uv_)) {
+  ADM_CHECK(uv_.size() == kMediaPipeLandmarks, "landmark model: the face data has ", uv_.size(), " vertices; the ",
+            kMediaPipeScheme, " scheme has ", kMediaPipeLandmarks);
+  const auto& ps = model_->parameters();
+  for (std::size_t k = 0; k < ps.size(); ++k)
+    (ps[k].name.rfind("pca_", 0) == 0 ? identity_ : expression_).push_back(k);
+  silhouette_.assign(uv_.size(), false);
+  for (std::uint32_t v : data.region("silhouette")) silhouette_[v] = true;
+  std::set<std::size_t> stable;
+  for (const char* side : {"right", "left"})
+    for (const char* part : {"EyeUpper0", "EyeUpper1", "EyeUpper2", "EyeLower0", "EyeLower1", "EyeLower2"})
+      for (std::uint32_t v : data.region(std::string(side) + part)) stable.insert(v);
+  for (const char* r : {"midwayBetweenEyes", "noseTip", "noseBottom", "noseRightCorner", "noseLeftCorner"})
+    for (std::uint32_t v : data.region(r)) stable.insert(v);
+  stable_.assign(stable.begin(), stable.end());
+  mirror_ = mirror_pairs(data.identity("canonical").positions);
+  mirror_param_ = mirror_parameters(*model_);
+}
+
+std::vector<Vec3> LandmarkModel::points(std::span<const double> q) const {
+  std::vector<Vec3> out(sampled_.slot_count());
+  sampled_.eval(q, std::span<Vec3>(out));
+  return out;
+}
+
+double FitResult::parameter(const std::string& name) const {
+  for (std::size_t k = 0; k < names.size(); ++k)
+    if (names[k] == name) return q[k];
+  adm::detail::throw_invalid_input(adm::detail::concat("fit result: no parameter named \"", name, "\""));
+}
+
+namespace {
+
+// ---- the least-squares problem -----------------------------------------------------------
+
+// The model points and their Jacobians at the q Ceres evaluates, computed once per q for all
+// the landmarks' residual blocks (which Ceres evaluates one after another at the same q).
+class PointCache {
+ public:
+  explicit PointCache(const LandmarkModel& lm)
+      : lm_(lm), P_(lm.model().parameters().size()), pts_(lm.size()), jac_(3 * P_ * lm.size()) {}
+
+  std::size_t n_parameters() const { return P_; }
+  void update(const double* q, bool need_jacobian) {
+    const bool pts_ok = have_pts_ && same(q, q_pts_);
+    const bool jac_ok = have_jac_ && same(q, q_jac_);
+    if (need_jacobian ? (pts_ok && jac_ok) : pts_ok) return;
+    const std::span<const double> qs(q, P_);
+    if (need_jacobian) {
+      lm_.sampled().eval(qs, std::span<Vec3>(pts_), std::span<double>(jac_));
+      q_jac_.assign(q, q + P_);
+      have_jac_ = true;
+    } else {
+      lm_.sampled().eval(qs, std::span<Vec3>(pts_));
+    }
+    q_pts_.assign(q, q + P_);
+    have_pts_ = true;
+  }
+  const Vec3& point(std::size_t i) const { return pts_[i]; }
+  /// 3 x P, column-major.
+  const double* jacobian(std::size_t i) const { return jac_.data() + 3 * P_ * i; }
+
+ private:
+  bool same(const double* q, const std::vector<double>& r) const {
+    return P_ == 0 || std::memcmp(q, r.data(), P_ * sizeof(double)) == 0;
+  }
+  const LandmarkModel& lm_;
+  std::size_t P_;
+  std::vector<Vec3> pts_;
+  std::vector<double> jac_;
+  std::vector<double> q_pts_, q_jac_;
+  bool have_pts_ = false, have_jac_ = false;
+};
+
+// d(R(Q) p)/dQ for a unit quaternion in Eigen's storage order (x, y, z, w), from
+// R p = p + 2 w (v x p) + 2 v x (v x p); along the unit sphere (the manifold's tangent) it is
+// the derivative of the rotation.
+Eigen::Matrix<double, 3, 4> drotate_dquaternion(const double* Q, const Vec3& p) {
+  const Vec3 v(Q[0], Q[1], Q[2]);
+  const double w = Q[3];
+  Eigen::Matrix3d px;
+  px << 0, -p.z(), p.y(), p.z(), 0, -p.x(), -p.y(), p.x(), 0;
+  Eigen::Matrix<double, 3, 4> D;
+  D.leftCols<3>() = -2 * w * px + 2 * (v.dot(p) * Eigen::Matrix3d::Identity() + v * p.transpose() - 2 * p * v.transpose());
+  D.col(3) = 2 * v.cross(p);
+  return D;
+}
+
+struct BlockLayout {
+  bool has_q = false, has_depth = false;
+  int q = -1, depth = -1;  // indices of the blocks after rotation (0), translation (1), focal or scale (2)
+};
+
+// One landmark's residual: 2 (pixels) or 3 (pixels + relative depth, or cm), normalised by
+// sigma and weighted by sqrt(w).
+class LandmarkCost final : public ceres::CostFunction {
+ public:
+  LandmarkCost(PointCache* cache, std::size_t i, const Landmark& obs, double k, bool pixels, const Camera& cam,
+               const BlockLayout& layout, double depth_k)
+      : cache_(cache), i_(i), obs_(obs.position), k_(k), kd_(depth_k), pixels_(pixels), cx_(cam.cx), cy_(cam.cy),
+        layout_(layout) {
+    set_num_residuals(pixels && !layout.has_depth ? 2 : 3);
+    auto* sizes = mutable_parameter_block_sizes();
+    *sizes = {4, 3, 1};
+    if (layout.has_q) sizes->push_back(static_cast<std::int32_t>(cache->n_parameters()));
+    if (layout.has_depth) sizes->push_back(2);
+  }
+
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    const std::size_t P = cache_->n_parameters();
+    const bool want_q = J != nullptr && layout_.has_q && J[layout_.q] != nullptr;
+    if (layout_.has_q) cache_->update(x[layout_.q], want_q);
+    const Vec3& p = cache_->point(i_);
+    const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
+    const Eigen::Matrix3d R = Q.toRotationMatrix();
+    const Vec3 Rp = R * p;
+    const Eigen::Map<const Vec3> t(x[1]);
+    if (pixels_) return evaluate_pixels(x, r, J, R, Rp, t, p, want_q, P);
+    return evaluate_cm(x, r, J, R, Rp, t, p, want_q, P);
+  }
+
+ private:
+  bool evaluate_pixels(double const* const* x, double* r, double** J, const Eigen::Matrix3d& R, const Vec3& Rp,
+                       const Eigen::Map<const Vec3>& t, const Vec3& p, bool want_q, std::size_t P) const {
+    const Vec3 X = Rp + t;
+    if (!(X.z() < -1e-9)) return false;  // behind the camera: Ceres rejects the step
+    const double iz = 1.0 / -X.z();
+    const double f = std::exp(x[2][0]);
+    const double u = cx_ + f * X.x() * iz, v = cy_ - f * X.y() * iz;
+    r[0] = k_ * (u - obs_.x());
+    r[1] = k_ * (v - obs_.y());
+    const bool depth = layout_.has_depth;
+    const double a = depth ? x[layout_.depth][0] : 0, b = depth ? x[layout_.depth][1] : 0;
+    if (depth) r[2] = kd_ * (a * -X.z() + b - obs_.z());
+    if (J == nullptr) return true;
+    const int m = depth ? 3 : 2;
+    // d(residual)/dX, m x 3
+    Eigen::Matrix<double, 3, 3> dX = Eigen::Matrix3d::Zero();
+    dX.row(0) << k_ * f * iz, 0, k_ * f * X.x() * iz * iz;
+    dX.row(1) << 0, -k_ * f * iz, -k_ * f * X.y() * iz * iz;
+    if (depth) dX.row(2) << 0, 0, -kd_ * a;
+    if (J[0]) {
+      const Eigen::Matrix<double, 3, 4> D = dX * drotate_dquaternion(x[0], p);
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>> Jr(J[0], m, 4);
+      Jr = D.topRows(m);
+    }
+    if (J[1]) {
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> Jt(J[1], m, 3);
+      Jt = dX.topRows(m);
+    }
+    if (J[2]) {
+      J[2][0] = k_ * (u - cx_);
+      J[2][1] = k_ * (v - cy_);
+      if (depth) J[2][2] = 0;
+    }
+    if (want_q) {
+      const Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic>> Jp(cache_->jacobian(i_), 3,
+                                                                         static_cast<Eigen::Index>(P));
+      const Eigen::Matrix<double, 3, 3> dXR = dX * R;
+      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jq(
+          J[layout_.q], m, static_cast<Eigen::Index>(P));
+      Jq = (dXR * Jp).topRows(m);
+    }
+    if (depth && J[layout_.depth]) {
+      double* Jd = J[layout_.depth];
+      Jd[0] = Jd[1] = Jd[2] = Jd[3] = 0;
+      Jd[4] = kd_ * -X.z();
+      Jd[5] = kd_;
+    }
+    return true;
+  }
+
+  bool evaluate_cm(double const* const* x, double* r, double** J, const Eigen::Matrix3d& R, const Vec3& Rp,
+                   const Eigen::Map<const Vec3>& t, const Vec3& p, bool want_q, std::size_t P) const {
+    const double s = std::exp(x[2][0]);
+    const Vec3 X = s * Rp + t;
+    Eigen::Map<Vec3> res(r);
+    res = k_ * (X - obs_);
+    if (J == nullptr) return true;
+    if (J[0]) {
+      Eigen::Map<Eigen::Matrix<double, 3, 4, Eigen::RowMajor>> Jr(J[0]);
+      Jr = k_ * s * drotate_dquaternion(x[0], p);
+    }
+    if (J[1]) {
+      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Jt(J[1]);
+      Jt = k_ * Eigen::Matrix3d::Identity();
+    }
+    if (J[2]) {
+      Eigen::Map<Vec3> Js(J[2]);
+      Js = k_ * s * Rp;
+    }
+    if (want_q) {
+      const Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic>> Jp(cache_->jacobian(i_), 3,
+                                                                         static_cast<Eigen::Index>(P));
+      Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>> Jq(J[layout_.q], 3,
+                                                                              static_cast<Eigen::Index>(P));
+      Jq = (k_ * s) * R * Jp;
+    }
+    return true;
+  }
+
+  PointCache* cache_;
+  std::size_t i_;
+  Vec3 obs_;
+  double k_, kd_;
+  bool pixels_;
+  double cx_, cy_;
+  BlockLayout layout_;
+};
+
+// The identity coefficients' Gaussian prior: q_k / s for each k in `ks`.
+class IdentityPrior final : public ceres::CostFunction {
+ public:
+  IdentityPrior(std::vector<std::size_t> ks, std::size_t P, double sd) : ks_(std::move(ks)), P_(P), inv_(1.0 / sd) {
+    set_num_residuals(static_cast<int>(ks_.size()));
+    mutable_parameter_block_sizes()->push_back(static_cast<std::int32_t>(P));
+  }
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    for (std::size_t j = 0; j < ks_.size(); ++j) r[j] = inv_ * x[0][ks_[j]];
+    if (J && J[0]) {
+      std::fill(J[0], J[0] + ks_.size() * P_, 0.0);
+      for (std::size_t j = 0; j < ks_.size(); ++j) J[0][j * P_ + ks_[j]] = inv_;
+    }
+    return true;
+  }
+
+ private:
+  std::vector<std::size_t> ks_;
+  std::size_t P_;
+  double inv_;
+};
+
+// A scalar Gaussian prior: (x - mean) / sd.
+class ScalarPrior final : public ceres::SizedCostFunction<1, 1> {
+ public:
+  ScalarPrior(double mean, double sd) : mean_(mean), inv_(1.0 / sd) {}
+  bool Evaluate(double const* const* x, double* r, double** J) const override {
+    r[0] = inv_ * (x[0][0] - mean_);
+    if (J && J[0]) J[0][0] = inv_;
+    return true;
+  }
+
+ private:
+  double mean_, inv_;
+};
+
+// ---- the state of a fit --------------------------------------------------------------------
+
+struct State {
+  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();  // storage x, y, z, w
+  Vec3 translation = Vec3(0, 0, -50);
+  double log_focal = 0;  // pixels; log scale for cm fits
+  std::vector<double> q;
+  double depth[2] = {0, 0};
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  if (v.size() % 2 == 1) return *mid;
+  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
+}
+
+double mad_sigma(const std::vector<double>& e) {
+  const double m = median(e);
+  std::vector<double> d(e.size());
+  for (std::size_t i = 0; i < e.size(); ++i) d[i] = std::abs(e[i] - m);
+  return kMadToSigma * median(std::move(d));
+}
+
+class Fitter {
+ public:
+  Fitter(const LandmarkModel& lm, const Landmarks& obs, const FitOptions& o)
+      : lm_(lm), obs_(obs), o_(o), P_(lm.model().parameters().size()), pixels_(obs.units == LandmarkUnits::kPixels) {}
+
+  FitResult run();
+  detail::JacobianCheck check(const FitResult& at, double h, double h_model);
+
+ private:
+  void validate();
+  void start_parameters();
+  void closed_form_start();
+  void start_depth();
+  // Residual components (pixels or cm) at the state, of the weight-1 landmarks present.
+  std::vector<double> residual_components() const;
+  ceres::Solver::Summary solve(double sigma, ceres::Problem* keep = nullptr);
+  void build(ceres::Problem& problem, double sigma);
+  void covariance(FitResult& out, double sigma);
+  Vec2 project_point(const Vec3& p) const;
+
+  const LandmarkModel& lm_;
+  const Landmarks& obs_;
+  const FitOptions& o_;
+  std::size_t P_;
+  bool pixels_;
+  Camera camera_;
+  double log_focal0_ = 0;
+  bool focal_free_ = false, use_depth_ = false;
+  std::vector<double> w_;           // per landmark weight (0: not used)
+  std::vector<bool> held_;          // per model parameter
+  State s_;
+  std::unique_ptr<PointCache> cache_;
+  int iterations_ = 0;
+  std::string termination_;
+  bool converged_ = false;
+};
+
+void Fitter::validate() {
+  ADM_CHECK(obs_.scheme == kMediaPipeScheme, "fit: the landmarks' scheme \"", obs_.scheme, "\" is not \"",
+            kMediaPipeScheme, "\"");
+  ADM_CHECK(obs_.points.size() == lm_.size(), "fit: ", obs_.points.size(), " landmarks; the model has ", lm_.size());
+  if (pixels_)
+    ADM_CHECK(obs_.image_width > 0 && obs_.image_height > 0, "fit: pixel landmarks need the image's size (",
+              obs_.image_width, " x ", obs_.image_height, ")");
+  for (std::size_t i = 0; i < obs_.points.size(); ++i)
+    if (obs_.points[i].present)
+      ADM_CHECK(obs_.points[i].position.allFinite(), "fit: landmark ", i, " is not finite");
+  ADM_CHECK(o_.weights.empty() || o_.weights.size() == lm_.size(), "fit: FitOptions::weights has ", o_.weights.size(),
+            " entries; it must be empty or have one per landmark (", lm_.size(), ")");
+  for (std::size_t i = 0; i < o_.weights.size(); ++i)
+    ADM_CHECK(std::isfinite(o_.weights[i]) && o_.weights[i] >= 0, "fit: FitOptions::weights[", i, "] is ",
+              o_.weights[i], "; weights must be finite and >= 0");
+  const auto positive = [](double x) { return std::isfinite(x) && x > 0; };
+  ADM_CHECK(std::isfinite(o_.silhouette_weight) && o_.silhouette_weight >= 0, "fit: FitOptions::silhouette_weight is ",
+            o_.silhouette_weight, "; it must be finite and >= 0");
+  ADM_CHECK(positive(o_.identity_prior_sd), "fit: FitOptions::identity_prior_sd is ", o_.identity_prior_sd,
+            "; it must be positive");
+  ADM_CHECK(positive(o_.focal_prior_sd), "fit: FitOptions::focal_prior_sd is ", o_.focal_prior_sd,
+            "; it must be positive");
+  ADM_CHECK(std::isfinite(o_.loss_scale) && o_.loss_scale >= 0, "fit: FitOptions::loss_scale is ", o_.loss_scale,
+            "; it must be finite and >= 0");
+  ADM_CHECK(std::isfinite(o_.sigma) && o_.sigma >= 0, "fit: FitOptions::sigma is ", o_.sigma, "; it must be >= 0");
+  ADM_CHECK(positive(o_.sigma_floor), "fit: FitOptions::sigma_floor is ", o_.sigma_floor, "; it must be positive");
+  ADM_CHECK(std::isfinite(o_.depth_weight) && o_.depth_weight >= 0, "fit: FitOptions::depth_weight is ",
+            o_.depth_weight, "; it must be finite and >= 0");
+  ADM_CHECK(o_.max_iterations >= 1 && o_.max_iterations <= 10000, "fit: FitOptions::max_iterations is ",
+            o_.max_iterations, "; it must be in 1 .. 10000");
+  if (o_.focal) ADM_CHECK(positive(*o_.focal), "fit: the focal length ", *o_.focal, " px must be positive");
+  if (o_.pose)
+    ADM_CHECK(o_.pose->rotation.allFinite() && o_.pose->translation.allFinite() &&
+                  (o_.pose->rotation * o_.pose->rotation.transpose() - Eigen::Matrix3d::Identity()).norm() < 1e-6 &&
+                  o_.pose->rotation.determinant() > 0,
+              "fit: FitOptions::pose's rotation must be a rotation matrix and its translation finite");
+  if (o_.warm_start) {
+    const FitResult& w = *o_.warm_start;
+    std::vector<std::string> names;
+    for (const auto& p : lm_.model().parameters()) names.push_back(p.name);
+    ADM_CHECK(w.names == names && w.q.size() == P_, "fit: the warm start comes from another model");
+    ADM_CHECK(w.units == obs_.units, "fit: the warm start is a fit of other units (pixels vs cm)");
+  }
+  ADM_CHECK(o_.free_pose || o_.pose || o_.warm_start,
+            "fit: holding the pose fixed needs a pose (FitOptions::pose) or a warm start");
+}
+
+void Fitter::start_parameters() {
+  const auto& ps = lm_.model().parameters();
+  s_.q = lm_.model().defaults();
+  if (o_.warm_start) s_.q = o_.warm_start->q;
+  held_.assign(P_, false);
+  for (std::size_t k : lm_.identity_parameters()) held_[k] = !o_.free_identity;
+  for (std::size_t k : lm_.expression_parameters()) held_[k] = !o_.free_expression;
+  for (const auto& [name, value] : o_.fixed) {
+    const std::size_t k = lm_.model().parameter(name);  // throws naming an unknown one
+    ADM_CHECK(std::isfinite(value) && value >= ps[k].min && value <= ps[k].max, "fit: the fixed value ", value,
+              " of \"", name, "\" is outside its range [", ps[k].min, ", ", ps[k].max, "]");
+    s_.q[k] = value;
+    held_[k] = true;
+  }
+  // A start strictly inside the bounds for the free parameters (Ceres needs a feasible start;
+  // a muscle at exactly 0 is feasible, so only clamp).
+  for (std::size_t k = 0; k < P_; ++k) s_.q[k] = std::clamp(s_.q[k], ps[k].min, ps[k].max);
+
+  w_.assign(lm_.size(), 0.0);
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    if (!obs_.points[i].present) continue;
+    double w = lm_.is_silhouette()[i] ? o_.silhouette_weight : 1.0;
+    if (!o_.weights.empty()) w *= o_.weights[i];
+    w_[i] = w;
+  }
+  std::size_t used = 0;
+  for (double w : w_) used += w > 0 ? 1u : 0u;
+  ADM_CHECK(used >= kMinLandmarks, "fit: ", used, " landmarks are present with a positive weight; a fit needs at least ",
+            kMinLandmarks);
+
+  if (pixels_) {
+    camera_ = Camera::from_fov(obs_.image_width, obs_.image_height, o_.vertical_fov_degrees);
+    log_focal0_ = std::log(camera_.focal);
+    if (o_.focal) camera_.focal = *o_.focal;
+    focal_free_ = !o_.focal && o_.free_camera;
+    s_.log_focal = std::log(camera_.focal);
+    if (o_.warm_start && focal_free_) s_.log_focal = std::log(o_.warm_start->camera.focal);
+    std::size_t with_z = 0;
+    for (std::size_t i = 0; i < lm_.size(); ++i) with_z += (w_[i] > 0 && obs_.points[i].has_z) ? 1u : 0u;
+    use_depth_ = o_.depth_weight > 0 && with_z >= kMinLandmarks;
+  } else {
+    s_.log_focal = 0;  // log scale
+  }
+  // Unknowns against equations.
+  std::size_t unknowns = (o_.free_pose ? 6u : 0u) + (pixels_ ? (focal_free_ ? 1u : 0u) : 1u) + (use_depth_ ? 2u : 0u);
+  for (bool h : held_) unknowns += h ? 0 : 1;
+  const std::size_t equations = used * (pixels_ ? 2 : 3) + (o_.free_identity ? lm_.identity_parameters().size() : 0);
+  ADM_CHECK(equations > unknowns, "fit: ", used, " landmarks give ", equations, " equations for ", unknowns,
+            " unknowns; give more landmarks or hold more parameters fixed");
+}
+
+Vec2 Fitter::project_point(const Vec3& p) const {
+  Camera c = camera_;
+  c.focal = std::exp(s_.log_focal);
+  return project(c, Vec3(s_.rotation * p + s_.translation));
+}
+
+// The start without a guess. Pixels: an affine camera x = A p + b from the stable landmarks by
+// linear least squares, re-weighted (Huber) against outliers; its rows' nearest scaled
+// orthonormal pair gives R and the scale s = f / depth. Centimetres: Umeyama's similarity.
+void Fitter::closed_form_start() {
+  const std::vector<Vec3> pts = lm_.points(s_.q);
+  std::vector<std::size_t> set;
+  for (std::size_t i : lm_.stable())
+    if (w_[i] > 0) set.push_back(i);
+  if (set.size() < kMinLandmarks) {
+    set.clear();
+    for (std::size_t i = 0; i < lm_.size(); ++i)
+      if (w_[i] > 0) set.push_back(i);
+  }
+  const auto n = set.size();
+  std::vector<double> rw(n, 1.0);
+  if (pixels_) {
+    Eigen::Matrix<double, 2, 4> A = Eigen::Matrix<double, 2, 4>::Zero();
+    for (int iter = 0; iter < 5; ++iter) {
+      Eigen::Matrix4d N = Eigen::Matrix4d::Zero();
+      Eigen::Matrix<double, 4, 2> rhs = Eigen::Matrix<double, 4, 2>::Zero();
+      for (std::size_t j = 0; j < n; ++j) {
+        const Eigen::Vector4d a(pts[set[j]].x(), pts[set[j]].y(), pts[set[j]].z(), 1.0);
+        N += rw[j] * a * a.transpose();
+        rhs += rw[j] * a * obs_.points[set[j]].position.head<2>().transpose();
+      }
+      const Eigen::LDLT<Eigen::Matrix4d> ldlt(N);
+      ADM_CHECK(ldlt.info() == Eigen::Success && ldlt.isPositive(),
+                "fit: the landmarks are degenerate (the start's affine camera is undetermined)");
+      A = ldlt.solve(rhs).transpose();
+      std::vector<double> e(n);
+      for (std::size_t j = 0; j < n; ++j) {
+        const Eigen::Vector4d a(pts[set[j]].x(), pts[set[j]].y(), pts[set[j]].z(), 1.0);
+        e[j] = (A * a - obs_.points[set[j]].position.head<2>()).norm();
+      }
+      const double scale = std::max(1.345 * kMadToSigma * median(e), 1e-6);
+      for (std::size_t j = 0; j < n; ++j) rw[j] = e[j] <= scale ? 1.0 : scale / e[j];
+    }
+    Eigen::Matrix<double, 2, 3> M;
+    M.row(0) = A.block<1, 3>(0, 0);
+    M.row(1) = -A.block<1, 3>(1, 0);  // image y grows downward
+    const Eigen::JacobiSVD<Eigen::Matrix<double, 2, 3>> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const double scale = 0.5 * (svd.singularValues()(0) + svd.singularValues()(1));
+    ADM_CHECK(std::isfinite(scale) && scale > 0, "fit: the landmarks are degenerate (zero scale at the start)");
+    const Eigen::Matrix<double, 2, 3> rows = svd.matrixU() * svd.matrixV().leftCols<2>().transpose();
+    Eigen::Matrix3d R;
+    R.row(0) = rows.row(0);
+    R.row(1) = rows.row(1);
+    R.row(2) = rows.row(0).cross(rows.row(1));
+    const double f = std::exp(s_.log_focal);
+    const double d = f / scale;
+    Vec3 mean = Vec3::Zero();
+    double wsum = 0;
+    for (std::size_t j = 0; j < n; ++j) {
+      mean += rw[j] * pts[set[j]];
+      wsum += rw[j];
+    }
+    mean /= wsum;
+    const Vec2 xm = A.leftCols<3>() * mean + A.col(3);
+    const Vec3 C((xm.x() - camera_.cx) * d / f, -(xm.y() - camera_.cy) * d / f, -d);
+    s_.rotation = Eigen::Quaterniond(R);
+    s_.translation = C - R * mean;
+  } else {
+    Vec3 mp = Vec3::Zero(), mx = Vec3::Zero();
+    for (std::size_t j = 0; j < n; ++j) {
+      mp += pts[set[j]];
+      mx += obs_.points[set[j]].position;
+    }
+    mp /= static_cast<double>(n);
+    mx /= static_cast<double>(n);
+    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+    double vp = 0;
+    for (std::size_t j = 0; j < n; ++j) {
+      S += (obs_.points[set[j]].position - mx) * (pts[set[j]] - mp).transpose();
+      vp += (pts[set[j]] - mp).squaredNorm();
+    }
+    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(S, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Vector3d d(1, 1, (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1);
+    const Eigen::Matrix3d R = svd.matrixU() * d.asDiagonal() * svd.matrixV().transpose();
+    const double scale = svd.singularValues().dot(d) / vp;
+    ADM_CHECK(std::isfinite(scale) && scale > 0, "fit: the 3D landmarks are degenerate (zero scale at the start)");
+    s_.rotation = Eigen::Quaterniond(R);
+    s_.log_focal = std::log(scale);
+    s_.translation = mx - scale * R * mp;
+  }
+  s_.rotation.normalize();
+}
+
+// The depth's scale and offset by least squares against the start's camera depths.
+void Fitter::start_depth() {
+  const std::vector<Vec3> pts = lm_.points(s_.q);
+  Eigen::Matrix2d N = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    if (w_[i] <= 0 || !obs_.points[i].has_z) continue;
+    const double depth = -(s_.rotation * pts[i] + s_.translation).z();
+    const Eigen::Vector2d a(depth, 1);
+    N += a * a.transpose();
+    rhs += a * obs_.points[i].position.z();
+  }
+  const Eigen::Vector2d ab = N.ldlt().solve(rhs);
+  if (ab.allFinite()) {
+    s_.depth[0] = ab(0);
+    s_.depth[1] = ab(1);
+  }
+}
+
+std::vector<double> Fitter::residual_components() const {
+  const std::vector<Vec3> pts = lm_.points(s_.q);
+  std::vector<double> e;
+  e.reserve(3 * lm_.size());
+  const double scale = std::exp(s_.log_focal);
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    if (w_[i] <= 0 || lm_.is_silhouette()[i]) continue;
+    const Vec3& x = obs_.points[i].position;
+    if (pixels_) {
+      const Vec2 d = project_point(pts[i]) - x.head<2>();
+      e.push_back(d.x());
+      e.push_back(d.y());
+    } else {
+      const Vec3 d = scale * (s_.rotation * pts[i]) + s_.translation - x;
+      e.insert(e.end(), {d.x(), d.y(), d.z()});
+    }
+  }
+  if (e.size() < 2 * kMinLandmarks)  // only silhouette landmarks: use them
+    for (std::size_t i = 0; i < lm_.size(); ++i) {
+      if (w_[i] <= 0 || !lm_.is_silhouette()[i]) continue;
+      const Vec3& x = obs_.points[i].position;
+      if (pixels_) {
+        const Vec2 d = project_point(pts[i]) - x.head<2>();
+        e.push_back(d.x());
+        e.push_back(d.y());
+      } else {
+        const Vec3 d = scale * (s_.rotation * pts[i]) + s_.translation - x;
+        e.insert(e.end(), {d.x(), d.y(), d.z()});
+      }
+    }
+  return e;
+}
+
+void Fitter::build(ceres::Problem& problem, double sigma) {
+  BlockLayout layout;
+  const bool any_free = std::find(held_.begin(), held_.end(), false) != held_.end();
+  const bool all_free = std::find(held_.begin(), held_.end(), true) == held_.end();
+  layout.has_q = P_ > 0;
+  int next = 3;
+  if (layout.has_q) layout.q = next++;
+  layout.has_depth = pixels_ && use_depth_;
+  if (layout.has_depth) layout.depth = next++;
+
+  problem.AddParameterBlock(s_.rotation.coeffs().data(), 4, new ceres::EigenQuaternionManifold);
+  problem.AddParameterBlock(s_.translation.data(), 3);
+  problem.AddParameterBlock(&s_.log_focal, 1);
+  if (!o_.free_pose) {
+    problem.SetParameterBlockConstant(s_.rotation.coeffs().data());
+    problem.SetParameterBlockConstant(s_.translation.data());
+  }
+  if (pixels_ && !focal_free_) problem.SetParameterBlockConstant(&s_.log_focal);
+  if (layout.has_q) {
+    double* q = s_.q.data();
+    if (any_free && !all_free) {
+      std::vector<int> constant;
+      for (std::size_t k = 0; k < P_; ++k)
+        if (held_[k]) constant.push_back(static_cast<int>(k));
+      problem.AddParameterBlock(q, static_cast<int>(P_), new ceres::SubsetManifold(static_cast<int>(P_), constant));
+    } else {
+      problem.AddParameterBlock(q, static_cast<int>(P_));
+    }
+    if (!any_free) problem.SetParameterBlockConstant(q);
+    const auto& ps = lm_.model().parameters();
+    for (std::size_t k = 0; k < P_; ++k) {
+      problem.SetParameterLowerBound(q, static_cast<int>(k), ps[k].min);
+      problem.SetParameterUpperBound(q, static_cast<int>(k), ps[k].max);
+    }
+  }
+  if (layout.has_depth) problem.AddParameterBlock(s_.depth, 2);
+
+  const double a = o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345);
+  std::vector<double*> blocks = {s_.rotation.coeffs().data(), s_.translation.data(), &s_.log_focal};
+  if (layout.has_q) blocks.push_back(s_.q.data());
+  if (layout.has_depth) blocks.push_back(s_.depth);
+  const double depth_sigma_ratio = std::sqrt(o_.depth_weight);
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    if (w_[i] <= 0) continue;
+    const double k = std::sqrt(w_[i]) / sigma;
+    BlockLayout li = layout;
+    const bool z = layout.has_depth && obs_.points[i].has_z;
+    if (!z && layout.has_depth) {  // this landmark has no depth: a block without the depth
+      li.has_depth = false;
+      li.depth = -1;
+    }
+    ceres::LossFunction* loss = nullptr;
+    if (o_.loss == RobustLoss::kHuber) loss = new ceres::HuberLoss(a);
+    if (o_.loss == RobustLoss::kCauchy) loss = new ceres::CauchyLoss(a);
+    auto* cost = new LandmarkCost(cache_.get(), i, obs_.points[i], k, pixels_, camera_, li, k * depth_sigma_ratio);
+    std::vector<double*> b = blocks;
+    if (!li.has_depth && layout.has_depth) b.pop_back();
+    problem.AddResidualBlock(cost, loss, b);
+  }
+  if (layout.has_q && o_.free_identity) {
+    std::vector<std::size_t> ks;
+    for (std::size_t k : lm_.identity_parameters())
+      if (!held_[k]) ks.push_back(k);
+    if (!ks.empty()) problem.AddResidualBlock(new IdentityPrior(ks, P_, o_.identity_prior_sd), nullptr, s_.q.data());
+  }
+  if (pixels_ && focal_free_)
+    problem.AddResidualBlock(new ScalarPrior(log_focal0_, o_.focal_prior_sd), nullptr, &s_.log_focal);
+}
+
+ceres::Solver::Summary Fitter::solve(double sigma, ceres::Problem* keep) {
+  ceres::Problem local;
+  ceres::Problem& problem = keep ? *keep : local;
+  build(problem, sigma);
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.num_threads = 1;
+  so.max_num_iterations = o_.max_iterations;
+  so.function_tolerance = 1e-10;
+  so.gradient_tolerance = 1e-10;
+  so.parameter_tolerance = 1e-8;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  iterations_ += static_cast<int>(summary.num_successful_steps + summary.num_unsuccessful_steps);
+  termination_ = ceres::TerminationTypeToString(summary.termination_type) + std::string(": ") + summary.message;
+  converged_ = summary.termination_type == ceres::CONVERGENCE;
+  s_.rotation.normalize();
+  return summary;
+}
+
+void Fitter::covariance(FitResult& out, double sigma) {
+  ceres::Problem problem;
+  build(problem, sigma);
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  co.null_space_rank = -1;  // a rank-deficient problem (e.g. a muscle with no effect) still gets an answer
+  co.num_threads = 1;
+  ceres::Covariance cov(co);
+  std::vector<std::pair<const double*, const double*>> pairs;
+  const double* rot = s_.rotation.coeffs().data();
+  if (o_.free_pose) {
+    pairs.emplace_back(rot, rot);
+    pairs.emplace_back(s_.translation.data(), s_.translation.data());
+  }
+  const bool scale_free = !pixels_ || focal_free_;
+  if (scale_free) pairs.emplace_back(&s_.log_focal, &s_.log_focal);
+  bool q_free = false;
+  for (bool h : held_) q_free = q_free || !h;
+  if (P_ > 0 && q_free) pairs.emplace_back(s_.q.data(), s_.q.data());
+  if (pairs.empty() || !cov.Compute(pairs, &problem)) return;
+  if (o_.free_pose) {
+    Eigen::Matrix3d C;
+    cov.GetCovarianceBlockInTangentSpace(rot, rot, C.data());
+    // The quaternion manifold's tangent delta rotates by 2 |delta| about delta (camera axes).
+    const Eigen::Matrix3d Cr = 4.0 * C;
+    for (int a = 0; a < 3; ++a) out.rotation_std(a) = std::sqrt(std::max(Cr(a, a), 0.0)) / kDeg;
+    // Yaw, pitch, roll by the delta method, their derivative by central differences.
+    Eigen::Matrix3d G;
+    const Eigen::Matrix3d R = s_.rotation.toRotationMatrix();
+    const double h = 1e-6;
+    for (int a = 0; a < 3; ++a) {
+      const Eigen::Matrix3d Rp = Eigen::AngleAxisd(h, Vec3::Unit(a)).toRotationMatrix() * R;
+      const Eigen::Matrix3d Rm = Eigen::AngleAxisd(-h, Vec3::Unit(a)).toRotationMatrix() * R;
+      const YawPitchRoll p = angles_from_rotation(Rp), m = angles_from_rotation(Rm);
+      G.col(a) = Vec3(p.yaw - m.yaw, p.pitch - m.pitch, p.roll - m.roll) / (2 * h);  // degrees per radian
+    }
+    const Eigen::Matrix3d Ca = G * Cr * G.transpose();
+    out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
+                      std::sqrt(std::max(Ca(2, 2), 0.0))};
+    Eigen::Matrix3d Ct;
+    cov.GetCovarianceBlock(s_.translation.data(), s_.translation.data(), Ct.data());
+    for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(std::max(Ct(a, a), 0.0));
+  }
+  if (scale_free) {
+    double c = 0;
+    cov.GetCovarianceBlock(&s_.log_focal, &s_.log_focal, &c);
+    const double sd = std::exp(s_.log_focal) * std::sqrt(std::max(c, 0.0));
+    (pixels_ ? out.focal_std : out.scale_std) = sd;
+  }
+  if (P_ > 0 && q_free) {
+    Eigen::MatrixXd C(static_cast<Eigen::Index>(P_), static_cast<Eigen::Index>(P_));
+    cov.GetCovarianceBlock(s_.q.data(), s_.q.data(), C.data());
+    for (std::size_t k = 0; k < P_; ++k)
+      if (!held_[k]) out.q_std[k] = std::sqrt(std::max(C(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k)), 0.0));
+  }
+}
+
+FitResult Fitter::run() {
+  const auto t0 = std::chrono::steady_clock::now();
+  validate();
+  start_parameters();
+  cache_ = std::make_unique<PointCache>(lm_);
+
+  double sigma = o_.sigma;
+  if (o_.warm_start) {
+    const FitResult& w = *o_.warm_start;
+    s_.rotation = Eigen::Quaterniond(w.pose.rotation).normalized();
+    s_.translation = w.pose.translation;
+    if (!pixels_) s_.log_focal = std::log(w.scale);
+    if (sigma == 0) sigma = std::max(w.sigma, o_.sigma_floor);
+    if (w.depth_scale != 0 || w.depth_offset != 0) {
+      s_.depth[0] = w.depth_scale;
+      s_.depth[1] = w.depth_offset;
+    }
+  }
+  if (o_.pose) {
+    s_.rotation = Eigen::Quaterniond(o_.pose->rotation).normalized();
+    s_.translation = o_.pose->translation;
+  } else if (!o_.warm_start) {
+    closed_form_start();
+  }
+  if (use_depth_ && !(o_.warm_start && (s_.depth[0] != 0 || s_.depth[1] != 0))) start_depth();
+
+  if (sigma > 0) {
+    solve(std::max(sigma, o_.sigma_floor));
+    sigma = std::max(sigma, o_.sigma_floor);
+  } else {
+    // Solve at the start's residual spread, then again at the spread of the solution's
+    // residuals until the two agree (within 1.5x): sigma weighs the data against the priors,
+    // so a sigma far above the solution's residuals would leave the priors' pull in it.
+    sigma = std::max(mad_sigma(residual_components()), o_.sigma_floor);
+    for (int stage = 0; stage < 5; ++stage) {
+      solve(sigma);
+      const double next = std::max(mad_sigma(residual_components()), o_.sigma_floor);
+      if (next <= 1.5 * sigma && next >= sigma / 1.5) break;
+      sigma = next;
+    }
+  }
+
+  FitResult out;
+  out.units = obs_.units;
+  for (const auto& p : lm_.model().parameters()) out.names.push_back(p.name);
+  out.q = s_.q;
+  out.q_std.assign(P_, kNaN);
+  out.q_free.resize(P_);
+  for (std::size_t k = 0; k < P_; ++k) out.q_free[k] = !held_[k];
+  out.pose.rotation = s_.rotation.toRotationMatrix();
+  out.pose.translation = s_.translation;
+  out.angles = angles_from_rotation(out.pose.rotation);
+  if (pixels_) {
+    out.camera = camera_;
+    if (focal_free_) out.camera.focal = std::exp(s_.log_focal);
+    out.focal_free = focal_free_;
+    if (use_depth_) {
+      out.depth_scale = s_.depth[0];
+      out.depth_offset = s_.depth[1];
+    }
+  } else {
+    out.scale = std::exp(s_.log_focal);
+  }
+  out.sigma = sigma;
+  out.loss_scale = o_.loss == RobustLoss::kNone
+                       ? 0
+                       : sigma * (o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345));
+
+  const std::vector<Vec3> pts = lm_.points(s_.q);
+  out.fitted.resize(lm_.size());
+  out.fitted_3d.resize(lm_.size());
+  out.residual.assign(lm_.size(), kNaN);
+  double ss = 0;
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    const Vec3 X = out.scale * (out.pose.rotation * pts[i]) + out.pose.translation;
+    out.fitted_3d[i] = X;
+    out.fitted[i] = pixels_ ? project(out.camera, X) : X.head<2>();
+    if (!obs_.points[i].present) continue;
+    const double e = pixels_ ? (out.fitted[i] - obs_.points[i].position.head<2>()).norm()
+                             : (X - obs_.points[i].position).norm();
+    out.residual[i] = e;
+    ss += e * e;
+    ++out.n_used;
+  }
+  out.rms = std::sqrt(ss / static_cast<double>(std::max<std::size_t>(out.n_used, 1)));
+  const std::size_t a = LandmarkModel::kRightEyeOuter, b = LandmarkModel::kLeftEyeOuter;
+  out.iod = pixels_ ? (out.fitted[a] - out.fitted[b]).norm() : (out.fitted_3d[a] - out.fitted_3d[b]).norm();
+  out.nme = out.iod > 0 ? out.rms / out.iod : kNaN;
+  out.iterations = iterations_;
+  out.termination = termination_;
+  out.converged = converged_;
+  if (o_.covariance) covariance(out, sigma);
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+detail::JacobianCheck Fitter::check(const FitResult& at, double h, double h_model) {
+  FitOptions o = o_;
+  o.warm_start = &at;
+  o.pose.reset();
+  Fitter f(lm_, obs_, o);
+  f.validate();
+  f.start_parameters();
+  f.cache_ = std::make_unique<PointCache>(lm_);
+  f.s_.rotation = Eigen::Quaterniond(at.pose.rotation).normalized();
+  f.s_.translation = at.pose.translation;
+  f.s_.log_focal = pixels_ ? std::log(at.camera.focal) : std::log(at.scale);
+  f.s_.q = at.q;
+  f.s_.depth[0] = at.depth_scale;
+  f.s_.depth[1] = at.depth_offset;
+  if (f.use_depth_ && at.depth_scale == 0 && at.depth_offset == 0) f.start_depth();
+  ceres::Problem problem;
+  f.build(problem, std::max(at.sigma, o_.sigma_floor));
+  std::vector<ceres::ResidualBlockId> ids;
+  problem.GetResidualBlocks(&ids);
+  detail::JacobianCheck out;
+  for (ceres::ResidualBlockId id : ids) {
+    const ceres::CostFunction* cost = problem.GetCostFunctionForResidualBlock(id);
+    std::vector<double*> blocks;
+    problem.GetParameterBlocksForResidualBlock(id, &blocks);
+    const auto& sizes = cost->parameter_block_sizes();
+    const int m = cost->num_residuals();
+    std::vector<std::vector<double>> x(blocks.size());
+    for (std::size_t b = 0; b < blocks.size(); ++b) x[b].assign(blocks[b], blocks[b] + sizes[b]);
+    std::vector<const double*> xp(blocks.size());
+    const auto refresh = [&] {
+      for (std::size_t b = 0; b < blocks.size(); ++b) xp[b] = x[b].data();
+    };
+    refresh();
+    std::vector<std::vector<double>> J(blocks.size());
+    std::vector<double*> Jp(blocks.size());
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      J[b].assign(static_cast<std::size_t>(m * sizes[b]), 0.0);
+      Jp[b] = J[b].data();
+    }
+    std::vector<double> r(static_cast<std::size_t>(m)), rp(r.size()), rm(r.size());
+    ADM_CHECK(cost->Evaluate(xp.data(), r.data(), Jp.data()), "check_fit_jacobians: a residual failed to evaluate");
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+      const bool model_block = blocks[b] == f.s_.q.data();
+      double diff = 0, size = 0;
+      for (int c = 0; c < sizes[b]; ++c) {
+        const double x0 = x[b][static_cast<std::size_t>(c)];
+        const double step = (model_block ? h_model : h) * std::max(1.0, std::abs(x0));
+        x[b][static_cast<std::size_t>(c)] = x0 + step;
+        refresh();
+        ADM_CHECK(cost->Evaluate(xp.data(), rp.data(), nullptr), "check_fit_jacobians: a residual failed to evaluate");
+        x[b][static_cast<std::size_t>(c)] = x0 - step;
+        refresh();
+        ADM_CHECK(cost->Evaluate(xp.data(), rm.data(), nullptr), "check_fit_jacobians: a residual failed to evaluate");
+        x[b][static_cast<std::size_t>(c)] = x0;
+        refresh();
+        for (int i = 0; i < m; ++i) {
+          const double numeric = (rp[static_cast<std::size_t>(i)] - rm[static_cast<std::size_t>(i)]) / (2 * step);
+          const double analytic = J[b][static_cast<std::size_t>(i * sizes[b] + c)];
+          diff = std::max(diff, std::abs(analytic - numeric));
+          size = std::max(size, std::abs(analytic));
+        }
+      }
+      double& worst = model_block ? out.model : out.pose_camera;
+      worst = std::max(worst, diff / std::max(size, 1e-300));
+    }
+    ++out.blocks;
+  }
+  return out;
+}
+
+}  // namespace
+
+namespace detail {
+JacobianCheck check_fit_jacobians(const LandmarkModel& model, const Landmarks& landmarks, const FitOptions& options,
+                                  const FitResult& at, double h, double h_model) {
+  Fitter f(model, landmarks, options);
+  return f.check(at, h, h_model);
+}
+}  // namespace detail
+
+FitResult fit(const LandmarkModel& model, const Landmarks& landmarks, const FitOptions& options) {
+  Fitter f(model, landmarks, options);
+  return f.run();
+}
+
+}  // namespace adm::vision
