@@ -44,5 +44,10 @@ inline Eigen::Matrix3d drot_z(double a) {
 inline Vec3 rotate(const Vec3& v, const Vec3& a, double t) {
   return v * std::cos(t) + a.cross(v) * std::sin(t) + a * a.dot(v) * (1 - std::cos(t));
 }
+/// The same with c = cos t and s = sin t given (bit-identical to rotate(v, a, t)), for many
+/// vectors rotated by one angle.
+inline Vec3 rotate(const Vec3& v, const Vec3& a, double c, double s) {
+  return v * c + a.cross(v) * s + a * a.dot(v) * (1 - c);
+}
 
 }  // namespace adm::detail

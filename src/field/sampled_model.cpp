@@ -378,9 +378,10 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
       case Model::Kind::kWeightedRotation: {
         const double w = weights_[s * weight_fields_.size() + st.weight];
         const double angle = q[st.ks[0]] * w;
-        p = st.centre + detail::rotate(p - st.centre, st.axis, angle);
+        const double ca = std::cos(angle), sa = std::sin(angle);
+        p = st.centre + detail::rotate(p - st.centre, st.axis, ca, sa);
         if (J) {
-          for (Eigen::Index c = 0; c < J->cols(); ++c) J->col(c) = detail::rotate(J->col(c), st.axis, angle);
+          for (Eigen::Index c = 0; c < J->cols(); ++c) J->col(c) = detail::rotate(J->col(c), st.axis, ca, sa);
           J->col(col(st.ks[0])) += w * st.axis.cross(p - st.centre);
         }
         break;

@@ -1,7 +1,6 @@
 #include "adm/vision/fit.h"
 
 #include <ceres/ceres.h>
-#include <ceres/covariance.h>
 #include <ceres/manifold.h>
 
 #include <Eigen/Dense>
@@ -173,15 +172,56 @@ struct BlockLayout {
   int q = -1, depth = -1;  // indices of the blocks after rotation (0), translation (1), focal or scale (2)
 };
 
-// One landmark's residual: 2 (pixels) or 3 (pixels + relative depth, or cm), normalised by
-// sigma and weighted by sqrt(w).
-class LandmarkCost final : public ceres::CostFunction {
+// The robust loss in square-root form. For a landmark's residual vector e (normalised by sigma,
+// weighted) with s = |e|^2, the residual handed to the solver is g(s) e with
+// g(s) = sqrt(rho(s) / s), so that half its squared norm is half rho(s), Ceres's robust cost;
+// its Jacobian is g J + 2 g'(s) e (e^T J). Huber: rho = s up to a^2, then 2 a sqrt(s) - a^2;
+// Cauchy: rho = a^2 log(1 + s / a^2). Folding the loss into the residual lets all landmarks
+// be one residual block (one batched model evaluation per step instead of one per landmark).
+struct Robust {
+  RobustLoss kind = RobustLoss::kNone;
+  double a = 1;
+  // g and dg/ds at s.
+  void weight(double s, double& g, double& dg) const {
+    g = 1;
+    dg = 0;
+    if (kind == RobustLoss::kHuber) {
+      if (s <= a * a) return;
+      const double rs = std::sqrt(s);
+      g = std::sqrt(2 * a / rs - a * a / s);
+      dg = (-a / (s * rs) + a * a / (s * s)) / (2 * g);
+    } else if (kind == RobustLoss::kCauchy) {
+      const double b = a * a;
+      if (s < 1e-8 * b) {  // series: rho / s = 1 - s / (2 b) + ...
+        g = 1 - s / (4 * b);
+        dg = -1 / (4 * b);
+        return;
+      }
+      const double rho = b * std::log1p(s / b), drho = 1 / (1 + s / b);
+      g = std::sqrt(rho / s);
+      dg = (drho * s - rho) / (s * s) / (2 * g);
+    }
+  }
+};
+
+// Every landmark's residual, 2 rows (pixels) or 3 (pixels + relative depth, or cm) each,
+// normalised by sigma, weighted by sqrt(w) and robustified.
+class LandmarksCost final : public ceres::CostFunction {
  public:
-  LandmarkCost(PointCache* cache, std::size_t i, const Landmark& obs, double k, bool pixels, const Camera& cam,
-               const BlockLayout& layout, double depth_k)
-      : cache_(cache), i_(i), obs_(obs.position), k_(k), kd_(depth_k), pixels_(pixels), cx_(cam.cx), cy_(cam.cy),
-        layout_(layout) {
-    set_num_residuals(pixels && !layout.has_depth ? 2 : 3);
+  struct Row {
+    std::size_t i;  // landmark
+    Vec3 obs;
+    double k;       // sqrt(w) / sigma
+    bool depth;     // this landmark has a depth row
+  };
+
+  LandmarksCost(PointCache* cache, std::vector<Row> rows, bool pixels, const Camera& cam, const BlockLayout& layout,
+                double depth_ratio, Robust robust)
+      : cache_(cache), rows_(std::move(rows)), pixels_(pixels), cx_(cam.cx), cy_(cam.cy), layout_(layout),
+        depth_ratio_(depth_ratio), robust_(robust) {
+    int m = 0;
+    for (const Row& r : rows_) m += pixels_ ? (r.depth ? 3 : 2) : 3;
+    set_num_residuals(m);
     auto* sizes = mutable_parameter_block_sizes();
     *sizes = {4, 3, 1};
     if (layout.has_q) sizes->push_back(static_cast<std::int32_t>(cache->n_parameters()));
@@ -192,102 +232,119 @@ class LandmarkCost final : public ceres::CostFunction {
     const std::size_t P = cache_->n_parameters();
     const bool want_q = J != nullptr && layout_.has_q && J[layout_.q] != nullptr;
     if (layout_.has_q) cache_->update(x[layout_.q], want_q);
-    const Vec3& p = cache_->point(i_);
     const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
     const Eigen::Matrix3d R = Q.toRotationMatrix();
-    const Vec3 Rp = R * p;
     const Eigen::Map<const Vec3> t(x[1]);
-    if (pixels_) return evaluate_pixels(x, r, J, R, Rp, t, p, want_q, P);
-    return evaluate_cm(x, r, J, R, Rp, t, p, want_q, P);
+    const double e2 = std::exp(x[2][0]);  // f (pixels) or the scale s (cm)
+    const bool has_depth = layout_.has_depth;
+    const double da = has_depth ? x[layout_.depth][0] : 0, db = has_depth ? x[layout_.depth][1] : 0;
+    std::size_t row = 0;
+    for (const Row& L : rows_) {
+      const Vec3& p = cache_->point(L.i);
+      const Vec3 Rp = R * p;
+      const int m = pixels_ ? (L.depth ? 3 : 2) : 3;
+      double* res = r + row;
+      // d(residual)/dX (m x 3) and the raw residual.
+      Eigen::Matrix3d dX = Eigen::Matrix3d::Zero();
+      double dlog[3] = {0, 0, 0};  // d(residual)/d(log f or log s)
+      if (pixels_) {
+        const Vec3 X = Rp + t;
+        if (!(X.z() < -1e-9)) return false;  // behind the camera: Ceres rejects the step
+        const double iz = 1.0 / -X.z();
+        const double u = cx_ + e2 * X.x() * iz, v = cy_ - e2 * X.y() * iz;
+        res[0] = L.k * (u - L.obs.x());
+        res[1] = L.k * (v - L.obs.y());
+        dX.row(0) << L.k * e2 * iz, 0, L.k * e2 * X.x() * iz * iz;
+        dX.row(1) << 0, -L.k * e2 * iz, -L.k * e2 * X.y() * iz * iz;
+        dlog[0] = L.k * (u - cx_);
+        dlog[1] = L.k * (v - cy_);
+        if (L.depth) {
+          const double kd = L.k * depth_ratio_;
+          res[2] = kd * (da * -X.z() + db - L.obs.z());
+          dX.row(2) << 0, 0, -kd * da;
+        }
+      } else {
+        const Vec3 X = e2 * Rp + t;
+        for (int a = 0; a < 3; ++a) res[a] = L.k * (X(a) - L.obs(a));
+        dX = L.k * e2 * Eigen::Matrix3d::Identity();  // d/d(Rp) times e2; t's own is k I
+        for (int a = 0; a < 3; ++a) dlog[a] = L.k * e2 * Rp(a);
+      }
+      double sq = 0;
+      for (int a = 0; a < m; ++a) sq += res[a] * res[a];
+      double g = 1, dg = 0;
+      robust_.weight(sq, g, dg);
+      // Corrected rows: g B + 2 dg e (e^T B), applied to each block's m x cols rows B.
+      const auto correct = [&](double* B, std::size_t cols) {
+        if (dg != 0) {
+          for (std::size_t c = 0; c < cols; ++c) {
+            double eB = 0;
+            for (int a = 0; a < m; ++a) eB += res[a] * B[static_cast<std::size_t>(a) * cols + c];
+            for (int a = 0; a < m; ++a) {
+              double& b = B[static_cast<std::size_t>(a) * cols + c];
+              b = g * b + 2 * dg * res[a] * eB;
+            }
+          }
+        } else if (g != 1) {
+          for (std::size_t c = 0; c < static_cast<std::size_t>(m) * cols; ++c) B[c] *= g;
+        }
+      };
+      if (J != nullptr) {
+        if (J[0]) {
+          const Eigen::Matrix<double, 3, 4> D = dX * drotate_dquaternion(x[0], p);
+          double* B = J[0] + 4 * row;
+          for (int a = 0; a < m; ++a)
+            for (int c = 0; c < 4; ++c) B[4 * a + c] = D(a, c);
+          correct(B, 4);
+        }
+        if (J[1]) {
+          double* B = J[1] + 3 * row;
+          for (int a = 0; a < m; ++a)
+            for (int c = 0; c < 3; ++c) B[3 * a + c] = pixels_ ? dX(a, c) : (a == c ? L.k : 0.0);
+          correct(B, 3);
+        }
+        if (J[2]) {
+          double* B = J[2] + row;
+          for (int a = 0; a < m; ++a) B[a] = dlog[a];
+          correct(B, 1);
+        }
+        if (want_q) {
+          const double* Jp = cache_->jacobian(L.i);  // 3 x P, column-major
+          const Eigen::Matrix3d A = dX * R;
+          double* B = J[layout_.q] + row * P;
+          for (int a = 0; a < m; ++a) {
+            double* Ba = B + static_cast<std::size_t>(a) * P;
+            const double a0 = A(a, 0), a1 = A(a, 1), a2 = A(a, 2);
+            for (std::size_t k = 0; k < P; ++k) Ba[k] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
+          }
+          correct(B, P);
+        }
+        if (has_depth && J[layout_.depth]) {
+          double* Jd = J[layout_.depth] + 2 * row;
+          std::fill(Jd, Jd + 2 * m, 0.0);
+          if (L.depth) {
+            const double kd = L.k * depth_ratio_;
+            const Vec3 X = Rp + t;
+            Jd[4] = kd * -X.z();
+            Jd[5] = kd;
+          }
+          correct(Jd, 2);
+        }
+      }
+      if (g != 1)
+        for (int a = 0; a < m; ++a) res[a] *= g;
+      row += static_cast<std::size_t>(m);
+    }
+    return true;
   }
 
  private:
-  bool evaluate_pixels(double const* const* x, double* r, double** J, const Eigen::Matrix3d& R, const Vec3& Rp,
-                       const Eigen::Map<const Vec3>& t, const Vec3& p, bool want_q, std::size_t P) const {
-    const Vec3 X = Rp + t;
-    if (!(X.z() < -1e-9)) return false;  // behind the camera: Ceres rejects the step
-    const double iz = 1.0 / -X.z();
-    const double f = std::exp(x[2][0]);
-    const double u = cx_ + f * X.x() * iz, v = cy_ - f * X.y() * iz;
-    r[0] = k_ * (u - obs_.x());
-    r[1] = k_ * (v - obs_.y());
-    const bool depth = layout_.has_depth;
-    const double a = depth ? x[layout_.depth][0] : 0, b = depth ? x[layout_.depth][1] : 0;
-    if (depth) r[2] = kd_ * (a * -X.z() + b - obs_.z());
-    if (J == nullptr) return true;
-    const int m = depth ? 3 : 2;
-    // d(residual)/dX, m x 3
-    Eigen::Matrix<double, 3, 3> dX = Eigen::Matrix3d::Zero();
-    dX.row(0) << k_ * f * iz, 0, k_ * f * X.x() * iz * iz;
-    dX.row(1) << 0, -k_ * f * iz, -k_ * f * X.y() * iz * iz;
-    if (depth) dX.row(2) << 0, 0, -kd_ * a;
-    if (J[0]) {
-      const Eigen::Matrix<double, 3, 4> D = dX * drotate_dquaternion(x[0], p);
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 4, Eigen::RowMajor>> Jr(J[0], m, 4);
-      Jr = D.topRows(m);
-    }
-    if (J[1]) {
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> Jt(J[1], m, 3);
-      Jt = dX.topRows(m);
-    }
-    if (J[2]) {
-      J[2][0] = k_ * (u - cx_);
-      J[2][1] = k_ * (v - cy_);
-      if (depth) J[2][2] = 0;
-    }
-    if (want_q) {
-      const Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic>> Jp(cache_->jacobian(i_), 3,
-                                                                         static_cast<Eigen::Index>(P));
-      const Eigen::Matrix<double, 3, 3> dXR = dX * R;
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> Jq(
-          J[layout_.q], m, static_cast<Eigen::Index>(P));
-      Jq = (dXR * Jp).topRows(m);
-    }
-    if (depth && J[layout_.depth]) {
-      double* Jd = J[layout_.depth];
-      Jd[0] = Jd[1] = Jd[2] = Jd[3] = 0;
-      Jd[4] = kd_ * -X.z();
-      Jd[5] = kd_;
-    }
-    return true;
-  }
-
-  bool evaluate_cm(double const* const* x, double* r, double** J, const Eigen::Matrix3d& R, const Vec3& Rp,
-                   const Eigen::Map<const Vec3>& t, const Vec3& p, bool want_q, std::size_t P) const {
-    const double s = std::exp(x[2][0]);
-    const Vec3 X = s * Rp + t;
-    Eigen::Map<Vec3> res(r);
-    res = k_ * (X - obs_);
-    if (J == nullptr) return true;
-    if (J[0]) {
-      Eigen::Map<Eigen::Matrix<double, 3, 4, Eigen::RowMajor>> Jr(J[0]);
-      Jr = k_ * s * drotate_dquaternion(x[0], p);
-    }
-    if (J[1]) {
-      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> Jt(J[1]);
-      Jt = k_ * Eigen::Matrix3d::Identity();
-    }
-    if (J[2]) {
-      Eigen::Map<Vec3> Js(J[2]);
-      Js = k_ * s * Rp;
-    }
-    if (want_q) {
-      const Eigen::Map<const Eigen::Matrix<double, 3, Eigen::Dynamic>> Jp(cache_->jacobian(i_), 3,
-                                                                         static_cast<Eigen::Index>(P));
-      Eigen::Map<Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::RowMajor>> Jq(J[layout_.q], 3,
-                                                                              static_cast<Eigen::Index>(P));
-      Jq = (k_ * s) * R * Jp;
-    }
-    return true;
-  }
-
   PointCache* cache_;
-  std::size_t i_;
-  Vec3 obs_;
-  double k_, kd_;
+  std::vector<Row> rows_;
   bool pixels_;
   double cx_, cy_;
   BlockLayout layout_;
+  double depth_ratio_;
+  Robust robust_;
 };
 
 // The identity coefficients' Gaussian prior: q_k / s for each k in `ks`.
@@ -366,7 +423,7 @@ class Fitter {
   void start_depth();
   // Residual components (pixels or cm) at the state, of the weight-1 landmarks present.
   std::vector<double> residual_components() const;
-  ceres::Solver::Summary solve(double sigma, ceres::Problem* keep = nullptr);
+  ceres::Solver::Summary solve(double sigma, bool loose = false);
   void build(ceres::Problem& problem, double sigma);
   void covariance(FitResult& out, double sigma);
   Vec2 project_point(const Vec3& p) const;
@@ -668,28 +725,20 @@ void Fitter::build(ceres::Problem& problem, double sigma) {
   }
   if (layout.has_depth) problem.AddParameterBlock(s_.depth, 2);
 
-  const double a = o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345);
+  Robust robust;
+  robust.kind = o_.loss;
+  robust.a = o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345);
   std::vector<double*> blocks = {s_.rotation.coeffs().data(), s_.translation.data(), &s_.log_focal};
   if (layout.has_q) blocks.push_back(s_.q.data());
   if (layout.has_depth) blocks.push_back(s_.depth);
-  const double depth_sigma_ratio = std::sqrt(o_.depth_weight);
+  std::vector<LandmarksCost::Row> rows;
   for (std::size_t i = 0; i < lm_.size(); ++i) {
     if (w_[i] <= 0) continue;
-    const double k = std::sqrt(w_[i]) / sigma;
-    BlockLayout li = layout;
-    const bool z = layout.has_depth && obs_.points[i].has_z;
-    if (!z && layout.has_depth) {  // this landmark has no depth: a block without the depth
-      li.has_depth = false;
-      li.depth = -1;
-    }
-    ceres::LossFunction* loss = nullptr;
-    if (o_.loss == RobustLoss::kHuber) loss = new ceres::HuberLoss(a);
-    if (o_.loss == RobustLoss::kCauchy) loss = new ceres::CauchyLoss(a);
-    auto* cost = new LandmarkCost(cache_.get(), i, obs_.points[i], k, pixels_, camera_, li, k * depth_sigma_ratio);
-    std::vector<double*> b = blocks;
-    if (!li.has_depth && layout.has_depth) b.pop_back();
-    problem.AddResidualBlock(cost, loss, b);
+    rows.push_back({i, obs_.points[i].position, std::sqrt(w_[i]) / sigma, layout.has_depth && obs_.points[i].has_z});
   }
+  problem.AddResidualBlock(
+      new LandmarksCost(cache_.get(), std::move(rows), pixels_, camera_, layout, std::sqrt(o_.depth_weight), robust),
+      nullptr, blocks);
   if (layout.has_q && o_.free_identity) {
     std::vector<std::size_t> ks;
     for (std::size_t k : lm_.identity_parameters())
@@ -700,17 +749,23 @@ void Fitter::build(ceres::Problem& problem, double sigma) {
     problem.AddResidualBlock(new ScalarPrior(log_focal0_, o_.focal_prior_sd), nullptr, &s_.log_focal);
 }
 
-ceres::Solver::Summary Fitter::solve(double sigma, ceres::Problem* keep) {
-  ceres::Problem local;
-  ceres::Problem& problem = keep ? *keep : local;
+ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
+  ceres::Problem problem;
   build(problem, sigma);
   ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.num_threads = 1;
   so.max_num_iterations = o_.max_iterations;
-  so.function_tolerance = 1e-10;
+  // The model's samples are float32: below a relative cost change of about 1e-8 the cost's
+  // rounding decides, and further steps are rejected one after another. A first solve only
+  // has to find the noise level: 1e-4 there.
+  so.function_tolerance = loose ? 1e-4 : 1e-8;
   so.gradient_tolerance = 1e-10;
-  so.parameter_tolerance = 1e-8;
+  so.parameter_tolerance = loose ? 1e-5 : 1e-7;
+  // With bounds, Ceres follows an infeasible trust-region step with a projected line search that
+  // evaluates the Jacobian at every trial; the projection of the step alone (the bounds clamp
+  // each step) converges as well here at a third of the evaluations.
+  so.max_num_line_search_step_size_iterations = 0;
   so.logging_type = ceres::SILENT;
   so.minimizer_progress_to_stdout = false;
   ceres::Solver::Summary summary;
@@ -722,31 +777,64 @@ ceres::Solver::Summary Fitter::solve(double sigma, ceres::Problem* keep) {
   return summary;
 }
 
+// The covariance of the estimate: (J^T J)^-1 of the normalised residuals' Jacobian at the
+// solution, in the tangent space of the free parameters (Ceres's Problem::Evaluate applies the
+// manifolds and the held coordinates drop out), inverted through its eigen-decomposition so a
+// direction the data does not determine (eigenvalue below 1e-12 of the largest) gets no
+// variance instead of an infinite one. Residuals are already divided by sigma, so this is in
+// the parameters' own units. (Ceres's Covariance computes the same; this is a third of its
+// time at this size.)
 void Fitter::covariance(FitResult& out, double sigma) {
   ceres::Problem problem;
   build(problem, sigma);
-  ceres::Covariance::Options co;
-  co.algorithm_type = ceres::DENSE_SVD;
-  co.null_space_rank = -1;  // a rank-deficient problem (e.g. a muscle with no effect) still gets an answer
-  co.num_threads = 1;
-  ceres::Covariance cov(co);
-  std::vector<std::pair<const double*, const double*>> pairs;
-  const double* rot = s_.rotation.coeffs().data();
+  std::vector<double*> blocks;
+  std::vector<int> offset;
+  int n = 0;
+  const auto add = [&](double* b, int tangent) {
+    blocks.push_back(b);
+    offset.push_back(n);
+    n += tangent;
+  };
+  double* rot = s_.rotation.coeffs().data();
   if (o_.free_pose) {
-    pairs.emplace_back(rot, rot);
-    pairs.emplace_back(s_.translation.data(), s_.translation.data());
+    add(rot, 3);
+    add(s_.translation.data(), 3);
   }
   const bool scale_free = !pixels_ || focal_free_;
-  if (scale_free) pairs.emplace_back(&s_.log_focal, &s_.log_focal);
-  bool q_free = false;
-  for (bool h : held_) q_free = q_free || !h;
-  if (P_ > 0 && q_free) pairs.emplace_back(s_.q.data(), s_.q.data());
-  if (pairs.empty() || !cov.Compute(pairs, &problem)) return;
+  if (scale_free) add(&s_.log_focal, 1);
+  std::vector<std::size_t> free_q;
+  for (std::size_t k = 0; k < P_; ++k)
+    if (!held_[k]) free_q.push_back(k);
+  if (!free_q.empty()) add(s_.q.data(), static_cast<int>(free_q.size()));
+  if (use_depth_) add(s_.depth, 2);
+  if (blocks.empty()) return;
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = blocks;
+  eo.num_threads = 1;
+  double cost = 0;
+  ceres::CRSMatrix crs;
+  if (!problem.Evaluate(eo, &cost, nullptr, nullptr, &crs) || crs.num_cols != n) return;
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  for (int r = 0; r < crs.num_rows; ++r)
+    for (int a = crs.rows[static_cast<std::size_t>(r)]; a < crs.rows[static_cast<std::size_t>(r) + 1]; ++a)
+      for (int b = a; b < crs.rows[static_cast<std::size_t>(r) + 1]; ++b) {
+        const double v = crs.values[static_cast<std::size_t>(a)] * crs.values[static_cast<std::size_t>(b)];
+        const int i = crs.cols[static_cast<std::size_t>(a)], j = crs.cols[static_cast<std::size_t>(b)];
+        H(i, j) += v;
+        if (i != j) H(j, i) += v;
+      }
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
+  if (eig.info() != Eigen::Success) return;
+  const Eigen::VectorXd& ev = eig.eigenvalues();
+  const double cut = 1e-12 * std::max(ev.maxCoeff(), 0.0);
+  Eigen::VectorXd inv(n);
+  for (int i = 0; i < n; ++i) inv(i) = ev(i) > cut ? 1.0 / ev(i) : 0.0;
+  const Eigen::MatrixXd C = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  const auto var = [&](int i) { return std::max(C(i, i), 0.0); };
+  std::size_t b = 0;
   if (o_.free_pose) {
-    Eigen::Matrix3d C;
-    cov.GetCovarianceBlockInTangentSpace(rot, rot, C.data());
     // The quaternion manifold's tangent delta rotates by 2 |delta| about delta (camera axes).
-    const Eigen::Matrix3d Cr = 4.0 * C;
+    const Eigen::Matrix3d Cr = 4.0 * C.block(offset[b], offset[b], 3, 3);
     for (int a = 0; a < 3; ++a) out.rotation_std(a) = std::sqrt(std::max(Cr(a, a), 0.0)) / kDeg;
     // Yaw, pitch, roll by the delta method, their derivative by central differences.
     Eigen::Matrix3d G;
@@ -761,21 +849,18 @@ void Fitter::covariance(FitResult& out, double sigma) {
     const Eigen::Matrix3d Ca = G * Cr * G.transpose();
     out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
                       std::sqrt(std::max(Ca(2, 2), 0.0))};
-    Eigen::Matrix3d Ct;
-    cov.GetCovarianceBlock(s_.translation.data(), s_.translation.data(), Ct.data());
-    for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(std::max(Ct(a, a), 0.0));
+    ++b;
+    for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(var(offset[b] + a));
+    ++b;
   }
   if (scale_free) {
-    double c = 0;
-    cov.GetCovarianceBlock(&s_.log_focal, &s_.log_focal, &c);
-    const double sd = std::exp(s_.log_focal) * std::sqrt(std::max(c, 0.0));
+    const double sd = std::exp(s_.log_focal) * std::sqrt(var(offset[b]));
     (pixels_ ? out.focal_std : out.scale_std) = sd;
+    ++b;
   }
-  if (P_ > 0 && q_free) {
-    Eigen::MatrixXd C(static_cast<Eigen::Index>(P_), static_cast<Eigen::Index>(P_));
-    cov.GetCovarianceBlock(s_.q.data(), s_.q.data(), C.data());
-    for (std::size_t k = 0; k < P_; ++k)
-      if (!held_[k]) out.q_std[k] = std::sqrt(std::max(C(static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(k)), 0.0));
+  if (!free_q.empty()) {
+    for (std::size_t j = 0; j < free_q.size(); ++j) out.q_std[free_q[j]] = std::sqrt(var(offset[b] + static_cast<int>(j)));
+    ++b;
   }
 }
 
@@ -813,11 +898,14 @@ FitResult Fitter::run() {
     // residuals until the two agree (within 1.5x): sigma weighs the data against the priors,
     // so a sigma far above the solution's residuals would leave the priors' pull in it.
     sigma = std::max(mad_sigma(residual_components()), o_.sigma_floor);
-    for (int stage = 0; stage < 5; ++stage) {
-      solve(sigma);
+    bool loose = true;
+    for (int stage = 0; stage < 6; ++stage) {
+      solve(sigma, loose);
       const double next = std::max(mad_sigma(residual_components()), o_.sigma_floor);
-      if (next <= 1.5 * sigma && next >= sigma / 1.5) break;
-      sigma = next;
+      const bool agree = next <= 1.5 * sigma && next >= sigma / 1.5;
+      if (agree && !loose) break;
+      if (!agree) sigma = next;
+      loose = false;  // after the first solve, solve to convergence
     }
   }
 

@@ -14,9 +14,14 @@
 // deviations of the PCA face), and the expression parameters bounded to their ranges.
 // The start needs no guess: an affine camera from the stable landmarks (linear least squares,
 // re-weighted), its nearest similarity, the focal length of the default field of view; then
-// the full solve. The covariance of the estimate at the solution (Ceres Covariance of the
-// normalised residuals, so in the parameters' own units) gives a standard deviation per
-// estimated parameter.
+// the full solve. The covariance of the estimate at the solution, (J^T J)^-1 of the normalised
+// residuals (so in the parameters' own units), gives a standard deviation per estimated
+// parameter. All landmarks form one residual block with the robust loss folded into it (its
+// square-root form), so the model is evaluated once per step for all of them.
+//
+// Solves: a first one at the start's residual spread (loose tolerances), then to convergence
+// at the spread of the solution's residuals, repeated until sigma and the residuals agree
+// within 1.5x. A warm start or a given sigma: one solve.
 #pragma once
 
 #include <Eigen/Core>
