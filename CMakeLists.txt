@@ -30,6 +30,7 @@ set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)  # CGAL: adm::face (private), 
 find_package(Boost 1.74 REQUIRED)  # Boost.Graph matchings (header-only), used privately
 find_package(OpenEXR 3.1 CONFIG REQUIRED)  # grid fields on disk (adm::io, private)
 find_package(PNG 1.6 REQUIRED)              # 16-bit PNG views of grid fields (adm::io, private), adm::render's images
+find_package(JPEG REQUIRED)                 # JPEG photos for the landmark detector (adm::render, private; libjpeg-turbo)
 find_package(PkgConfig REQUIRED)
 # Mesa's offscreen software OpenGL (adm::render, private). admConfig.cmake makes the same target.
 pkg_check_modules(OSMesa REQUIRED IMPORTED_TARGET osmesa)
@@ -74,7 +75,7 @@ target_include_directories(adm_io SYSTEM PRIVATE ${ADM_TINYOBJ_INCLUDE_DIR} ${AD
 adm_add_module(render
   SOURCES src/render/image.cpp src/render/render.cpp src/render/rasterize.cpp
   PUBLIC_DEPS adm::core
-  PRIVATE_DEPS adm::io PkgConfig::OSMesa PNG::PNG)
+  PRIVATE_DEPS adm::io PkgConfig::OSMesa PNG::PNG JPEG::JPEG)
 # The face case study. It reads its data through adm::io and triangulates its base mesh with
 # CGAL's constrained Delaunay triangulation (private: CGAL stays out of every header).
 find_package(CGAL REQUIRED)
@@ -83,6 +84,17 @@ adm_add_module(face
   PUBLIC_DEPS adm::adapt adm::field adm::hierarchy
   PRIVATE_DEPS adm::io CGAL::CGAL $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_face PRIVATE ADM_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+# Fitting the model to landmarks and the landmark detector's bridge (face + field, never the
+# hierarchy). Ceres is private: its headers stay out of adm's.
+find_package(Ceres 2.1 REQUIRED)
+adm_add_module(vision
+  SOURCES src/vision/camera.cpp src/vision/landmarks.cpp src/vision/fit.cpp src/vision/fit_io.cpp src/vision/synthetic.cpp
+          src/vision/detector.cpp
+  PUBLIC_DEPS adm::face adm::field
+  PRIVATE_DEPS adm::io Ceres::ceres $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+# The landmark detector's last fallback: the build tree's copy (apps/adm/CMakeLists.txt).
+set_property(SOURCE src/vision/detector.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  ADM_DETECTOR_BUILD_DIR="${PROJECT_BINARY_DIR}/share/adm/detector")
 
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)

@@ -21,6 +21,31 @@ target_compile_definitions(adm_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}
 adm_target_defaults(adm_tests)
 gtest_discover_tests(adm_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
+# adm::vision: fitting against synthetic ground truth, the landmarks format.
+add_executable(adm_vision_tests vision/fit_test.cpp vision/landmarks_test.cpp)
+target_link_libraries(adm_vision_tests PRIVATE adm::vision adm::face GTest::gtest_main)
+target_compile_definitions(adm_vision_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+adm_target_defaults(adm_vision_tests)
+gtest_discover_tests(adm_vision_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS vision)
+
+# The landmark detector: the Node.js worker on the shipped portraits (share/adm/detector, copied
+# by the adm_share target), read_image, and adm detect end to end when the CLI is built.
+add_executable(adm_vision_detect_tests vision/detector_test.cpp)
+target_link_libraries(adm_vision_detect_tests PRIVATE adm::vision adm::render adm::io GTest::gtest_main
+  nlohmann_json::nlohmann_json)
+target_include_directories(adm_vision_detect_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(adm_vision_detect_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+if(TARGET adm)
+  target_sources(adm_vision_detect_tests PRIVATE cli/detect_test.cpp cli/fit_test.cpp)
+  target_compile_definitions(adm_vision_detect_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+  add_dependencies(adm_vision_detect_tests adm)
+endif()
+if(TARGET adm_share)
+  add_dependencies(adm_vision_detect_tests adm_share)
+endif()
+adm_target_defaults(adm_vision_detect_tests)
+gtest_discover_tests(adm_vision_detect_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS vision TIMEOUT 120)
+
 if(TARGET adm)
   add_executable(adm_cli_tests cli/cli_test.cpp)
   target_link_libraries(adm_cli_tests PRIVATE adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
@@ -44,7 +69,8 @@ if(TARGET adm)
   # adm serve's logic, without HTTP.
   add_executable(adm_serve_tests cli/serve_test.cpp)
   target_link_libraries(adm_serve_tests PRIVATE adm_serve adm::io GTest::gtest_main)
-  target_compile_definitions(adm_serve_tests PRIVATE ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+  target_compile_definitions(adm_serve_tests PRIVATE ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples"
+                             ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
   adm_target_defaults(adm_serve_tests)
   gtest_discover_tests(adm_serve_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
 
@@ -55,7 +81,7 @@ if(TARGET adm)
   if(NOT ADM_NODE)
     message(FATAL_ERROR "node not found: the browser tests need it (run scripts/setup)")
   endif()
-  foreach(name viewer api)
+  foreach(name viewer api fit)
     add_test(NAME browser.${name}
       COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/browser/${name}.test.mjs)
     set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120

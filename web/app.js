@@ -2,6 +2,7 @@
 // the adapted mesh from POST /api/adapt drawn with three.js (served by adm serve itself).
 // State for tests and scripts: window.admViewer (docs/viewer.md).
 import * as THREE from './three.module.js';
+import { initFit } from './fit.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -21,6 +22,7 @@ const viewer = {
   thresholds: {},
   model: null,           // GET /api/model
   renders: 0,
+  fit: null,             // the "Fit a photo" panel's state (fit.js)
 };
 window.admViewer = viewer;
 
@@ -62,9 +64,11 @@ function render() {
     const w = container.clientWidth, h = container.clientHeight;
     if (renderer.domElement.width !== Math.floor(w * renderer.getPixelRatio()) ||
         renderer.domElement.height !== Math.floor(h * renderer.getPixelRatio())) {
+      const before = fitDistance(1);
       renderer.setSize(w, h, false);
       camera.aspect = w / Math.max(h, 1);
       camera.updateProjectionMatrix();
+      if (framedFor !== null) orbit.radius *= fitDistance(1) / before;  // keep the framing (and the zoom)
     }
     placeCamera();
     renderer.render(scene, camera);
@@ -72,6 +76,7 @@ function render() {
   });
 }
 window.addEventListener('resize', render);
+new ResizeObserver(render).observe(container);  // the photo pane opening or closing beside it
 
 function placeCamera() {
   const { target, radius, azimuth, elevation } = orbit;
@@ -84,11 +89,18 @@ function placeCamera() {
   camera.lookAt(target);
 }
 
+// The distance at which a sphere of radius r fills the view, across its narrower side.
+function fitDistance(r) {
+  const half = THREE.MathUtils.degToRad(camera.fov / 2);
+  const narrow = Math.min(half, Math.atan(Math.tan(half) * Math.min(camera.aspect, 1e6)));
+  return r / Math.sin(narrow) * 1.05;
+}
+
 function frame(geometry, elevation) {
   geometry.computeBoundingSphere();
   const s = geometry.boundingSphere;
   orbit.target.copy(s.center);
-  orbit.radius = Math.max(s.radius, 1e-6) / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 1.05;
+  orbit.radius = fitDistance(Math.max(s.radius, 1e-6));
   orbit.azimuth = 0;
   orbit.elevation = elevation;
 }
@@ -294,6 +306,29 @@ function slider(parent, spec, value, onChange, dataKey) {
   });
   label.append(name, out, input);
   parent.appendChild(label);
+  // Moves the slider to x without calling onChange (the nearest position; the output shows x).
+  return (x) => {
+    input.value = toPosition(x);
+    out.textContent = formatValue(x);
+  };
+}
+
+let paramSetters = {};  // parameter name -> moves its slider
+
+// Sets parameters of the current variant (a fit's): the sliders move, the mesh re-adapts.
+// Names the variant does not have are ignored; values are clamped to the ranges.
+function setParameters(values) {
+  const variant = viewer.model.variants.find((v) => v.name === viewer.variant);
+  let changed = false;
+  for (const p of variant.parameters) {
+    if (!(p.name in values) || !Number.isFinite(values[p.name])) continue;
+    const x = Math.min(p.max, Math.max(p.min, values[p.name]));
+    paramSetters[p.name](x);
+    if (viewer.params[p.name] !== x) changed = true;
+    viewer.params[p.name] = x;
+  }
+  if (changed) requestAdapt();
+  return changed;
 }
 
 function buildParameters() {
@@ -301,9 +336,10 @@ function buildParameters() {
   const box = $('params');
   box.replaceChildren();
   viewer.params = {};
+  paramSetters = {};
   for (const p of variant.parameters) {
     viewer.params[p.name] = p.default;
-    slider(box, p, p.default, (x) => { viewer.params[p.name] = x; requestAdapt(); }, 'param');
+    paramSetters[p.name] = slider(box, p, p.default, (x) => { viewer.params[p.name] = x; requestAdapt(); }, 'param');
   }
   $('texture').disabled = !variant.has_texture;
   $('texture').checked = variant.has_texture;
@@ -339,9 +375,11 @@ async function main() {
   viewer.variant = model.variants[0].name;
   viewer.strategy = model.default_strategy;
   $('strategy').value = viewer.strategy;
+  const fit = initFit({ viewer, setParameters });
   $('variant').addEventListener('change', () => {
     viewer.variant = $('variant').value;
     buildParameters();
+    fit.variantChanged();
     requestAdapt();
   });
   $('strategy').addEventListener('change', () => {
@@ -351,6 +389,7 @@ async function main() {
   });
   buildParameters();
   buildThresholds();
+  fit.variantChanged();
   requestAdapt();
   while (viewer.inFlight) await new Promise((r) => setTimeout(r, 10));
   viewer.ready = viewer.meshVersion > 0;

@@ -8,11 +8,12 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib>=0.11)
 # The viewer's logic (server.h), a library so tests can link it.
 add_library(adm_serve STATIC server.cpp)
 target_include_directories(adm_serve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(adm_serve PUBLIC adm::adapt nlohmann_json::nlohmann_json PRIVATE PkgConfig::HTTPLIB)
+target_link_libraries(adm_serve PUBLIC adm::adapt adm::vision nlohmann_json::nlohmann_json PRIVATE PkgConfig::HTTPLIB)
 adm_target_defaults(adm_serve)
 
-add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp)
-target_link_libraries(adm PRIVATE adm_serve adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
+add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp
+  cmd_detect.cpp cmd_fit.cpp)
+target_link_libraries(adm PRIVATE adm_serve adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm PRIVATE ADM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 adm_target_defaults(adm)
@@ -36,6 +37,47 @@ foreach(f canonical_face_468.obj individual_astronaut_468.obj individual_hopper_
           LICENSE-MIT-clmtrackr)
   list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/${f}|face/${f}")
 endforeach()
+# The two portraits (adm detect, adm fit, the tests).
+foreach(f astronaut.png grace_hopper.jpg)
+  list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/photos/${f}|face/photos/${f}")
+endforeach()
+# The landmark detector (adm::vision::Detector, web/detector/NOTICE.md): its worker, the
+# @vladmandic/human models, and the TensorFlow.js files Node needs, in a node_modules of their
+# own so Node's resolution finds them in the build tree and in an installed tree alike.
+set(npm_dir ${web_src}/node_modules)
+set(human_dir ${npm_dir}/@vladmandic/human)
+list(APPEND share_files
+  "${web_src}/detector/detect.mjs|detector/detect.mjs"
+  "${web_src}/detector/facemesh.js|detector/facemesh.js"
+  "${web_src}/detector/NOTICE.md|detector/NOTICE.md"
+  "${web_src}/detector/package.json|detector/package.json"
+  "${PROJECT_SOURCE_DIR}/data/face/LICENSE-Apache-2.0|detector/LICENSE-Apache-2.0")
+set(detector_npm_files
+  "${human_dir}/models/blazeface.json|detector/models/blazeface.json"
+  "${human_dir}/models/blazeface.bin|detector/models/blazeface.bin"
+  "${human_dir}/models/facemesh.json|detector/models/facemesh.json"
+  "${human_dir}/models/facemesh.bin|detector/models/facemesh.bin"
+  "${human_dir}/LICENSE|detector/LICENSE-MIT-human")
+foreach(p tfjs-core/dist/tf-core.node.js tfjs-converter/dist/tf-converter.node.js
+          tfjs-backend-wasm/dist/tf-backend-wasm.node.js tfjs-backend-wasm/dist/tfjs-backend-wasm-simd.wasm
+          tfjs-backend-wasm/dist/tfjs-backend-wasm.wasm
+          tfjs-core/package.json tfjs-converter/package.json tfjs-backend-wasm/package.json)
+  list(APPEND detector_npm_files "${npm_dir}/@tensorflow/${p}|detector/node_modules/@tensorflow/${p}")
+endforeach()
+set(detector_npm_missing "")
+foreach(entry IN LISTS detector_npm_files)
+  string(REPLACE "|" ";" pair "${entry}")
+  list(GET pair 0 from)
+  if(NOT EXISTS ${from})
+    list(APPEND detector_npm_missing ${from})
+  endif()
+endforeach()
+if(detector_npm_missing)
+  message(WARNING "the landmark detector's npm files are missing (run scripts/setup, or `npm ci` in web/): "
+                  "adm detect and the detector tests will fail; missing: ${detector_npm_missing}")
+else()
+  list(APPEND share_files ${detector_npm_files})
+endif()
 if(EXISTS ${three_build}/three.module.js)
   list(APPEND share_files
     "${three_build}/three.module.js|web/three.module.js"
@@ -44,6 +86,36 @@ if(EXISTS ${three_build}/three.module.js)
 else()
   message(WARNING "web/node_modules/three is missing (run scripts/setup, or `npm ci` in web/): "
                   "the viewer will have no three.js and the browser tests will fail")
+endif()
+# The viewer's "Fit a photo" panel (docs/viewer.md): its script, the detector's pipeline and
+# models, and TensorFlow.js's browser bundles with the wasm backend's binaries, all under the web
+# root (web/detector/, web/tfjs/), from web/ and web/node_modules: never from a CDN.
+list(APPEND share_files "${web_src}/fit.js|web/fit.js" "${web_src}/detector/facemesh.js|web/detector/facemesh.js")
+set(viewer_fit_npm_files
+  "${web_src}/node_modules/@vladmandic/human/models/blazeface.json|web/detector/models/blazeface.json"
+  "${web_src}/node_modules/@vladmandic/human/models/blazeface.bin|web/detector/models/blazeface.bin"
+  "${web_src}/node_modules/@vladmandic/human/models/facemesh.json|web/detector/models/facemesh.json"
+  "${web_src}/node_modules/@vladmandic/human/models/facemesh.bin|web/detector/models/facemesh.bin"
+  "${web_src}/node_modules/@vladmandic/human/LICENSE|web/detector/models/LICENSE-MIT-human.txt"
+  "${web_src}/node_modules/@tensorflow/tfjs-core/dist/tf-core.min.js|web/tfjs/tf-core.min.js"
+  "${web_src}/node_modules/@tensorflow/tfjs-converter/dist/tf-converter.min.js|web/tfjs/tf-converter.min.js"
+  "${web_src}/node_modules/@tensorflow/tfjs-backend-wasm/dist/tf-backend-wasm.min.js|web/tfjs/tf-backend-wasm.min.js"
+  "${web_src}/node_modules/@tensorflow/tfjs-backend-wasm/dist/tfjs-backend-wasm.wasm|web/tfjs/tfjs-backend-wasm.wasm"
+  "${web_src}/node_modules/@tensorflow/tfjs-backend-wasm/dist/tfjs-backend-wasm-simd.wasm|web/tfjs/tfjs-backend-wasm-simd.wasm"
+  "${PROJECT_SOURCE_DIR}/data/face/LICENSE-Apache-2.0|web/tfjs/LICENSE-Apache-2.0.txt")
+set(viewer_fit_missing "")
+foreach(entry IN LISTS viewer_fit_npm_files)
+  string(REPLACE "|" ";" pair "${entry}")
+  list(GET pair 0 from)
+  if(NOT EXISTS ${from})
+    list(APPEND viewer_fit_missing ${from})
+  endif()
+endforeach()
+if(viewer_fit_missing)
+  message(WARNING "the viewer's photo fit needs npm files that are missing (run scripts/setup, or `npm ci` in "
+                  "web/): ${viewer_fit_missing}")
+else()
+  list(APPEND share_files ${viewer_fit_npm_files})
 endif()
 set(share_outputs "")
 foreach(entry IN LISTS share_files)

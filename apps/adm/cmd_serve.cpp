@@ -2,7 +2,8 @@
 //   [--texture PNG] [--base MESH]
 //   the interactive browser viewer (docs/viewer.md): an HTTP server adapting the model on
 //   request and serving the page. Without MODEL, the face (adm::face): the canonical face,
-//   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh.
+//   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh, each
+//   with its landmarks (adm::vision) for POST /api/fit, and the face data's photos.
 #include <pthread.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
 #include "adm/io/model_io.h"
+#include "adm/vision/fit.h"
 #include "commands.h"
 #include "server.h"
 
@@ -51,7 +53,8 @@ std::filesystem::path face_data_dir() {
 
 namespace {
 
-/// The bundled face: every person and the PCA face, the same muscles, one base mesh.
+/// The bundled face: every person and the PCA face, the same muscles, one base mesh; each
+/// with its MediaPipe landmarks for POST /api/fit, sampled once here.
 std::vector<serve::Variant> face_variants() {
   const face::FaceData data = face::load_face_data(face_data_dir());
   const face::FaceModels models = face::build_face_models(data);
@@ -63,6 +66,10 @@ std::vector<serve::Variant> face_variants() {
     v.model = f.model;
     v.base = base;
     v.texture = f.texture;
+    auto fit = std::make_shared<serve::FitTarget>();
+    fit->landmarks = std::make_shared<const vision::LandmarkModel>(f.model, data);
+    fit->triangles = data.open_triangles;
+    v.fit = std::move(fit);
     out.push_back(std::move(v));
   }
   // Hopper first: the page opens on a real, textured, neutral face.
@@ -117,6 +124,7 @@ int run_serve(const ServeCmd& o) {
   options.host = o.host;
   options.port = o.port;
   options.web_root = o.web_root.empty() ? default_web_root() : std::filesystem::path(o.web_root);
+  if (o.model.empty()) options.photos_dir = face_data_dir() / "photos";  // the portraits, for the fit panel
   serve::HttpServer server(viewer, options);
 
 
@@ -160,7 +168,8 @@ Command add_serve(CLI::App& app) {
   auto o = std::make_shared<ServeCmd>();
   CLI::App* sub = app.add_subcommand("serve", "Serve the interactive browser viewer of a deformable model");
   sub->footer(
-      "Adapts the model on request (POST /api/adapt) and serves the page (docs/viewer.md).\n"
+      "Adapts the model on request (POST /api/adapt), fits the face to a photo's landmarks\n"
+      "(POST /api/fit) and serves the page (docs/viewer.md).\n"
       "Without MODEL: the bundled face (docs/face.md), its variants canonical, astronaut, hopper and\n"
       "pca over the face's RBMT base, data from $ADM_FACE_DATA, <prefix>/share/adm/face or the\n"
       "source tree's data/face/. The first line printed is\n"

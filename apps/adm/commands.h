@@ -25,6 +25,8 @@ Command add_rbmt(CLI::App& app);
 Command add_refine(CLI::App& app);
 Command add_demo(CLI::App& app);
 Command add_serve(CLI::App& app);
+Command add_detect(CLI::App& app);
+Command add_fit(CLI::App& app);
 
 /// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron of
 /// a model (adm refine, adm serve).

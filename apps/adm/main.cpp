@@ -22,7 +22,8 @@ int main(int argc, char** argv) {
       "  adm info data/face/canonical_face_468.obj   counts and topology of a mesh\n"
       "  adm rbmt face.obj --method matching --out face-rbmt.obj\n"
       "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj\n"
-      "  adm refine examples/models/bumps.json --strategy contour --avg-error 1e-3 --out bumps.obj");
+      "  adm refine examples/models/bumps.json --strategy contour --avg-error 1e-3 --out bumps.obj\n"
+      "  adm detect data/face/photos/grace_hopper.jpg   468 face landmarks -> grace_hopper.landmarks.json");
   app.set_version_flag("--version", "adm 0.1.0");
   std::map<CLI::App*, Command> commands;
   Command info = add_info(app);
@@ -39,6 +40,10 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("demo")] = std::move(demo);
   Command serve = add_serve(app);
   commands[app.get_subcommand("serve")] = std::move(serve);
+  Command detect = add_detect(app);
+  commands[app.get_subcommand("detect")] = std::move(detect);
+  Command fit = add_fit(app);
+  commands[app.get_subcommand("fit")] = std::move(fit);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

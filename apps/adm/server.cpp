@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <bit>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -18,6 +19,9 @@
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
 #include "adm/core/check.h"
+#include "adm/vision/fit.h"
+#include "adm/vision/fit_io.h"
+#include "adm/vision/landmarks.h"
 
 namespace adm::serve {
 
@@ -230,6 +234,14 @@ Viewer::Viewer(std::vector<Variant> variants, const ViewerLimits& limits)
       ADM_CHECK(std::filesystem::is_regular_file(v.texture, ec) && std::ifstream(v.texture).good(),
                 "adm serve: the texture of variant '", v.name, "', ", v.texture.string(), ", is not a readable file");
     }
+    if (v.fit) {
+      ADM_CHECK(v.fit->landmarks != nullptr && v.fit->landmarks->model_ptr() == v.model, "adm serve: the landmarks of ",
+                "variant '", v.name, "' are not on its model");
+      for (const auto& t : v.fit->triangles)
+        for (std::uint32_t i : t)
+          ADM_CHECK(i < v.fit->landmarks->size(), "adm serve: a landmark triangle of variant '", v.name,
+                    "' names landmark ", i, " of ", v.fit->landmarks->size());
+    }
   }
 }
 
@@ -238,7 +250,10 @@ Viewer::~Viewer() = default;
 Json Viewer::describe() const {
   Json variants = Json::array();
   for (const Variant& v : variants_)
-    variants.push_back({{"name", v.name}, {"has_texture", !v.texture.empty()}, {"parameters", parameters_json(*v.model, v.q)}});
+    variants.push_back({{"name", v.name},
+                        {"has_texture", !v.texture.empty()},
+                        {"can_fit", v.fit != nullptr},
+                        {"parameters", parameters_json(*v.model, v.q)}});
   Json strategy_list = Json::array();
   for (const StrategySpec& s : strategies()) {
     Json thresholds = Json::array();
@@ -276,14 +291,7 @@ Viewer::Request Viewer::parse(std::string_view body) const {
   if (j.contains("variant")) {
     const Json& v = j["variant"];
     if (!v.is_string()) bad("variant", "expected a string");
-    const auto name = v.get<std::string>();
-    const auto it = std::find_if(variants_.begin(), variants_.end(), [&](const Variant& x) { return x.name == name; });
-    if (it == variants_.end()) {
-      std::vector<std::string> names;
-      for (const Variant& x : variants_) names.push_back(x.name);
-      bad("variant", "unknown variant '" + name + "' (known: " + names_of(names) + ")");
-    }
-    r.variant = static_cast<std::size_t>(it - variants_.begin());
+    r.variant = find_variant(v.get<std::string>(), "variant");
   }
   const Variant& variant = variants_[r.variant];
   const Model& model = *variant.model;
@@ -348,6 +356,16 @@ Viewer::Request Viewer::parse(std::string_view body) const {
   for (double t : r.thresholds) r.key += '\n' + key_number(t);
   r.key += '\n' + std::to_string(r.max_level) + '\n' + std::to_string(r.max_faces);
   return r;
+}
+
+std::size_t Viewer::find_variant(const std::string& name, const std::string& field) const {
+  const auto it = std::find_if(variants_.begin(), variants_.end(), [&](const Variant& x) { return x.name == name; });
+  if (it == variants_.end()) {
+    std::vector<std::string> names;
+    for (const Variant& x : variants_) names.push_back(x.name);
+    bad(field, "unknown variant '" + name + "' (known: " + names_of(names) + ")");
+  }
+  return static_cast<std::size_t>(it - variants_.begin());
 }
 
 std::shared_ptr<Viewer::State> Viewer::state_for(const std::string& key) {
@@ -420,6 +438,82 @@ std::string Viewer::adapt(std::string_view body) {
   return encode_mesh(am.mesh(), std::move(stats));
 }
 
+// ---- fitting --------------------------------------------------------------------------------
+
+namespace {
+
+/// The field of a parse_landmarks message "request: $.points[3][0]: what": "body.points[3][0]"
+/// ("body" for "$"); "body" when the message has no JSON path.
+std::string landmarks_field(const std::string& message, const std::string& source) {
+  const std::string prefix = source + ": $";
+  if (message.rfind(prefix, 0) != 0) return "body";
+  const std::size_t end = message.find(": ", prefix.size());
+  return "body" + message.substr(prefix.size(), end == std::string::npos ? std::string::npos : end - prefix.size());
+}
+
+}  // namespace
+
+bool Viewer::can_fit() const noexcept {
+  return std::any_of(variants_.begin(), variants_.end(), [](const Variant& v) { return v.fit != nullptr; });
+}
+
+std::string Viewer::fit(std::string_view body, const std::multimap<std::string, std::string>& query) const {
+  const auto t0 = Clock::now();
+  std::size_t index = 0;
+  vision::FitOptions options;
+  bool partial = false;  // some group held
+  for (const auto& [key, value] : query) {
+    if (query.count(key) > 1) bad(key, "given more than once");
+    if (key == "variant") {
+      index = find_variant(value, "variant");
+    } else if (key == "free") {
+      options.free_pose = options.free_camera = options.free_expression = options.free_identity = false;
+      for (std::size_t start = 0; start <= value.size();) {
+        const std::size_t end = std::min(value.find(',', start), value.size());
+        const std::string group = value.substr(start, end - start);
+        start = end + 1;
+        if (group == "pose")
+          options.free_pose = true;
+        else if (group == "camera")
+          options.free_camera = true;
+        else if (group == "expression")
+          options.free_expression = true;
+        else if (group == "identity")
+          options.free_identity = true;
+        else
+          bad("free", "unknown group '" + group + "' (known: pose, camera, expression, identity; comma-separated)");
+      }
+      partial = !(options.free_pose && options.free_camera && options.free_expression && options.free_identity);
+    } else {
+      bad(key, "unknown query parameter (expected variant, free)");
+    }
+  }
+  const Variant& variant = variants_[index];
+  if (!variant.fit)
+    throw RequestError(409, "variant",
+                       "variant: '" + variant.name + "' is not a face model: POST /api/fit fits the face's 468 " +
+                           "MediaPipe landmarks, so it needs the face (adm serve without a MODEL)");
+  const std::string source = "request";
+  vision::Landmarks landmarks;
+  try {
+    landmarks = vision::parse_landmarks(body, source);
+  } catch (const InvalidInput& e) {
+    throw RequestError(400, landmarks_field(e.what(), source), e.what());
+  }
+  vision::FitResult result;
+  try {
+    result = vision::fit(*variant.fit->landmarks, landmarks, options);
+  } catch (const InvalidInput& e) {  // too few landmarks for the unknowns, a pose held without one
+    throw RequestError(400, partial ? "free" : "body", e.what());
+  }
+  Json j = Json::parse(vision::format_fit(result));
+  j["variant"] = variant.name;
+  j["landmarks_used"] = landmarks.n_present();
+  j["triangles"] = variant.fit->triangles;
+  j["server_seconds"] = seconds_since(t0);
+  return j.dump();
+}
+
 std::optional<std::filesystem::path> Viewer::texture(std::string_view variant) const {
   for (const Variant& v : variants_)
     if (v.name == variant && !v.texture.empty()) return v.texture;
@@ -453,6 +547,25 @@ std::optional<std::filesystem::path> resolve_static(const std::filesystem::path&
   return real;
 }
 
+// ---- photos ---------------------------------------------------------------------------------
+
+std::map<std::string, std::filesystem::path> list_photos(const std::filesystem::path& dir) {
+  std::map<std::string, std::filesystem::path> out;
+  std::error_code ec;
+  if (dir.empty() || !std::filesystem::is_directory(dir, ec)) return out;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    const bool ok_chars = !name.empty() && name.front() != '.' && std::all_of(name.begin(), name.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+    });
+    std::string ext = entry.path().extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+    if (ok_chars && (ext == ".png" || ext == ".jpg" || ext == ".jpeg") && entry.is_regular_file(ec))
+      out.emplace(name, entry.path());
+  }
+  return out;
+}
+
 // ---- HTTP -----------------------------------------------------------------------------------
 
 namespace {
@@ -478,7 +591,8 @@ std::optional<std::string> read_file(const std::filesystem::path& path) {
 }
 
 const char* content_type(const std::filesystem::path& path) {
-  const std::string ext = path.extension().string();
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext == ".html") return "text/html; charset=utf-8";
   // Not text/javascript: cpp-httplib compresses text/* (and exactly "application/javascript")
   // for clients that accept it, with brotli at its slowest quality, which takes seconds for
@@ -487,7 +601,9 @@ const char* content_type(const std::filesystem::path& path) {
   if (ext == ".css") return "text/css; charset=utf-8";
   if (ext == ".json") return "application/json";
   if (ext == ".png") return "image/png";
+  if (ext == ".jpg" || ext == ".jpeg") return "image/jpeg";
   if (ext == ".svg") return "image/svg+xml";
+  if (ext == ".wasm") return "application/wasm";  // WebAssembly.instantiateStreaming needs it
   if (ext == ".txt" || ext == ".md" || ext == ".LICENSE") return "text/plain; charset=utf-8";
   return "application/octet-stream";
 }
@@ -498,14 +614,48 @@ struct HttpServer::Impl {
   Viewer& viewer;
   ServeOptions options;
   std::filesystem::path root;
+  std::map<std::string, std::filesystem::path> photos;  // ServeOptions::photos_dir's, by name
   httplib::Server server;
 
-  Impl(Viewer& v, const ServeOptions& o) : viewer(v), options(o) {
+  Impl(Viewer& v, const ServeOptions& o) : viewer(v), options(o), photos(list_photos(o.photos_dir)) {
     std::error_code ec;
     root = std::filesystem::canonical(o.web_root, ec);
     ADM_CHECK(!ec && std::filesystem::is_directory(root, ec), "adm serve: the web root ", o.web_root.string(),
               " is not a directory");
     routes();
+  }
+
+  /// The request body, read here rather than by cpp-httplib, which applies its payload limit
+  /// only to bodies with a Content-Length: a chunked body is capped too, the rest of it drained
+  /// unkept. nullopt after answering 413 or 400.
+  std::optional<std::string> read_body(const httplib::Request& req, httplib::Response& res,
+                                       const httplib::ContentReader& reader) const {
+    std::string body;
+    // A Content-Length over the limit makes cpp-httplib's reader fail without reading.
+    bool too_large = req.get_header_value<std::uint64_t>("Content-Length") > options.max_body_bytes;
+    const bool read = reader([&](const char* data, std::size_t n) {
+      if (too_large || body.size() + n > options.max_body_bytes) {
+        too_large = true;
+        return true;
+      }
+      body.append(data, n);
+      return true;
+    });
+    if (too_large) {
+      send_error(res, 413, detail::concat("request body larger than ", options.max_body_bytes, " bytes"), "body");
+      return std::nullopt;
+    }
+    if (!read) {
+      send_error(res, 400, "could not read the request body", "body");
+      return std::nullopt;
+    }
+    return body;
+  }
+
+  Json photos_json() const {
+    Json list = Json::array();
+    for (const auto& [name, path] : photos) list.push_back({{"name", name}, {"url", "api/photos/" + name}});
+    return list;
   }
 
   void routes() {
@@ -514,28 +664,16 @@ struct HttpServer::Impl {
     server.Get("/api/model", [this](const httplib::Request&, httplib::Response& res) {
       Json j = viewer.describe();
       j["caps"]["max_body_bytes"] = options.max_body_bytes;
+      j["can_fit"] = viewer.can_fit();
+      j["photos"] = photos_json();
       res.set_content(j.dump(), "application/json");
     });
-    // The body is read here rather than by cpp-httplib, which applies its payload limit only to
-    // bodies with a Content-Length: a chunked body is capped too, the rest of it drained unkept.
     server.Post("/api/adapt", [this](const httplib::Request& req, httplib::Response& res,
                                      const httplib::ContentReader& reader) {
-      std::string body;
-      // A Content-Length over the limit makes cpp-httplib's reader fail without reading.
-      bool too_large = req.get_header_value<std::uint64_t>("Content-Length") > options.max_body_bytes;
-      const bool read = reader([&](const char* data, std::size_t n) {
-        if (too_large || body.size() + n > options.max_body_bytes) {
-          too_large = true;
-          return true;
-        }
-        body.append(data, n);
-        return true;
-      });
-      if (too_large)
-        return send_error(res, 413, detail::concat("request body larger than ", options.max_body_bytes, " bytes"), "body");
-      if (!read) return send_error(res, 400, "could not read the request body", "body");
+      const auto body = read_body(req, res, reader);
+      if (!body) return;
       try {
-        res.set_content(viewer.adapt(body), "application/octet-stream");
+        res.set_content(viewer.adapt(*body), "application/octet-stream");
       } catch (const RequestError& e) {
         send_error(res, e.status(), e.what(), e.field());
       } catch (const InvalidInput& e) {
@@ -543,6 +681,37 @@ struct HttpServer::Impl {
       } catch (const std::exception& e) {
         send_error(res, 500, std::string("adaptation failed: ") + e.what());
       }
+    });
+    server.Post("/api/fit", [this](const httplib::Request& req, httplib::Response& res,
+                                   const httplib::ContentReader& reader) {
+      const auto body = read_body(req, res, reader);
+      if (!body) return;
+      try {
+        // With a charset: cpp-httplib compresses exactly "application/json" with its slowest
+        // brotli, which is slower than sending the answer's tens of kilobytes on a local link.
+        res.set_content(viewer.fit(*body, req.params), "application/json; charset=utf-8");
+      } catch (const RequestError& e) {
+        send_error(res, e.status(), e.what(), e.field());
+      } catch (const InvalidInput& e) {
+        send_error(res, 400, e.what());
+      } catch (const std::exception& e) {
+        send_error(res, 500, std::string("fit failed: ") + e.what());
+      }
+    });
+    server.Get("/api/fit", [](const httplib::Request&, httplib::Response& res) {
+      res.set_header("Allow", "POST");
+      send_error(res, 405, "POST /api/fit with an adm-landmarks JSON body", "method");
+    });
+    server.Get("/api/photos", [this](const httplib::Request&, httplib::Response& res) {
+      res.set_content(Json{{"photos", photos_json()}}.dump(), "application/json");
+    });
+    server.Get(R"(/api/photos/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
+      const std::string name = req.matches[1];
+      const auto it = photos.find(name);
+      if (it == photos.end()) return send_error(res, 404, "no photo named '" + name + "'", "photo");
+      auto bytes = read_file(it->second);
+      if (!bytes) return send_error(res, 500, "cannot read the photo '" + name + "'");
+      res.set_content(std::move(*bytes), content_type(it->second));
     });
     server.Get("/api/adapt", [](const httplib::Request&, httplib::Response& res) {
       res.set_header("Allow", "POST");

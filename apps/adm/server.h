@@ -2,8 +2,10 @@
 // request for the browser viewer, and the HTTP server around them.
 //
 //   Variant        a named model with its base polyhedron, default parameters and texture
+//   FitTarget      what POST /api/fit needs of a face variant: its landmarks on the model
 //   Viewer         the HTTP-free part: describe() for GET /api/model, adapt() for
-//                  POST /api/adapt (validation, the adaptive states, the binary mesh)
+//                  POST /api/adapt (validation, the adaptive states, the binary mesh), fit()
+//                  for POST /api/fit (landmarks in, the fitted pose and parameters out)
 //   resolve_static which file under the web root a URL path names, if any
 //   HttpServer     cpp-httplib around a Viewer and a web root
 //
@@ -14,11 +16,15 @@
 // re-adapts incrementally from the mesh the previous one left) and requests for different
 // settings run in parallel. The map of states has its own mutex, held only to look up, insert
 // or drop an entry; an entry dropped while a request uses it lives until that request ends.
+// fit() touches no state: it reads the variant's LandmarkModel (const, shared by every
+// request), so fits run in parallel with each other and with adaptations.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -36,8 +42,20 @@
 namespace adm {
 class AdaptiveModel;
 }
+namespace adm::vision {
+class LandmarkModel;
+}
 
 namespace adm::serve {
+
+/// A face variant's landmarks, for fitting it to a photo's (POST /api/fit).
+struct FitTarget {
+  /// The MediaPipe-468 landmarks on the variant's model (the same Model object).
+  std::shared_ptr<const vision::LandmarkModel> landmarks;
+  /// Triangles over the landmarks (the canonical face mesh's, eyes and mouth open), sent with
+  /// each fit so the page can draw the projected wireframe.
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+};
 
 /// One individual the viewer can show.
 struct Variant {
@@ -46,6 +64,9 @@ struct Variant {
   Mesh base;                           ///< the base polyhedron: a triangle mesh with "v:uv"
   std::filesystem::path texture;       ///< a PNG, or empty for none
   std::vector<double> q;               ///< the variant's default parameters (empty: the model's)
+  /// For POST /api/fit: the face's landmarks on this variant's model; null for a model that is
+  /// not a face (the endpoint then answers 409).
+  std::shared_ptr<const FitTarget> fit;
 };
 
 struct ViewerLimits {
@@ -97,6 +118,15 @@ class Viewer {
   /// \throws RequestError (400) naming the field for malformed JSON, a wrong shape, unknown
   /// names, non-finite or out-of-range values; anything else it throws is a server error.
   [[nodiscard]] std::string adapt(std::string_view body);
+  /// POST /api/fit: `body` is adm-landmarks v1 (vision::parse_landmarks); `query` the URL's
+  /// parameters: variant=NAME (default: the first), free=pose,camera,expression,identity
+  /// (the groups estimated; default all). Returns vision::format_fit()'s JSON plus "variant",
+  /// "triangles" (FitTarget::triangles), "landmarks_used" and "server_seconds".
+  /// \throws RequestError: 400 naming the field (body.points[3][0], variant, free, ...) for
+  /// bad landmarks or parameters, 409 for a variant that is not a face (no FitTarget).
+  [[nodiscard]] std::string fit(std::string_view body, const std::multimap<std::string, std::string>& query = {}) const;
+  /// Whether any variant can be fitted (POST /api/fit).
+  [[nodiscard]] bool can_fit() const noexcept;
   /// The texture of a variant, or nullopt for an unknown variant or one without.
   [[nodiscard]] std::optional<std::filesystem::path> texture(std::string_view variant) const;
   /// Adaptive states currently kept.
@@ -109,6 +139,7 @@ class Viewer {
   struct Request;
   [[nodiscard]] Request parse(std::string_view body) const;
   [[nodiscard]] std::shared_ptr<State> state_for(const std::string& key);
+  [[nodiscard]] std::size_t find_variant(const std::string& name, const std::string& field) const;
 
   std::vector<Variant> variants_;
   ViewerLimits limits_;
@@ -129,7 +160,15 @@ struct ServeOptions {
   int port = 8080;  ///< 0: any free port
   std::filesystem::path web_root;
   std::size_t max_body_bytes = 64 * 1024;  ///< larger request bodies get 413
+  /// Photos for the page's "Fit a photo" panel (GET /api/photos, /api/photos/NAME): the .png,
+  /// .jpg and .jpeg files directly in this directory, listed once at start-up. Empty: none.
+  std::filesystem::path photos_dir;
 };
+
+/// The photos of a directory, as ServeOptions::photos_dir lists them: regular files named
+/// [A-Za-z0-9_-][A-Za-z0-9_.-]* ending in .png, .jpg or .jpeg, sorted by name. None for a
+/// missing directory.
+[[nodiscard]] std::map<std::string, std::filesystem::path> list_photos(const std::filesystem::path& dir);
 
 /// cpp-httplib serving a Viewer (API under /api/) and the static files of a web root.
 /// Errors are JSON {"error": message, "field": name} with a 4xx or 5xx status.

@@ -76,6 +76,19 @@ void check_options(const RenderOptions& o) {
     ADM_CHECK(!o.fit_box->isEmpty() && o.fit_box->min().allFinite() && o.fit_box->max().allFinite(),
               "adm::render: RenderOptions::fit_box [", o.fit_box->min().transpose(), "] .. [",
               o.fit_box->max().transpose(), "] must be finite and not empty");
+  if (o.camera) {
+    const PinholeCamera& c = *o.camera;
+    ADM_CHECK(std::isfinite(c.focal) && c.focal > 0, "adm::render: RenderOptions::camera's focal length is ", c.focal,
+              "; it must be finite and positive (pixels)");
+    ADM_CHECK(std::isfinite(c.cx) && std::isfinite(c.cy), "adm::render: RenderOptions::camera's principal point (",
+              c.cx, ", ", c.cy, ") must be finite");
+    ADM_CHECK(c.translation.allFinite(), "adm::render: RenderOptions::camera's translation (",
+              c.translation.transpose(), ") must be finite");
+    ADM_CHECK(c.rotation.allFinite() &&
+                  (c.rotation.transpose() * c.rotation - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() <= 1e-6 &&
+                  c.rotation.determinant() > 0,
+              "adm::render: RenderOptions::camera's rotation is not a rotation matrix");
+  }
   if (is_textured(o.style)) {
     ADM_CHECK(o.texture != nullptr, "adm::render: a textured style needs RenderOptions::texture");
     validate(*o.texture, "adm::render: RenderOptions::texture");
@@ -166,6 +179,29 @@ Matrix4 frame(const Eigen::AlignedBox2d& content, double z_min, double z_max, co
   const double pad = 1e-3 * std::max({size.x(), size.y(), z_max - z_min, scale});
   return ortho(c.x() - scale * w / 2, c.x() + scale * w / 2, c.y() - scale * h / 2, c.y() + scale * h / 2,
                -(z_max + pad), -(z_min - pad));
+}
+
+// The rigid transform [R t] as a modelview matrix.
+Matrix4 rigid_matrix(const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
+  Matrix4 m = rotation_matrix(r);
+  for (int i = 0; i < 3; ++i) m[static_cast<std::size_t>(12 + i)] = static_cast<float>(t(i));
+  return m;
+}
+
+// The pinhole camera's projection: eye (camera) coordinates to clip coordinates such that the
+// viewport's pixel is x = cx + f X / (-Z), y = cy - f Y / (-Z) in an image of w x h pixels with
+// y down (the viewport covers the whole, supersampled, image; rows are flipped by downsample),
+// and depth over [n, f_far] in front of the camera.
+Matrix4 pinhole(const PinholeCamera& c, double w, double h, double n, double f_far) {
+  Matrix4 m{};
+  m[0] = static_cast<float>(2 * c.focal / w);
+  m[8] = static_cast<float>(1 - 2 * c.cx / w);
+  m[5] = static_cast<float>(2 * c.focal / h);
+  m[9] = static_cast<float>(2 * c.cy / h - 1);
+  m[10] = static_cast<float>(-(f_far + n) / (f_far - n));
+  m[14] = static_cast<float>(-2 * f_far * n / (f_far - n));
+  m[11] = -1;
+  return m;
 }
 
 // Box filter of s x s samples per pixel; the render is bottom row first, the image top first.
@@ -265,6 +301,22 @@ Image render(const TriangleMesh& mesh, const RenderOptions& o) {
       f.uv = flat(mesh.uv);
       f.texture = o.texture;
     }
+  }
+  if (o.style != Style::kUV && o.camera) {
+    // Perspective: eye = R p + t, depth over the vertices in front of the camera.
+    const PinholeCamera& c = *o.camera;
+    f.modelview = rigid_matrix(c.rotation, c.translation);
+    const Eigen::RowVector3d r2 = c.rotation.row(2);
+    double d_min = std::numeric_limits<double>::infinity(), d_max = 0;
+    for (const Eigen::Vector3f& p : mesh.positions) {
+      const double d = -(r2.dot(p.cast<double>()) + c.translation.z());  // distance along the view axis
+      if (d > 0) d_min = std::min(d_min, d);
+      d_max = std::max(d_max, d);
+    }
+    if (!(d_max > 0)) d_min = d_max = 1;  // nothing in front: nothing drawn
+    const double n = std::max(0.5 * d_min, 1e-6 * d_max), far = 1.5 * d_max + n;
+    f.projection = pinhole(c, o.width, o.height, n, far);
+  } else if (o.style != Style::kUV) {
     // Eye = R p with R = Rx(pitch) Ry(-yaw): the camera direction (sin yaw cos pitch,
     // sin pitch, cos yaw cos pitch) maps to +z.
     constexpr double kRadians = std::numbers::pi / 180;

@@ -1,5 +1,6 @@
 // adm serve's logic without HTTP (apps/adm/server.h): request validation, the binary mesh,
-// the adaptive states under concurrent requests, and which paths map to static files.
+// the adaptive states under concurrent requests, which paths map to static files, the photo
+// list, and fitting the face to landmarks (POST /api/fit).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -8,11 +9,18 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
+#include <random>
 #include <set>
 #include <thread>
 
+#include "adm/face/face_data.h"
+#include "adm/face/face_model.h"
 #include "adm/io/model_io.h"
 #include "adm/mesh/build.h"
+#include "adm/vision/fit.h"
+#include "adm/vision/synthetic.h"
 #include "server.h"
 
 namespace {
@@ -248,6 +256,185 @@ TEST(Serve, StaticPathsStayInsideTheRoot) {
   EXPECT_EQ(resolve_static(root, std::string_view("/index.html\0.png", 16)), std::nullopt);
   EXPECT_EQ(resolve_static(root, (base / "secret.txt").string()), std::nullopt);  // taken relative to the root
   fs::remove_all(base);
+}
+
+// ---- POST /api/fit -----------------------------------------------------------------------------
+
+/// The face's variants with their landmarks (over a small square base: fit() never adapts),
+/// then bumps, which is not a face. Built once for the suite.
+struct FaceViewer {
+  adm::face::FaceData data = adm::face::load_face_data(fs::path(ADM_DATA_DIR) / "face");
+  adm::face::FaceModels models = adm::face::build_face_models(data);
+  std::unique_ptr<Viewer> viewer;
+  std::shared_ptr<const adm::vision::LandmarkModel> canonical;
+
+  FaceViewer() {
+    std::vector<Variant> variants;
+    for (const adm::face::FaceVariant& f : models.variants) {
+      Variant v;
+      v.name = f.name;
+      v.model = f.model;
+      v.base = square(2);
+      auto fit = std::make_shared<adm::serve::FitTarget>();
+      fit->landmarks = std::make_shared<const adm::vision::LandmarkModel>(f.model, data);
+      fit->triangles = data.open_triangles;
+      if (f.name == "canonical") canonical = fit->landmarks;
+      v.fit = std::move(fit);
+      variants.push_back(std::move(v));
+    }
+    for (Variant& v : bumps()) variants.push_back(std::move(v));
+    viewer = std::make_unique<Viewer>(std::move(variants));
+  }
+  static FaceViewer& get() {
+    static FaceViewer f;
+    return f;
+  }
+};
+
+/// A synthetic case on the canonical face: known pose and expression, no noise.
+adm::vision::SyntheticCase synthetic_case(std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  adm::vision::SyntheticOptions o;
+  o.max_yaw = 20;
+  o.max_pitch = 10;
+  o.max_roll = 10;
+  o.expression_max = 0.6;
+  return adm::vision::synthesize(*FaceViewer::get().canonical, o, rng);
+}
+
+using Query = std::multimap<std::string, std::string>;
+
+/// The status and field of a refused fit (0 and "" if it was accepted).
+std::pair<int, std::string> refused_fit(const std::string& body, const Query& query = {{"variant", "canonical"}}) {
+  try {
+    (void)FaceViewer::get().viewer->fit(body, query);
+  } catch (const RequestError& e) {
+    return {e.status(), e.field()};
+  }
+  return {0, ""};
+}
+
+TEST(ServeFit, FitsTheVariantAndAnswersWhatThePageDraws) {
+  const auto truth = synthetic_case(7);
+  const std::string body = adm::vision::format_landmarks(truth.landmarks);
+  const json a = json::parse(FaceViewer::get().viewer->fit(body, {{"variant", "canonical"}}));
+  EXPECT_EQ(a["format"], "adm-fit");
+  EXPECT_EQ(a["variant"], "canonical");
+  EXPECT_EQ(a["landmarks_used"], 468);
+  EXPECT_LT(a["residuals"]["nme"].get<double>(), 1e-3);
+  EXPECT_EQ(a["fitted"].size(), 468u);
+  const auto& model = FaceViewer::get().canonical->model();
+  ASSERT_EQ(a["parameters"].size(), model.parameters().size());
+  for (std::size_t k = 0; k < model.parameters().size(); ++k) {
+    const auto& p = model.parameters()[k];
+    const double x = a["parameters"][p.name].get<double>();
+    EXPECT_GE(x, p.min) << p.name;
+    EXPECT_LE(x, p.max) << p.name;  // in range: the page's sliders take them as they are
+    EXPECT_NEAR(x, truth.q[k], 0.05) << p.name;
+  }
+  ASSERT_EQ(a["triangles"].size(), FaceViewer::get().data.open_triangles.size());
+  for (const json& t : a["triangles"])
+    for (const json& i : t) ASSERT_LT(i.get<std::size_t>(), 468u);
+  EXPECT_GE(a["server_seconds"].get<double>(), a["solver"]["seconds"].get<double>());
+}
+
+TEST(ServeFit, DefaultsToTheFirstVariantAndHoldsWhatIsNotFree) {
+  const auto truth = synthetic_case(11);
+  const std::string body = adm::vision::format_landmarks(truth.landmarks);
+  EXPECT_EQ(json::parse(FaceViewer::get().viewer->fit(body))["variant"], "canonical");
+  // The pose and camera only: the expression stays at the defaults, the pca face's identity too.
+  const json a = json::parse(FaceViewer::get().viewer->fit(body, {{"variant", "pca"}, {"free", "pose,camera"}}));
+  EXPECT_EQ(a["variant"], "pca");
+  const auto& pca = *FaceViewer::get().models.variant("pca").model;
+  for (std::size_t k = 0; k < pca.parameters().size(); ++k)
+    EXPECT_EQ(a["parameters"][pca.parameters()[k].name].get<double>(), pca.defaults()[k]) << pca.parameters()[k].name;
+  std::vector<std::string> free = a["free"];
+  EXPECT_TRUE(std::find(free.begin(), free.end(), "jaw_open") == free.end());
+}
+
+TEST(ServeFit, RefusedFitsNameTheirField) {
+  const auto truth = synthetic_case(3);
+  json good = json::parse(adm::vision::format_landmarks(truth.landmarks));
+  const auto with = [&](const std::function<void(json&)>& edit) {
+    json j = good;
+    edit(j);
+    return j.dump();
+  };
+  using R = std::pair<int, std::string>;
+  EXPECT_EQ(refused_fit("{"), (R{400, "body"}));
+  EXPECT_EQ(refused_fit("[1]"), (R{400, "body"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["points"].erase(j["points"].begin()); })), (R{400, "body.points"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["points"][3][0] = "NaN"; })), (R{400, "body.points[3][0]"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["points"][5] = json::array({1}); })), (R{400, "body.points[5]"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["scheme"] = "dlib-68"; })), (R{400, "body.scheme"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["version"] = 2; })), (R{400, "body.version"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j.erase("image"); })), (R{400, "body"}));
+  EXPECT_EQ(refused_fit(with([](json& j) { j["image"]["width"] = 0; })), (R{400, "body.image"}));
+  EXPECT_EQ(refused_fit(with([](json& j) {
+              for (std::size_t i = 5; i < 468; ++i) j["points"][i] = nullptr;
+            })),
+            (R{400, "body.points"}));
+  // The message carries the JSON path.
+  try {
+    (void)FaceViewer::get().viewer->fit(with([](json& j) { j["points"][3][1] = true; }), {{"variant", "canonical"}});
+    ADD_FAILURE() << "accepted a boolean coordinate";
+  } catch (const RequestError& e) {
+    EXPECT_NE(std::string(e.what()).find("$.points[3][1]"), std::string::npos) << e.what();
+  }
+  const std::string body = good.dump();
+  EXPECT_EQ(refused_fit(body, {{"variant", "nobody"}}), (R{400, "variant"}));
+  EXPECT_EQ(refused_fit(body, {{"variant", "bumps"}}), (R{409, "variant"}));
+  EXPECT_EQ(refused_fit(body, {{"free", "pose,colour"}}), (R{400, "free"}));
+  EXPECT_EQ(refused_fit(body, {{"free", ""}}), (R{400, "free"}));
+  EXPECT_EQ(refused_fit(body, {{"loss", "huber"}}), (R{400, "loss"}));
+  EXPECT_EQ(refused_fit(body, {{"variant", "canonical"}, {"variant", "pca"}}), (R{400, "variant"}));
+  // Holding the pose needs a pose to hold: the fitter refuses, named by the query.
+  EXPECT_EQ(refused_fit(body, {{"free", "expression"}}), (R{400, "free"}));
+}
+
+TEST(ServeFit, DescribeSaysWhichVariantsCanBeFitted) {
+  const json d = FaceViewer::get().viewer->describe();
+  for (const json& v : d["variants"]) EXPECT_EQ(v["can_fit"], v["name"] != "bumps") << v["name"];
+  EXPECT_TRUE(FaceViewer::get().viewer->can_fit());
+  EXPECT_FALSE(Viewer(bumps()).can_fit());
+  // Landmarks on another variant's model are refused.
+  auto wrong = bumps();
+  auto fit = std::make_shared<adm::serve::FitTarget>();
+  fit->landmarks = FaceViewer::get().canonical;
+  wrong[0].fit = fit;
+  EXPECT_THROW(Viewer(std::move(wrong)), adm::InvalidInput);
+}
+
+TEST(ServeFit, ConcurrentFitsEachGetTheirOwnAnswer) {
+  std::vector<std::string> bodies;
+  for (std::uint64_t seed = 20; seed < 24; ++seed)
+    bodies.push_back(adm::vision::format_landmarks(synthetic_case(seed).landmarks));
+  std::vector<json> answers(bodies.size());
+  std::vector<std::thread> threads;
+  for (std::size_t i = 0; i < bodies.size(); ++i)
+    threads.emplace_back([&, i] { answers[i] = json::parse(FaceViewer::get().viewer->fit(bodies[i])); });
+  for (auto& t : threads) t.join();
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    const json a = json::parse(FaceViewer::get().viewer->fit(bodies[i]));  // alone
+    EXPECT_LT(answers[i]["residuals"]["nme"].get<double>(), 1e-3);
+    EXPECT_NEAR(answers[i]["pose"]["yaw"].get<double>(), a["pose"]["yaw"].get<double>(), 1e-6);
+  }
+}
+
+TEST(ServePhotos, ListsImagesOnly) {
+  const fs::path dir = fs::temp_directory_path() / ("adm-photos-" + std::to_string(::getpid()));
+  fs::create_directories(dir / "sub.png");
+  for (const char* f : {"a.png", "B.JPG", "c.jpeg", "notes.txt", ".hidden.png", "space name.png"})
+    std::ofstream(dir / f) << "x";
+  const auto photos = adm::serve::list_photos(dir);
+  std::vector<std::string> names;
+  for (const auto& [name, path] : photos) names.push_back(name);
+  EXPECT_EQ(names, (std::vector<std::string>{"B.JPG", "a.png", "c.jpeg"}));
+  EXPECT_TRUE(adm::serve::list_photos(dir / "missing").empty());
+  EXPECT_TRUE(adm::serve::list_photos("").empty());
+  fs::remove_all(dir);
+  const auto shipped = adm::serve::list_photos(fs::path(ADM_DATA_DIR) / "face" / "photos");
+  EXPECT_TRUE(shipped.contains("grace_hopper.jpg") && shipped.contains("astronaut.png"));
 }
 
 }  // namespace

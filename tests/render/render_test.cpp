@@ -147,6 +147,92 @@ TEST(Render, SquareFacingTheCameraCoversItsProjection) {
   }
 }
 
+// The pinhole camera (RenderOptions::camera) puts a model point where adm::vision::project
+// does: x = cx + f X / (-Z), y = cy - f Y / (-Z) with X = R p + t, pixels from the top-left
+// corner. A square tilted 50 degrees away (strong foreshortening) off the optical axis, the
+// principal point off the image's centre: each projected corner is inside the drawn region a
+// pixel and a half toward the quadrilateral's centre and outside it as far the other way, and
+// the bounding box of the pixels it touches is the corners' within a pixel.
+TEST(Render, PinholeCameraMatchesTheProjectionFormula) {
+  RenderOptions o = black_background();
+  o.width = 160;
+  o.height = 120;
+  o.supersample = 4;
+  o.surface = {1, 1, 1, 1};
+  o.ambient = 1;
+  o.specular = 0;
+  PinholeCamera c;
+  c.focal = 140;
+  c.cx = 72.3;
+  c.cy = 52.8;
+  c.rotation = (Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(-0.87, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  c.translation = {0.6, -0.4, -8};
+  o.camera = c;
+  const TriangleMesh quad = square(2);
+  const Image image = render(quad, o);
+  std::vector<Eigen::Vector2d> corners;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (const Eigen::Vector3f& p : quad.positions) {
+    const Eigen::Vector3d X = c.rotation * p.cast<double>() + c.translation;
+    corners.emplace_back(c.cx + c.focal * X.x() / -X.z(), c.cy - c.focal * X.y() / -X.z());
+    centre += corners.back() / 4;
+  }
+  // Perspective, not an orthographic view: the near edge (y = -2, tilted toward the camera)
+  // is drawn longer than the far one.
+  EXPECT_GT((corners[1] - corners[0]).norm(), 1.3 * (corners[2] - corners[3]).norm());
+  const auto covered = [&](const Eigen::Vector2d& x) {
+    const int i = static_cast<int>(std::floor(x.x())), j = static_cast<int>(std::floor(x.y()));
+    EXPECT_TRUE(i >= 0 && i < image.width && j >= 0 && j < image.height) << x.transpose();
+    return luminance(image.pixel(std::clamp(i, 0, image.width - 1), std::clamp(j, 0, image.height - 1))) > 127;
+  };
+  Eigen::AlignedBox2d drawn, projected;
+  for (const Eigen::Vector2d& x : corners) {
+    projected.extend(x);
+    const Eigen::Vector2d in = (centre - x).normalized();
+    EXPECT_TRUE(covered(x + 1.5 * in)) << "corner " << x.transpose();
+    EXPECT_FALSE(covered(x - 1.5 * in)) << "corner " << x.transpose();
+  }
+  // Every pixel with any coverage (one sample of 16 is 16 / 255), by its edges.
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x)
+      if (luminance(image.pixel(x, y)) > 8) {
+        drawn.extend(Eigen::Vector2d(x, y));
+        drawn.extend(Eigen::Vector2d(x + 1, y + 1));
+      }
+  EXPECT_NEAR(drawn.min().x(), projected.min().x(), 1.0);
+  EXPECT_NEAR(drawn.min().y(), projected.min().y(), 1.0);
+  EXPECT_NEAR(drawn.max().x(), projected.max().x(), 1.0);
+  EXPECT_NEAR(drawn.max().y(), projected.max().y(), 1.0);
+
+  // To a fraction of a pixel: the coverage's area and centroid (white on black, unlit, box-
+  // filtered: a pixel's value is its covered fraction) are the projected quadrilateral's.
+  double area = 0, covered_sum = 0;
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero(), drawn_centroid = Eigen::Vector2d::Zero();
+  for (std::size_t k = 0; k < 4; ++k) {
+    const Eigen::Vector2d &p = corners[k], &q = corners[(k + 1) % 4];
+    const double cross = p.x() * q.y() - q.x() * p.y();
+    area += cross / 2;
+    centroid += (p + q) * cross / 6;
+  }
+  centroid /= area;
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) {
+      const double w = image.pixel(x, y)[1] / 255.0;
+      covered_sum += w;
+      drawn_centroid += w * Eigen::Vector2d(x + 0.5, y + 0.5);
+    }
+  drawn_centroid /= covered_sum;
+  EXPECT_NEAR(covered_sum, std::abs(area), 0.01 * std::abs(area));
+  EXPECT_LT((drawn_centroid - centroid).norm(), 0.1) << drawn_centroid.transpose() << " vs " << centroid.transpose();
+
+  // Behind the camera nothing is drawn.
+  PinholeCamera behind = c;
+  behind.translation.z() = 8;
+  o.camera = behind;
+  EXPECT_EQ(count_not(render(quad, o), to_bytes(o.background)), 0u);
+}
+
 TEST(Render, SphereIsALitDisc) {
   const TriangleMesh sphere = uv_sphere(3, 96, 48);
   RenderOptions o = black_background();
@@ -449,6 +535,15 @@ TEST(Render, InvalidInputNamesTheElement) {
   ADM_EXPECT_INVALID(render(square(1), with([](auto& p) { p.light_direction.setZero(); })), "light_direction");
   ADM_EXPECT_INVALID(render(square(1), with([](auto& p) { p.view.yaw_degrees = NAN; })), "view angles");
   ADM_EXPECT_INVALID(render(square(1), with([](auto& p) { p.fit_box = Eigen::AlignedBox3f(); })), "fit_box");
+  ADM_EXPECT_INVALID(render(square(1), with([](auto& p) { p.camera = PinholeCamera{}; })), "focal length is 0");
+  ADM_EXPECT_INVALID(render(square(1), with([](auto& p) {
+                       p.camera = PinholeCamera{.focal = 100, .rotation = 2 * Eigen::Matrix3d::Identity()};
+                     })),
+                     "not a rotation matrix");
+  ADM_EXPECT_INVALID(render(square(1), with([](auto& p) {
+                       p.camera = PinholeCamera{.focal = 100, .cx = NAN};
+                     })),
+                     "principal point");
 }
 
 // ---- PNG ---------------------------------------------------------------------------------

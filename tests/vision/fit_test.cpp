@@ -397,22 +397,3 @@ TEST(Fit, RefusesBadInput) {
 }
 
 }  // namespace
-namespace {
-TEST(FitTiming, DISABLED_Print) {
-  std::mt19937_64 rng(5);
-  adm::vision::SyntheticOptions so;
-  so.noise = 1;
-  std::vector<adm::vision::SyntheticCase> cs;
-  for (int i = 0; i < 50; ++i) cs.push_back(adm::vision::synthesize(pca(), so, rng));
-  for (bool cov : {true, false}) {
-    double t = 0; int it = 0;
-    adm::vision::FitOptions o; o.covariance = cov;
-    timespec a{}, b{};
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
-    for (auto& c : cs) { auto r = adm::vision::fit(pca(), c.landmarks, o); it += r.iterations; }
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
-    t = double(b.tv_sec - a.tv_sec) + 1e-9 * double(b.tv_nsec - a.tv_nsec);
-    std::printf("cov %d: %.3f ms per fit, %.1f iterations\n", cov, 1e3 * t / 50, it / 50.0);
-  }
-}
-}

@@ -1,4 +1,5 @@
-// 8-bit RGBA images and their PNG files: the output of adm::render and its textures.
+// 8-bit RGBA images and their PNG files: the output of adm::render and its textures; PNG and
+// JPEG photos read for the landmark detector (adm detect).
 #pragma once
 
 #include <array>
@@ -36,6 +37,20 @@ void validate(const Image& image, const char* what = "image");
 /// naming the file when it is not a PNG, is corrupt or truncated, or is larger than
 /// kMaxImageSide on a side.
 Image read_png(const std::filesystem::path& path);
+
+/// Reads a baseline or progressive JPEG file as RGBA (gray, YCbCr/RGB and CMYK/YCCK JPEGs;
+/// alpha 255; the EXIF orientation is not applied). Decoding warnings about corrupt data
+/// (a truncated file, a broken entropy-coded segment) are errors, except extraneous bytes
+/// between markers. Nothing is printed. Throws adm::IOError naming the file when it cannot be
+/// read, adm::InvalidInput naming the file when it is not a JPEG, is corrupt or truncated, or
+/// is larger than kMaxImageSide on a side.
+Image read_jpeg(const std::filesystem::path& path);
+
+/// Reads a PNG or a JPEG file as RGBA, told apart by their magic bytes (PNG's 8-byte
+/// signature; JPEG's FF D8 FF), whatever the file's name: read_png or read_jpeg. Throws
+/// adm::IOError naming the file when it cannot be read, adm::InvalidInput "FILE is not a PNG
+/// or JPEG image" for anything else, and as read_png / read_jpeg.
+Image read_image(const std::filesystem::path& path);
 
 /// Writes `image` as an 8-bit RGBA PNG, atomically: on any failure `path` keeps its old
 /// contents (adm::io::write_atomically). Throws adm::InvalidInput for an invalid image

@@ -44,6 +44,19 @@ struct View {
 inline constexpr View kFrontView{0, 0};
 inline constexpr View kThreeQuarterView{35, 0};
 
+/// A perspective pinhole camera, in adm::vision's convention (docs/vision.md, adm/vision/camera.h),
+/// so that a render and adm::vision::project agree: the centre of projection at the origin
+/// looking down -z, x right, y up; a model point p goes to camera coordinates X = R p + t, and
+/// to the image pixel x = cx + f X_x / (-X_z), y = cy - f X_y / (-X_z) (pixels, origin at the
+/// top-left corner of the top-left pixel, y down: pixel (i, j)'s centre is (i + 0.5, j + 0.5)).
+/// No distortion. Only points in front of the camera (X_z < 0) are drawn.
+struct PinholeCamera {
+  double focal = 0;        ///< pixels, > 0
+  double cx = 0, cy = 0;   ///< the principal point, pixels (the image's centre: width / 2, height / 2)
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< R, a rotation (model to camera)
+  Eigen::Vector3d translation = Eigen::Vector3d(0, 0, -50);  ///< t, in the model's units
+};
+
 /// Linear 0..1 channels. Only the background's alpha is used: surfaces and wires are opaque.
 struct Color {
   float r = 0, g = 0, b = 0, a = 1;
@@ -63,6 +76,12 @@ struct RenderOptions {
   /// the same box, view and size share one camera (parts of the mesh outside the box's view
   /// can leave the image). Ignored by kUV, which always frames the unit square.
   std::optional<Eigen::AlignedBox3f> fit_box;
+  /// A perspective camera instead of the orthographic framing: when set, `view`, `margin`
+  /// and `fit_box` are not used and the mesh is drawn where the camera sees it (it may leave
+  /// the image). The light direction stays in camera coordinates (x right, y up, z toward the
+  /// viewer); the highlight takes the view direction as +z everywhere, as the orthographic
+  /// camera does. Ignored by kUV.
+  std::optional<PinholeCamera> camera;
   /// The texture of kTextured*: texel row (1 - v) height, column u width (image rows grow
   /// downward), bilinear with mipmaps, clamped at the edges. Not owned; must outlive the call.
   const Image* texture = nullptr;
@@ -81,12 +100,15 @@ struct RenderOptions {
 /// Renders `mesh` into a new options.width x options.height image.
 ///
 /// Framing: orthographic; the vertices' (or fit_box's corners') extent seen from the view is
-/// centred and scaled to fit inside the margins, keeping the aspect ratio.
+/// centred and scaled to fit inside the margins, keeping the aspect ratio. With
+/// RenderOptions::camera, the pinhole camera's perspective projection instead.
 ///
 /// Throws adm::InvalidInput naming the offending element for invalid input: a triangle
 /// index out of range, a non-finite position, normal or uv, normals or uv of the wrong
 /// length, uv missing for kUV / kTextured*, texture missing or invalid for kTextured*, a size,
-/// supersample, margin, colour, line width or light out of range. Throws std::runtime_error
+/// supersample, margin, colour, line width or light out of range, a camera with a non-positive
+/// or non-finite focal length, a non-finite principal point or translation, or a rotation that
+/// is not one (|R^T R - I| > 1e-6 or det R < 0). Throws std::runtime_error
 /// when OSMesa or OpenGL fails (context creation, out of memory).
 ///
 /// Thread safety: safe to call from several threads; the OpenGL part of calls is serialised

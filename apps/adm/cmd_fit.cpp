@@ -1,0 +1,296 @@
+// adm fit (IMAGE | --landmarks FILE) [--model canonical|astronaut|hopper|pca|MODEL.json]
+//         [--free pose,camera,expression,identity] [--focal PX] [--loss huber|cauchy|none]
+//         --out DIR [--json]
+// Fits the face model to a photo's landmarks (adm::vision, docs/vision.md) and writes, in DIR:
+//   fit.json        the fit (adm-fit v1: parameters, pose, camera, standard deviations,
+//                   residuals, solver), see include/adm/vision/fit_io.h
+//   landmarks.json  the detected landmarks (when fitting an image)
+//   overlay.png     the photo with the landmarks (blue), the fitted model's projected wireframe
+//                   (green) and a line from each landmark to its fitted point (red)
+//   mesh.obj        the model adaptively refined (contour error) at the fitted parameters,
+//                   posed as in the photo: camera coordinates in cm (x right, y up, the camera
+//                   at the origin looking down -z), with the model's (u,v)
+//   face.glb        the same mesh as glTF 2.0, with the person's texture when the model has one
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include "adm/adapt/criteria.h"
+#include "adm/adapt/deformable_surface.h"
+#include "adm/core/check.h"
+#include "adm/face/base_mesh.h"
+#include "adm/face/face_model.h"
+#include "adm/io/atomic_file.h"
+#include "adm/io/gltf.h"
+#include "adm/io/mesh_io.h"
+#include "adm/io/model_io.h"
+#include "adm/render/image.h"
+#include "adm/render/render.h"
+#include "adm/vision/detector.h"
+#include "adm/vision/fit.h"
+#include "adm/vision/fit_io.h"
+#include "commands.h"
+
+namespace adm::cli {
+
+namespace {
+
+struct Options {
+  std::string image, landmarks, model = "pca", free = "pose,camera,expression,identity", loss = "huber", out;
+  double focal = 0;
+  bool json = false;
+};
+
+// ---- drawing on the photo ------------------------------------------------------------------
+
+void blend(render::Image& im, int x, int y, const std::array<std::uint8_t, 3>& c, double a) {
+  if (x < 0 || y < 0 || x >= im.width || y >= im.height || a <= 0) return;
+  auto* p = im.rgba.data() + 4 * (static_cast<std::size_t>(y) * static_cast<std::size_t>(im.width) +
+                                  static_cast<std::size_t>(x));
+  a = std::min(a, 1.0);
+  for (int k = 0; k < 3; ++k)
+    p[k] = static_cast<std::uint8_t>(std::lround((1 - a) * p[k] + a * c[static_cast<std::size_t>(k)]));
+  p[3] = 255;
+}
+
+// An anti-aliased line of the given width (pixels), by distance to the segment.
+void line(render::Image& im, Vec2 a, Vec2 b, const std::array<std::uint8_t, 3>& c, double width, double alpha = 1) {
+  if (!a.allFinite() || !b.allFinite()) return;
+  const double r = 0.5 * width + 1;
+  const int x0 = static_cast<int>(std::floor(std::min(a.x(), b.x()) - r)),
+            x1 = static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r));
+  const int y0 = static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)),
+            y1 = static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r));
+  if (x1 < 0 || y1 < 0 || x0 >= im.width || y0 >= im.height) return;
+  const Vec2 d = b - a;
+  const double dd = std::max(d.squaredNorm(), 1e-12);
+  for (int y = std::max(y0, 0); y <= std::min(y1, im.height - 1); ++y)
+    for (int x = std::max(x0, 0); x <= std::min(x1, im.width - 1); ++x) {
+      const Vec2 p(x + 0.5, y + 0.5);
+      const double t = std::clamp((p - a).dot(d) / dd, 0.0, 1.0);
+      const double dist = (p - (a + t * d)).norm();
+      blend(im, x, y, c, alpha * std::clamp(0.5 * width + 0.5 - dist, 0.0, 1.0));
+    }
+}
+
+void dot(render::Image& im, const Vec2& p, const std::array<std::uint8_t, 3>& c, double radius) {
+  line(im, p, p, c, 2 * radius);
+}
+
+render::Image overlay(render::Image photo, const vision::Landmarks& landmarks, const vision::FitResult& r,
+                      const Mesh& posed) {
+  const double scale = std::max(1.0, std::min(photo.width, photo.height) / 512.0);
+  // The fitted mesh's edges, projected (front-facing triangles only, so the wireframe reads).
+  std::vector<Vec2> px(posed.vertices_size(), Vec2::Constant(std::nan("")));
+  for (Vertex v : posed.vertices()) {
+    const Vec3& X = posed.point(v);
+    if (X.z() < 0) px[v.idx()] = vision::project(r.camera, X);
+  }
+  for (Face f : posed.faces()) {
+    const auto t = posed.vertices(f);
+    const Vec2 &a = px[t[0].idx()], &b = px[t[1].idx()], &c = px[t[2].idx()];
+    if (!a.allFinite() || !b.allFinite() || !c.allFinite()) continue;
+    // Image y points down: a front face (counter-clockwise seen from the camera) is clockwise here.
+    const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+    if (area > 0) continue;
+    line(photo, a, b, {40, 220, 90}, 0.8 * scale, 0.55);
+    line(photo, b, c, {40, 220, 90}, 0.8 * scale, 0.55);
+    line(photo, c, a, {40, 220, 90}, 0.8 * scale, 0.55);
+  }
+  for (std::size_t i = 0; i < landmarks.points.size(); ++i) {
+    if (!landmarks.points[i].present) continue;
+    const Vec2 x = landmarks.points[i].position.head<2>();
+    line(photo, x, r.fitted[i], {235, 40, 40}, 1.0 * scale);
+    dot(photo, x, {30, 90, 255}, 1.6 * scale);
+  }
+  return photo;
+}
+
+// ---- the parts -------------------------------------------------------------------------------
+
+struct LoadedModel {
+  std::shared_ptr<const Model> model;
+  std::filesystem::path texture;
+};
+
+LoadedModel load_fit_model(const std::string& name, const face::FaceData& data) {
+  static const std::vector<std::string> variants = {"canonical", "astronaut", "hopper", "pca"};
+  if (std::find(variants.begin(), variants.end(), name) != variants.end()) {
+    const face::FaceModels models = face::build_face_models(data);
+    const face::FaceVariant& v = models.variant(name);
+    return {v.model, v.texture};
+  }
+  ADM_CHECK(std::filesystem::path(name).extension() == ".json", "--model ", name,
+            ": expected canonical, astronaut, hopper, pca or a model file (.json)");
+  try {
+    return {std::make_shared<const Model>(io::load_model(name)), {}};
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());
+  }
+}
+
+vision::FitOptions fit_options(const Options& o) {
+  vision::FitOptions f;
+  f.free_pose = f.free_camera = f.free_expression = f.free_identity = false;
+  std::stringstream ss(o.free);
+  std::string g;
+  while (std::getline(ss, g, ',')) {
+    if (g == "pose")
+      f.free_pose = true;
+    else if (g == "camera")
+      f.free_camera = true;
+    else if (g == "expression")
+      f.free_expression = true;
+    else if (g == "identity")
+      f.free_identity = true;
+    else if (!g.empty())
+      throw InvalidInput(detail::concat("--free: unknown group \"", g, "\" (known: pose, camera, expression, identity)"));
+  }
+  ADM_CHECK(f.free_pose, "--free must include pose: a photo's pose is unknown");
+  if (o.focal != 0) {
+    ADM_CHECK(std::isfinite(o.focal) && o.focal > 0, "--focal ", o.focal, " must be a positive number of pixels");
+    f.focal = o.focal;
+  }
+  if (o.loss == "huber")
+    f.loss = vision::RobustLoss::kHuber;
+  else if (o.loss == "cauchy")
+    f.loss = vision::RobustLoss::kCauchy;
+  else if (o.loss == "none")
+    f.loss = vision::RobustLoss::kNone;
+  else
+    throw InvalidInput(detail::concat("--loss ", o.loss, ": expected huber, cauchy or none"));
+  return f;
+}
+
+int run(const Options& o) {
+  ADM_CHECK(o.image.empty() != o.landmarks.empty(), "give an IMAGE or --landmarks FILE (one of them)");
+  const vision::FitOptions options = fit_options(o);
+  const face::FaceData data = face::load_face_data(face_data_dir());
+  const LoadedModel loaded = load_fit_model(o.model, data);
+  const vision::LandmarkModel lm(loaded.model, data);
+
+  vision::Landmarks landmarks;
+  std::optional<render::Image> photo;
+  if (!o.image.empty()) {
+    photo = render::read_image(o.image);
+    vision::Detector detector;
+    const vision::Detection d =
+        detector.detect({photo->width, photo->height, photo->rgba}, std::filesystem::path(o.image).filename().string());
+    landmarks = d.landmarks;
+    landmarks.image_file = std::filesystem::absolute(o.image).string();
+    if (d.faces > 1)
+      std::cerr << "adm fit: " << d.faces << " faces found in " << o.image << "; fitting the largest\n";
+  } else {
+    try {
+      landmarks = vision::read_landmarks(o.landmarks);
+    } catch (const IOError& e) {
+      throw InvalidInput(e.what());
+    }
+    if (!landmarks.image_file.empty()) {  // the photo, relative to the landmarks file
+      std::filesystem::path p = landmarks.image_file;
+      if (p.is_relative()) p = std::filesystem::path(o.landmarks).parent_path() / p;
+      std::error_code ec;
+      if (std::filesystem::is_regular_file(p, ec)) photo = render::read_image(p);
+    }
+  }
+  if (landmarks.units == vision::LandmarkUnits::kPixels && photo &&
+      (photo->width != landmarks.image_width || photo->height != landmarks.image_height))
+    throw InvalidInput(detail::concat("the landmarks are for a ", landmarks.image_width, " x ", landmarks.image_height,
+                                      " image, the photo is ", photo->width, " x ", photo->height));
+
+  const vision::FitResult r = vision::fit(lm, landmarks, options);
+
+  // The model refined at the fitted parameters (contour error), posed as in the photo.
+  face::BaseMesh base = face::face_base_mesh(data);
+  AdaptOptions adapt;
+  adapt.max_level = Level(6);
+  AdaptiveModel am(loaded.model, std::move(base.rbmt), contour_criterion({1e-3, 0, 0.1, 2}), adapt, r.q);
+  am.adapt();
+  Mesh posed = am.mesh();
+  for (Vertex v : posed.vertices()) posed.point(v) = r.scale * (r.pose.rotation * posed.point(v)) + r.pose.translation;
+
+  const std::filesystem::path out = o.out;
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) throw IOError(detail::concat(out.string(), ": cannot create the directory: ", ec.message()));
+  const std::string json = vision::format_fit(r);
+  io::write_atomically(out / "fit.json", [&](std::ostream& os) { os << json; });
+  if (!o.image.empty()) vision::write_landmarks(out / "landmarks.json", landmarks);
+  if (landmarks.units == vision::LandmarkUnits::kPixels) {
+    render::Image canvas;
+    if (photo) {
+      canvas = *photo;
+    } else {  // no photo: a white canvas of the image's size
+      canvas.width = landmarks.image_width;
+      canvas.height = landmarks.image_height;
+      canvas.rgba.assign(4 * static_cast<std::size_t>(canvas.width) * static_cast<std::size_t>(canvas.height), 255);
+    }
+    render::write_png(out / "overlay.png", overlay(std::move(canvas), landmarks, r, posed));
+  }
+  io::write_mesh(posed, out / "mesh.obj");
+  {
+    io::GltfMesh g;
+    g.name = "adm fit";
+    std::vector<std::uint32_t> index(posed.vertices_size());
+    const auto uv = *posed.find_attribute<Vertex, Vec2>("v:uv");
+    for (Vertex v : posed.vertices()) {
+      index[v.idx()] = static_cast<std::uint32_t>(g.positions.size());
+      g.positions.push_back(posed.point(v).cast<float>());
+      g.uv.push_back(uv[v].cast<float>());
+    }
+    for (Face f : posed.faces()) {
+      const auto t = posed.vertices(f);
+      g.triangles.push_back({index[t[0].idx()], index[t[1].idx()], index[t[2].idx()]});
+    }
+    render::TriangleMesh tm;
+    tm.positions = g.positions;
+    tm.triangles = g.triangles;
+    g.normals = render::vertex_normals(tm);
+    if (!loaded.texture.empty()) {
+      std::ifstream in(loaded.texture, std::ios::binary);
+      g.texture_png.assign(std::istreambuf_iterator<char>(in), {});
+    }
+    io::write_gltf(out / "face.glb", g);
+  }
+
+  if (o.json) {
+    std::cout << json;
+  } else {
+    std::printf("fit: %zu landmarks, RMS %.3f px, NME %.2f %% of the inter-ocular distance (%.1f px)\n", r.n_used,
+                r.rms, 100 * r.nme, r.iod);
+    std::printf("pose: yaw %.1f°, pitch %.1f°, roll %.1f°; focal %.1f px (%s)\n", r.angles.yaw, r.angles.pitch,
+                r.angles.roll, r.camera.focal, r.focal_free ? "estimated" : "given");
+    for (std::size_t k = 0; k < r.names.size(); ++k)
+      std::printf("  %-18s %7.3f ± %.3f\n", r.names[k].c_str(), r.q[k], r.q_std[k]);
+    std::printf("%d iterations, %.1f ms, %s\nwrote %s/{fit.json,overlay.png,mesh.obj,face.glb}\n", r.iterations,
+                1e3 * r.seconds, r.converged ? "converged" : r.termination.c_str(), out.string().c_str());
+  }
+  return r.converged ? kSuccess : kRuntimeFailure;
+}
+
+}  // namespace
+
+Command add_fit(CLI::App& app) {
+  auto o = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand("fit", "fit the face model to a photo's landmarks (pose, camera, expression, identity)");
+  sub->footer(
+      "Examples:\n"
+      "  adm fit data/face/photos/grace_hopper.jpg --out fit-hopper\n"
+      "  adm fit --landmarks photo.landmarks.json --model canonical --free pose,expression --out fit\n"
+      "Writes fit.json, overlay.png, mesh.obj and face.glb in --out. Exit 1 if the solver did not converge.");
+  auto* image = sub->add_option("image", o->image, "a PNG or JPEG photo (landmarks by adm detect's detector)");
+  auto* lmk = sub->add_option("--landmarks", o->landmarks, "an adm-landmarks v1 file instead of a photo");
+  image->excludes(lmk);
+  sub->add_option("--model", o->model, "canonical, astronaut, hopper, pca (default) or a model file (.json)");
+  sub->add_option("--free", o->free, "the groups estimated, comma-separated (default: all)");
+  sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated)");
+  sub->add_option("--loss", o->loss, "robust loss: huber (default), cauchy or none");
+  sub->add_option("--out", o->out, "output directory")->required();
+  sub->add_flag("--json", o->json, "print fit.json on stdout");
+  return [o] { return run(*o); };
+}
+
+}  // namespace adm::cli

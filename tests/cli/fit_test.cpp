@@ -1,0 +1,126 @@
+// adm fit as a user runs it: a photo end to end (the detector, the fit, every output), a
+// landmarks file, and bad input refused with exit code 2.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "adm/render/image.h"
+#include "adm/vision/landmarks.h"
+#include "support/run_command.h"
+
+namespace {
+
+using Result = adm::test::CommandResult;
+
+const std::filesystem::path kPhotos = std::filesystem::path(ADM_DATA_DIR) / "face" / "photos";
+
+// Strings appended piecewise: GCC 12 warns (-Wrestrict) on some + chains.
+Result run(const std::string& args) {
+  std::string command(ADM_CLI);
+  command.append(" ").append(args);
+  return adm::test::run_command(command);
+}
+
+std::string cat(std::initializer_list<std::string> parts) {
+  std::string s;
+  for (const auto& p : parts) s.append(p);
+  return s;
+}
+
+std::filesystem::path temp(const std::string& name) {
+  return std::filesystem::temp_directory_path() / cat({"adm-cli-fit-", std::to_string(::getpid()), "-", name});
+}
+
+std::string quoted(const std::filesystem::path& p) {
+  std::string q = "'";
+  q.append(p.string()).append("'");
+  return q;
+}
+
+
+nlohmann::json read_json(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  return nlohmann::json::parse(in);
+}
+
+// The fit of the Hopper portrait, shared by the tests below (one detector run).
+const std::filesystem::path& hopper_fit() {
+  static const std::filesystem::path out = [] {
+    const auto dir = temp("hopper");
+    const Result r = run(cat({"fit ", quoted(kPhotos / "grace_hopper.jpg"), " --out ", quoted(dir)}));
+    EXPECT_EQ(r.code, 0) << r.out;
+    return dir;
+  }();
+  return out;
+}
+
+TEST(CliFit, FitsAPhotoAndWritesEveryOutput) {
+  const auto& dir = hopper_fit();
+  const nlohmann::json fit = read_json(dir / "fit.json");
+  EXPECT_EQ(fit["format"], "adm-fit");
+  EXPECT_TRUE(fit["solver"]["converged"].get<bool>());
+  // The issue's target on the shipped portraits: residual <= 3 % of the inter-ocular distance.
+  EXPECT_LE(fit["residuals"]["nme"].get<double>(), 0.03);
+  EXPECT_EQ(fit["residuals"]["used"], 468);
+  EXPECT_EQ(fit["fitted"].size(), 468u);
+  for (const char* name : {"smile_left", "jaw_open", "pca_0"}) {
+    EXPECT_TRUE(fit["parameters"].contains(name)) << name;
+    EXPECT_TRUE(fit["std"][name].is_number()) << name;
+  }
+  const adm::render::Image photo = adm::render::read_image(kPhotos / "grace_hopper.jpg");
+  const adm::render::Image overlay = adm::render::read_png(dir / "overlay.png");
+  EXPECT_EQ(overlay.width, photo.width);
+  EXPECT_EQ(overlay.height, photo.height);
+  EXPECT_NE(overlay.rgba, photo.rgba);  // something was drawn
+  EXPECT_EQ(adm::vision::read_landmarks(dir / "landmarks.json").n_present(), 468u);
+  EXPECT_GT(std::filesystem::file_size(dir / "mesh.obj"), 10000u);
+  EXPECT_GT(std::filesystem::file_size(dir / "face.glb"), 10000u);
+}
+
+// The landmarks file adm fit wrote, fitted again with Hopper's own model and her identity held:
+// the same photo, so the pose agrees with the PCA fit's.
+TEST(CliFit, FitsALandmarksFileWithHeldGroups) {
+  const auto& dir = hopper_fit();
+  const auto out = temp("hopper-landmarks");
+  const Result r = run(cat({"fit --landmarks ", quoted(dir / "landmarks.json"), " --model hopper --free pose,camera,expression --out ", quoted(out), " --json"}));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json a = read_json(dir / "fit.json"), b = read_json(out / "fit.json");
+  EXPECT_FALSE(b["parameters"].contains("pca_0"));
+  EXPECT_NEAR(a["pose"]["yaw"].get<double>(), b["pose"]["yaw"].get<double>(), 3.0);
+  EXPECT_NEAR(a["pose"]["roll"].get<double>(), b["pose"]["roll"].get<double>(), 3.0);
+  EXPECT_TRUE(std::filesystem::exists(out / "overlay.png"));
+  std::filesystem::remove_all(out);
+}
+
+TEST(CliFit, RefusesBadInput) {
+  const auto out = temp("bad");
+  const auto bad = temp("bad.json");
+  {
+    std::ofstream f(bad);
+    f << R"({"format": "adm-landmarks", "version": 1, "scheme": "mediapipe-468",
+            "image": {"width": 10, "height": 10}, "points": [[1, 2]]})";
+  }
+  Result r = run(cat({"fit --landmarks ", quoted(bad), " --out ", quoted(out)}));
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("$.points"), std::string::npos) << r.out;
+  r = run(cat({"fit --landmarks ", quoted(hopper_fit() / "landmarks.json"), " --free pose,mood --out ", quoted(out)}));
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("mood"), std::string::npos) << r.out;
+  r = run(cat({"fit --landmarks ", quoted(hopper_fit() / "landmarks.json"), " --model nobody --out ", quoted(out)}));
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = run(cat({"fit ", quoted(bad), " --out ", quoted(out)}));  // not an image
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = run(cat({"fit --landmarks /nonexistent.json --out ", quoted(out)}));
+  EXPECT_EQ(r.code, 2) << r.out;
+  r = run(cat({"fit --out ", quoted(out)}));  // neither an image nor landmarks
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_FALSE(std::filesystem::exists(out / "fit.json"));
+  std::filesystem::remove(bad);
+}
+
+}  // namespace
