@@ -234,14 +234,13 @@ json summary_json(const TypeSummary& s) {
     const std::vector<double> v = column(s, m);
     j[name] = {{"median", median(v)}, {"p95", p95(v)}, {"max", quantile(v, 1.0)}};
   }
-  std::size_t conv = 0, exact = 0, ceres = 0;
+  std::size_t conv = 0, exact = 0;
   double iterations = 0;
   for (const Errors& e : s.e) {
     conv += e.converged ? 1 : 0;
     exact += e.exact ? 1 : 0;
     iterations += e.iterations;
   }
-  (void)ceres;
   j["converged"] = conv;
   j["exact"] = exact;
   j["mean_iterations"] = iterations / static_cast<double>(std::max<std::size_t>(s.e.size(), 1));
