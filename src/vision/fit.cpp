@@ -231,7 +231,7 @@ class LandmarksCost final : public ceres::CostFunction {
   bool Evaluate(double const* const* x, double* r, double** J) const override {
     const std::size_t P = cache_->n_parameters();
     const bool want_q = J != nullptr && layout_.has_q && J[layout_.q] != nullptr;
-    if (layout_.has_q) cache_->update(x[layout_.q], want_q);
+    cache_->update(layout_.has_q ? x[layout_.q] : nullptr, want_q);  // a model without parameters: its points once
     const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
     const Eigen::Matrix3d R = Q.toRotationMatrix();
     const Eigen::Map<const Vec3> t(x[1]);
