@@ -16,7 +16,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
@@ -134,20 +133,10 @@ LoadedModel load_fit_model(const std::string& name, const face::FaceData& data) 
 
 vision::FitOptions fit_options(const Options& o) {
   vision::FitOptions f;
-  f.free_pose = f.free_camera = f.free_expression = f.free_identity = false;
-  std::stringstream ss(o.free);
-  std::string g;
-  while (std::getline(ss, g, ',')) {
-    if (g == "pose")
-      f.free_pose = true;
-    else if (g == "camera")
-      f.free_camera = true;
-    else if (g == "expression")
-      f.free_expression = true;
-    else if (g == "identity")
-      f.free_identity = true;
-    else if (!g.empty())
-      throw InvalidInput(detail::concat("--free: unknown group \"", g, "\" (known: pose, camera, expression, identity)"));
+  try {
+    vision::set_free_groups(f, o.free);
+  } catch (const InvalidInput& e) {
+    throw InvalidInput(detail::concat("--free: ", e.what()));
   }
   ADM_CHECK(f.free_pose, "--free must include pose: a photo's pose is unknown");
   if (o.focal != 0) {

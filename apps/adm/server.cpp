@@ -467,21 +467,10 @@ std::string Viewer::fit(std::string_view body, const std::multimap<std::string, 
     if (key == "variant") {
       index = find_variant(value, "variant");
     } else if (key == "free") {
-      options.free_pose = options.free_camera = options.free_expression = options.free_identity = false;
-      for (std::size_t start = 0; start <= value.size();) {
-        const std::size_t end = std::min(value.find(',', start), value.size());
-        const std::string group = value.substr(start, end - start);
-        start = end + 1;
-        if (group == "pose")
-          options.free_pose = true;
-        else if (group == "camera")
-          options.free_camera = true;
-        else if (group == "expression")
-          options.free_expression = true;
-        else if (group == "identity")
-          options.free_identity = true;
-        else
-          bad("free", "unknown group '" + group + "' (known: pose, camera, expression, identity; comma-separated)");
+      try {
+        vision::set_free_groups(options, value);
+      } catch (const InvalidInput& e) {
+        bad("free", e.what());
       }
       partial = !(options.free_pose && options.free_camera && options.free_expression && options.free_identity);
     } else {

@@ -104,6 +104,26 @@ std::vector<Vec3> LandmarkModel::points(std::span<const double> q) const {
   return out;
 }
 
+void set_free_groups(FitOptions& options, std::string_view groups) {
+  options.free_pose = options.free_camera = options.free_expression = options.free_identity = false;
+  for (std::size_t start = 0; start <= groups.size();) {
+    const std::size_t end = std::min(groups.find(',', start), groups.size());
+    const std::string_view g = groups.substr(start, end - start);
+    start = end + 1;
+    if (g == "pose")
+      options.free_pose = true;
+    else if (g == "camera")
+      options.free_camera = true;
+    else if (g == "expression")
+      options.free_expression = true;
+    else if (g == "identity")
+      options.free_identity = true;
+    else
+      adm::detail::throw_invalid_input(adm::detail::concat(
+          "unknown group '", g, "' (known: pose, camera, expression, identity; comma-separated)"));
+  }
+}
+
 double FitResult::parameter(const std::string& name) const {
   for (std::size_t k = 0; k < names.size(); ++k)
     if (names[k] == name) return q[k];
@@ -419,8 +439,9 @@ class Fitter {
  private:
   void validate();
   void start_parameters();
-  void closed_form_start();
-  void start_depth();
+  // The start's model points are those at s_.q (the start parameters).
+  void closed_form_start(const std::vector<Vec3>& pts);
+  void start_depth(const std::vector<Vec3>& pts);
   // Residual components (pixels or cm) at the state, of the weight-1 landmarks present.
   std::vector<double> residual_components() const;
   ceres::Solver::Summary solve(double sigma, bool loose = false);
@@ -552,8 +573,7 @@ Vec2 Fitter::project_point(const Vec3& p) const {
 // The start without a guess. Pixels: an affine camera x = A p + b from the stable landmarks by
 // linear least squares, re-weighted (Huber) against outliers; its rows' nearest scaled
 // orthonormal pair gives R and the scale s = f / depth. Centimetres: Umeyama's similarity.
-void Fitter::closed_form_start() {
-  const std::vector<Vec3> pts = lm_.points(s_.q);
+void Fitter::closed_form_start(const std::vector<Vec3>& pts) {
   std::vector<std::size_t> set;
   for (std::size_t i : lm_.stable())
     if (w_[i] > 0) set.push_back(i);
@@ -637,8 +657,7 @@ void Fitter::closed_form_start() {
 }
 
 // The depth's scale and offset by least squares against the start's camera depths.
-void Fitter::start_depth() {
-  const std::vector<Vec3> pts = lm_.points(s_.q);
+void Fitter::start_depth(const std::vector<Vec3>& pts) {
   Eigen::Matrix2d N = Eigen::Matrix2d::Zero();
   Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
   for (std::size_t i = 0; i < lm_.size(); ++i) {
@@ -660,31 +679,21 @@ std::vector<double> Fitter::residual_components() const {
   std::vector<double> e;
   e.reserve(3 * lm_.size());
   const double scale = std::exp(s_.log_focal);
-  for (std::size_t i = 0; i < lm_.size(); ++i) {
-    if (w_[i] <= 0 || lm_.is_silhouette()[i]) continue;
-    const Vec3& x = obs_.points[i].position;
-    if (pixels_) {
-      const Vec2 d = project_point(pts[i]) - x.head<2>();
-      e.push_back(d.x());
-      e.push_back(d.y());
-    } else {
-      const Vec3 d = scale * (s_.rotation * pts[i]) + s_.translation - x;
-      e.insert(e.end(), {d.x(), d.y(), d.z()});
-    }
-  }
-  if (e.size() < 2 * kMinLandmarks)  // only silhouette landmarks: use them
+  const auto add = [&](bool silhouette) {
     for (std::size_t i = 0; i < lm_.size(); ++i) {
-      if (w_[i] <= 0 || !lm_.is_silhouette()[i]) continue;
+      if (w_[i] <= 0 || lm_.is_silhouette()[i] != silhouette) continue;
       const Vec3& x = obs_.points[i].position;
       if (pixels_) {
         const Vec2 d = project_point(pts[i]) - x.head<2>();
-        e.push_back(d.x());
-        e.push_back(d.y());
+        e.insert(e.end(), {d.x(), d.y()});
       } else {
         const Vec3 d = scale * (s_.rotation * pts[i]) + s_.translation - x;
         e.insert(e.end(), {d.x(), d.y(), d.z()});
       }
     }
+  };
+  add(false);
+  if (e.size() < 2 * kMinLandmarks) add(true);  // (almost) only silhouette landmarks: use them
   return e;
 }
 
@@ -882,13 +891,17 @@ FitResult Fitter::run() {
       s_.depth[1] = w.depth_offset;
     }
   }
+  const bool closed_form = !o_.pose && !o_.warm_start;
+  const bool depth_start = use_depth_ && !(o_.warm_start && (s_.depth[0] != 0 || s_.depth[1] != 0));
+  std::vector<Vec3> start_pts;
+  if (closed_form || depth_start) start_pts = lm_.points(s_.q);
   if (o_.pose) {
     s_.rotation = Eigen::Quaterniond(o_.pose->rotation).normalized();
     s_.translation = o_.pose->translation;
-  } else if (!o_.warm_start) {
-    closed_form_start();
+  } else if (closed_form) {
+    closed_form_start(start_pts);
   }
-  if (use_depth_ && !(o_.warm_start && (s_.depth[0] != 0 || s_.depth[1] != 0))) start_depth();
+  if (depth_start) start_depth(start_pts);
 
   if (sigma > 0) {
     solve(std::max(sigma, o_.sigma_floor));
@@ -977,7 +990,7 @@ detail::JacobianCheck Fitter::check(const FitResult& at, double h, double h_mode
   f.s_.q = at.q;
   f.s_.depth[0] = at.depth_scale;
   f.s_.depth[1] = at.depth_offset;
-  if (f.use_depth_ && at.depth_scale == 0 && at.depth_offset == 0) f.start_depth();
+  if (f.use_depth_ && at.depth_scale == 0 && at.depth_offset == 0) f.start_depth(lm_.points(f.s_.q));
   ceres::Problem problem;
   f.build(problem, std::max(at.sigma, o_.sigma_floor));
   std::vector<ceres::ResidualBlockId> ids;

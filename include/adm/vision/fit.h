@@ -31,6 +31,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "adm/face/face_data.h"
@@ -124,6 +125,11 @@ struct FitOptions {
   /// sigma. Must come from the same LandmarkModel's model.
   const struct FitResult* warm_start = nullptr;
 };
+
+/// Sets options' free_pose, free_camera, free_expression and free_identity from a
+/// comma-separated list of groups ("pose,camera,expression,identity"): the groups named are
+/// estimated, the others held. \throws InvalidInput naming an unknown or empty group.
+void set_free_groups(FitOptions& options, std::string_view groups);
 
 /// The outcome of fit(). Standard deviations are NaN for what was held fixed.
 struct FitResult {
