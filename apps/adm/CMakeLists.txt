@@ -26,6 +26,23 @@ install(TARGETS adm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 set(share_dir ${PROJECT_BINARY_DIR}/share/adm)
 set(web_src ${PROJECT_SOURCE_DIR}/web)
 set(three_build ${web_src}/node_modules/three/build)
+# Appends the "FROM|TO" entries of the list named `entries` to share_files when every FROM
+# exists; otherwise warns with `message` and the missing files (the npm packages of web/).
+function(share_if_present entries message)
+  set(missing "")
+  foreach(entry IN LISTS ${entries})
+    string(REPLACE "|" ";" pair "${entry}")
+    list(GET pair 0 from)
+    if(NOT EXISTS ${from})
+      list(APPEND missing ${from})
+    endif()
+  endforeach()
+  if(missing)
+    message(WARNING "${message}; missing: ${missing}")
+  else()
+    set(share_files ${share_files} ${${entries}} PARENT_SCOPE)
+  endif()
+endfunction()
 set(share_files
   "${web_src}/index.html|web/index.html"
   "${web_src}/app.js|web/app.js"
@@ -64,20 +81,7 @@ foreach(p tfjs-core/dist/tf-core.node.js tfjs-converter/dist/tf-converter.node.j
           tfjs-core/package.json tfjs-converter/package.json tfjs-backend-wasm/package.json)
   list(APPEND detector_npm_files "${npm_dir}/@tensorflow/${p}|detector/node_modules/@tensorflow/${p}")
 endforeach()
-set(detector_npm_missing "")
-foreach(entry IN LISTS detector_npm_files)
-  string(REPLACE "|" ";" pair "${entry}")
-  list(GET pair 0 from)
-  if(NOT EXISTS ${from})
-    list(APPEND detector_npm_missing ${from})
-  endif()
-endforeach()
-if(detector_npm_missing)
-  message(WARNING "the landmark detector's npm files are missing (run scripts/setup, or `npm ci` in web/): "
-                  "adm detect and the detector tests will fail; missing: ${detector_npm_missing}")
-else()
-  list(APPEND share_files ${detector_npm_files})
-endif()
+share_if_present(detector_npm_files "the landmark detector's npm files are missing (run scripts/setup, or `npm ci` in web/): adm detect and the detector tests will fail")
 if(EXISTS ${three_build}/three.module.js)
   list(APPEND share_files
     "${three_build}/three.module.js|web/three.module.js"
@@ -103,20 +107,7 @@ set(viewer_fit_npm_files
   "${web_src}/node_modules/@tensorflow/tfjs-backend-wasm/dist/tfjs-backend-wasm.wasm|web/tfjs/tfjs-backend-wasm.wasm"
   "${web_src}/node_modules/@tensorflow/tfjs-backend-wasm/dist/tfjs-backend-wasm-simd.wasm|web/tfjs/tfjs-backend-wasm-simd.wasm"
   "${PROJECT_SOURCE_DIR}/data/face/LICENSE-Apache-2.0|web/tfjs/LICENSE-Apache-2.0.txt")
-set(viewer_fit_missing "")
-foreach(entry IN LISTS viewer_fit_npm_files)
-  string(REPLACE "|" ";" pair "${entry}")
-  list(GET pair 0 from)
-  if(NOT EXISTS ${from})
-    list(APPEND viewer_fit_missing ${from})
-  endif()
-endforeach()
-if(viewer_fit_missing)
-  message(WARNING "the viewer's photo fit needs npm files that are missing (run scripts/setup, or `npm ci` in "
-                  "web/): ${viewer_fit_missing}")
-else()
-  list(APPEND share_files ${viewer_fit_npm_files})
-endif()
+share_if_present(viewer_fit_npm_files "the viewer's photo fit needs npm files that are missing (run scripts/setup, or `npm ci` in web/)")
 set(share_outputs "")
 foreach(entry IN LISTS share_files)
   string(REPLACE "|" ";" pair "${entry}")
