@@ -242,27 +242,44 @@ struct Detector::Impl {
     load_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   }
 
+  /// Waits up to `grace` for the worker to exit, then kills it; always reaps it. Returns how it
+  /// ended ("" if there was none).
+  std::string reap(std::chrono::milliseconds grace) noexcept {
+    if (pid <= 0) return "";
+    int status = 0;
+    pid_t r = 0;
+    const auto deadline = Clock::now() + grace;
+    for (;;) {
+      r = ::waitpid(pid, &status, WNOHANG);
+      if (r == pid || (r < 0 && errno != EINTR)) break;
+      if (Clock::now() >= deadline) {
+        r = 0;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    std::string how;
+    if (r == 0) {
+      ::kill(pid, SIGKILL);
+      while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+      }
+      how = "killed";
+    } else if (r == pid && WIFEXITED(status)) {
+      how = detail::concat("it exited with status ", WEXITSTATUS(status));
+    } else if (r == pid && WIFSIGNALED(status)) {
+      how = detail::concat("it was killed by signal ", WTERMSIG(status));
+    }
+    pid = -1;
+    return how;
+  }
+
   /// Closes the worker's stdin (it exits at the end of its input), waits a moment, then kills
   /// it; always reaps it.
   void stop() noexcept {
     input.reset();
     output.reset();
     errors.reset();
-    if (pid <= 0) return;
-    int status = 0;
-    const auto deadline = Clock::now() + std::chrono::seconds(2);
-    for (;;) {
-      const pid_t r = ::waitpid(pid, &status, WNOHANG);
-      if (r == pid || (r < 0 && errno != EINTR)) break;
-      if (Clock::now() >= deadline) {
-        ::kill(pid, SIGKILL);
-        while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-        }
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-    pid = -1;
+    (void)reap(std::chrono::seconds(2));
   }
 
   /// Ends the worker after a protocol failure (giving one that is exiting a moment to finish,
@@ -271,25 +288,7 @@ struct Detector::Impl {
   [[noreturn]] void fail(const std::string& what, const std::string& detail_text = "") {
     input.reset();
     drain_stderr(200);
-    std::string how;
-    if (pid > 0) {
-      int status = 0;
-      pid_t r = 0;
-      const auto deadline = Clock::now() + std::chrono::milliseconds(500);
-      while ((r = ::waitpid(pid, &status, WNOHANG)) == 0 && Clock::now() < deadline)
-        std::this_thread::sleep_for(std::chrono::milliseconds(2));
-      if (r == 0) {
-        ::kill(pid, SIGKILL);
-        while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-        }
-        how = "killed";
-      } else if (r == pid && WIFEXITED(status)) {
-        how = detail::concat("it exited with status ", WEXITSTATUS(status));
-      } else if (r == pid && WIFSIGNALED(status)) {
-        how = detail::concat("it was killed by signal ", WTERMSIG(status));
-      }
-      pid = -1;
-    }
+    const std::string how = reap(std::chrono::milliseconds(500));
     const std::string tail = stderr_excerpt();
     output.reset();
     errors.reset();

@@ -180,6 +180,18 @@ function iou(a, b) {
   return union > 0 ? inter / union : 0;
 }
 
+/// Runs a graph model on one size x size RGB crop (interleaved floats); its outputs as an
+/// array of tensors, which the caller disposes. The input tensor is disposed here.
+function execute(tf, model, pixels, size) {
+  const input = tf.tensor4d(pixels, [1, size, size, 3], 'float32');
+  try {
+    const outputs = model.execute(input);
+    return Array.isArray(outputs) ? outputs : [outputs];
+  } finally {
+    tf.dispose(input);
+  }
+}
+
 /// The faces BlazeFace finds: [{box: [x0, y0, x1, y1], score, keypoints: [[x, y] x 6]}] in
 /// image pixels, after non-maximum suppression, the largest box first.
 export async function detectFaces(tf, models, image, options = {}) {
@@ -189,14 +201,7 @@ export async function detectFaces(tf, models, image, options = {}) {
   // Letterbox: the image centred in an S x S square.
   const map = { ox: -(S - image.width) / 2, oy: -(S - image.height) / 2, ux: s, uy: 0, vx: 0, vy: s };
   const pixels = resample(image, map, DETECTOR_SIZE, 1 / 127.5, -1, opt.maxTaps);
-  const input = tf.tensor4d(pixels, [1, DETECTOR_SIZE, DETECTOR_SIZE, 3], 'float32');
-  let outputs;
-  try {
-    outputs = models.blazeface.execute(input);
-  } finally {
-    tf.dispose(input);
-  }
-  if (!Array.isArray(outputs)) outputs = [outputs];
+  const outputs = execute(tf, models.blazeface, pixels, DETECTOR_SIZE);
   // Four outputs: scores and regressors for the 512 stride-16 anchors and the 384 stride-32.
   const find = (n, d) => outputs.find((t) => t.shape[1] === n && t.shape[2] === d);
   const parts = [find(512, 1), find(512, 16), find(384, 1), find(384, 16)];
@@ -247,14 +252,7 @@ export async function meshCrop(tf, models, image, crop, options = {}) {
   const opt = { ...DEFAULTS, ...options };
   const map = cropMap(crop, MESH_SIZE);
   const pixels = resample(image, map, MESH_SIZE, 1 / 255, 0, opt.maxTaps);
-  const input = tf.tensor4d(pixels, [1, MESH_SIZE, MESH_SIZE, 3], 'float32');
-  let outputs;
-  try {
-    outputs = models.facemesh.execute(input);
-  } finally {
-    tf.dispose(input);
-  }
-  if (!Array.isArray(outputs)) outputs = [outputs];
+  const outputs = execute(tf, models.facemesh, pixels, MESH_SIZE);
   const meshT = outputs.find((t) => t.shape[t.shape.length - 1] === 3 * LANDMARKS);
   const flagT = outputs.find((t) => t.shape[t.shape.length - 1] === 1);
   if (!meshT || !flagT) {
