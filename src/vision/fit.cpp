@@ -765,10 +765,12 @@ ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.num_threads = 1;
   so.max_num_iterations = o_.max_iterations;
-  // The model's samples are float32: below a relative cost change of about 1e-8 the cost's
-  // rounding decides, and further steps are rejected one after another. A first solve only
-  // has to find the noise level: 1e-4 there.
-  so.function_tolerance = loose ? 1e-4 : 1e-8;
+  // A relative cost change of 1e-6 is, at the normalised cost of m / 2 for m residuals, a
+  // Delta chi^2 of about 1e-3 m: the parameters are then a few hundredths of their standard
+  // deviations from the minimum. Tighter, the float32 samples' rounding decides the cost and
+  // steps are rejected one after another (on a warm start: 14 iterations, half of them
+  // rejected, against 5). A first solve only has to find the noise level: 1e-4 there.
+  so.function_tolerance = loose ? 1e-4 : 1e-6;
   so.gradient_tolerance = 1e-10;
   so.parameter_tolerance = loose ? 1e-5 : 1e-7;
   // With bounds, Ceres follows an infeasible trust-region step with a projected line search that
