@@ -765,9 +765,9 @@ ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
   so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   so.num_threads = 1;
   so.max_num_iterations = o_.max_iterations;
-  // A relative cost change of 1e-6 is, at the normalised cost of m / 2 for m residuals, a
-  // Delta chi^2 of about 1e-3 m: the parameters are then a few hundredths of their standard
-  // deviations from the minimum. Tighter, the float32 samples' rounding decides the cost and
+  // A relative cost change of 1e-6 is, at the normalised cost of about m / 2 for m residuals,
+  // a Delta chi^2 of about 1e-6 m (1e-3 for 468 landmarks): the parameters are then a few
+  // hundredths of their standard deviations from the minimum. Tighter, the float32 samples' rounding decides the cost and
   // steps are rejected one after another (on a warm start: 14 iterations, half of them
   // rejected, against 5). A first solve only has to find the noise level: 1e-4 there.
   so.function_tolerance = loose ? 1e-4 : 1e-6;
