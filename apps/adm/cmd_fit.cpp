@@ -11,11 +11,18 @@
 //                   posed as in the photo: camera coordinates in cm (x right, y up, the camera
 //                   at the origin looking down -z), with the model's (u,v)
 //   face.glb        the same mesh as glTF 2.0, with the person's texture when the model has one
+// With --new-person NAME, the photo also becomes a new individual (retargeting from one photo):
+//   NAME.json, NAME.field*.exr   a face model: the person's rest field, made from the detected 3D
+//                   landmarks with the fitted expression taken out, followed by the face's muscles
+//   NAME.png        the photo unwrapped into the canonical (u,v) (512 x 512, black off the face)
+//   NAME.base.obj   the face's base mesh in (u,v), for adm refine --base and adm serve --base
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <optional>
 
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
@@ -39,6 +46,7 @@ namespace {
 
 struct Options {
   std::string image, landmarks, model = "pca", free = "pose,camera,expression,identity", loss = "huber", out;
+  std::string new_person;
   double focal = 0;
   bool json = false;
 };
@@ -154,6 +162,125 @@ vision::FitOptions fit_options(const Options& o) {
   return f;
 }
 
+// ---- a new person from the photo -------------------------------------------------------------
+
+// The detected landmarks in the model's frame: each landmark's ray through its pixel, at the
+// depth the detector gives it (its relative z through the fitted depth scale and offset), or
+// the fitted model's depth where the fit did not use depth; then back through the fitted pose.
+std::vector<Vec3> detected_points(const vision::Landmarks& l, const vision::FitResult& r) {
+  std::vector<Vec3> out(l.points.size());
+  const bool depth = r.depth_scale > 0;
+  for (std::size_t i = 0; i < l.points.size(); ++i) {
+    const vision::Landmark& m = l.points[i];
+    const double fitted_d = -r.fitted_3d[i].z();
+    double d = fitted_d;
+    if (m.present && m.has_z && depth) d = (m.position.z() - r.depth_offset) / r.depth_scale;
+    if (!(d > 0.1 * fitted_d)) d = fitted_d;  // a depth behind or at the camera: the model's
+    const Vec2 x = m.present ? Vec2(m.position.head<2>()) : r.fitted[i];
+    const Vec3 X((x.x() - r.camera.cx) * d / r.camera.focal, -(x.y() - r.camera.cy) * d / r.camera.focal, -d);
+    out[i] = r.pose.rotation.transpose() * (X - r.pose.translation) / r.scale;
+  }
+  return out;
+}
+
+void write_new_person(const std::string& name, const std::filesystem::path& out, const face::FaceData& data,
+                      const vision::LandmarkModel& lm, const vision::Landmarks& landmarks, const vision::FitResult& r,
+                      const render::Image& photo) {
+  ADM_CHECK(!name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+              return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+            }), "--new-person ", name, ": use letters, digits, '_' and '-' only");
+  // Neutral: the detected points less the fitted expression's displacement at each landmark.
+  const Model& fitted = lm.model();
+  std::vector<double> neutral_q = r.q;
+  const std::vector<double> defaults = fitted.defaults();
+  for (std::size_t k : lm.expression_parameters()) neutral_q[k] = defaults[k];
+  std::vector<Vec3> rest = detected_points(landmarks, r);
+  for (std::size_t i = 0; i < rest.size(); ++i)
+    rest[i] -= fitted.eval(r.q, lm.uv()[i]) - fitted.eval(neutral_q, lm.uv()[i]);
+
+  auto model = std::make_shared<Model>();
+  face::add_muscles(*model, model->add_constant(face::rest_field(data, rest)), face::face_muscles(data));
+
+  // The texture: each texel's point of the new face at the photo's expression and pose, seen by
+  // the fitted camera; bilinear in the photo. Inside the eyes and the mouth (holes of the model,
+  // where its rest field only repeats the rims) the photo's own eyes and lips: the texel's
+  // barycentric coordinates in the triangle of the closed mesh that covers it, applied to the
+  // detected landmarks. Texels off the face (the rest field is masked there) and points that
+  // project outside the photo stay black, as in the shipped textures.
+  std::vector<std::array<std::uint32_t, 3>> holes;
+  {
+    const auto key = [](std::array<std::uint32_t, 3> t) {
+      std::sort(t.begin(), t.end());
+      return t;
+    };
+    std::vector<std::array<std::uint32_t, 3>> open;
+    for (const auto& t : data.open_triangles) open.push_back(key(t));
+    std::sort(open.begin(), open.end());
+    for (const auto& t : data.triangles)
+      if (!std::binary_search(open.begin(), open.end(), key(t))) holes.push_back(t);
+  }
+  const auto landmark_pixel = [&](std::uint32_t i) {
+    return landmarks.points[i].present ? Vec2(landmarks.points[i].position.head<2>()) : r.fitted[i];
+  };
+  // The photo pixel of a texel inside a hole, if it is in one.
+  const auto hole_pixel = [&](const Vec2& uv) -> std::optional<Vec2> {
+    for (const auto& t : holes) {
+      const Vec2 &a = data.uv[t[0]], &b = data.uv[t[1]], &c = data.uv[t[2]];
+      const double det = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+      if (det == 0) continue;
+      const double l1 = ((uv - a).x() * (c - a).y() - (uv - a).y() * (c - a).x()) / det;
+      const double l2 = ((b - a).x() * (uv - a).y() - (b - a).y() * (uv - a).x()) / det;
+      if (l1 < 0 || l2 < 0 || l1 + l2 > 1) continue;
+      return (1 - l1 - l2) * landmark_pixel(t[0]) + l1 * landmark_pixel(t[1]) + l2 * landmark_pixel(t[2]);
+    }
+    return std::nullopt;
+  };
+  constexpr int kSide = 512;
+  std::vector<double> q = model->defaults();
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const std::string& pname = model->parameters()[k].name;
+    for (std::size_t j = 0; j < r.names.size(); ++j)
+      if (r.names[j] == pname) q[k] = r.q[j];
+  }
+  render::Image tex;
+  tex.width = tex.height = kSide;
+  tex.rgba.assign(4 * kSide * kSide, 0);
+  for (int y = 0; y < kSide; ++y)
+    for (int x = 0; x < kSide; ++x) {
+      std::uint8_t* t = tex.rgba.data() + 4 * (static_cast<std::size_t>(y) * kSide + static_cast<std::size_t>(x));
+      t[3] = 255;
+      const Vec2 uv((x + 0.5) / kSide, 1 - (y + 0.5) / kSide);
+      Vec2 px;
+      if (const auto h = hole_pixel(uv)) {
+        px = *h;
+      } else {
+        Vec3 p;
+        try {
+          p = model->eval(q, uv);
+        } catch (const InvalidInput&) {  // off the face
+          continue;
+        }
+        const Vec3 X = r.scale * (r.pose.rotation * p) + r.pose.translation;
+        if (!(X.z() < 0)) continue;
+        px = vision::project(r.camera, X);
+      }
+      px -= Vec2(0.5, 0.5);  // to pixel-centre coordinates
+      const int x0 = static_cast<int>(std::floor(px.x())), y0 = static_cast<int>(std::floor(px.y()));
+      if (x0 < 0 || y0 < 0 || x0 + 1 >= photo.width || y0 + 1 >= photo.height) continue;
+      const double fx = px.x() - x0, fy = px.y() - y0;
+      for (int c = 0; c < 3; ++c) {
+        const auto at = [&](int xx, int yy) { return double(photo.pixel(xx, yy)[static_cast<std::size_t>(c)]); };
+        const double v = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) +
+                         fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1));
+        t[c] = static_cast<std::uint8_t>(std::lround(std::clamp(v, 0.0, 255.0)));
+      }
+    }
+
+  io::save_model(*model, out / (name + ".json"));
+  render::write_png(out / (name + ".png"), tex);
+  io::write_mesh(face::face_base_mesh(data).rbmt, out / (name + ".base.obj"));
+}
+
 int run(const Options& o) {
   ADM_CHECK(o.image.empty() != o.landmarks.empty(), "give an IMAGE or --landmarks FILE (one of them)");
   const vision::FitOptions options = fit_options(o);
@@ -190,6 +317,10 @@ int run(const Options& o) {
     throw InvalidInput(detail::concat("the landmarks are for a ", landmarks.image_width, " x ", landmarks.image_height,
                                       " image, the photo is ", photo->width, " x ", photo->height));
 
+  if (!o.new_person.empty()) {
+    ADM_CHECK(landmarks.units == vision::LandmarkUnits::kPixels && photo.has_value(),
+              "--new-person needs the photo (an IMAGE, or a landmarks file whose image.file names it)");
+  }
   const vision::FitResult r = vision::fit(lm, landmarks, options);
 
   // The model refined at the fitted parameters (contour error), posed as in the photo.
@@ -220,6 +351,7 @@ int run(const Options& o) {
     render::write_png(out / "overlay.png", overlay(std::move(canvas), landmarks, r, posed));
   }
   io::write_mesh(posed, out / "mesh.obj");
+  if (!o.new_person.empty()) write_new_person(o.new_person, out, data, lm, landmarks, r, *photo);
   {
     io::GltfMesh g;
     g.name = "adm fit";
@@ -269,6 +401,7 @@ Command add_fit(CLI::App& app) {
       "Examples:\n"
       "  adm fit data/face/photos/grace_hopper.jpg --out fit-hopper\n"
       "  adm fit --landmarks photo.landmarks.json --model canonical --free pose,expression --out fit\n"
+      "  adm fit photo.jpg --new-person ada --out ada   then: adm serve ada/ada.json --texture ada/ada.png --base ada/ada.base.obj\n"
       "Writes fit.json, overlay.png, mesh.obj and face.glb in --out. Exit 1 if the solver did not converge.");
   auto* image = sub->add_option("image", o->image, "a PNG or JPEG photo (landmarks by adm detect's detector)");
   auto* lmk = sub->add_option("--landmarks", o->landmarks, "an adm-landmarks v1 file instead of a photo");
@@ -278,6 +411,8 @@ Command add_fit(CLI::App& app) {
   sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated)");
   sub->add_option("--loss", o->loss, "robust loss: huber (default), cauchy or none");
   sub->add_option("--out", o->out, "output directory")->required();
+  sub->add_option("--new-person", o->new_person,
+                  "also make the photo a new individual NAME: NAME.json (the face model), NAME.png, NAME.base.obj");
   sub->add_flag("--json", o->json, "print fit.json on stdout");
   return [o] { return run(*o); };
 }

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "adm/io/model_io.h"
 #include "adm/render/image.h"
 #include "adm/vision/landmarks.h"
 #include "support/run_command.h"
@@ -121,6 +122,55 @@ TEST(CliFit, RefusesBadInput) {
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_FALSE(std::filesystem::exists(out / "fit.json"));
   std::filesystem::remove(bad);
+}
+
+// --new-person: the photo becomes a face model of its own (the detected 3D landmarks with the
+// fitted expression taken out, the same muscles) with the photo unwrapped as its texture.
+// Refitting the same landmarks with it must find the same expression (the expression was not
+// baked into the rest face) at a lower residual than the PCA face (it is this person's shape),
+// and adm refine must load it.
+TEST(CliFit, NewPersonFromAPhoto) {
+  const auto& dir = hopper_fit();
+  const auto out = temp("ada");
+  Result r = run(cat({"fit --landmarks ", quoted(dir / "landmarks.json"), " --new-person ada --out ", quoted(out)}));
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* f : {"ada.json", "ada.png", "ada.base.obj"}) EXPECT_TRUE(std::filesystem::exists(out / f)) << f;
+  const adm::Model model = adm::io::load_model(out / "ada.json");
+  EXPECT_NO_THROW((void)model.parameter("smile_left"));
+  EXPECT_NO_THROW((void)model.parameter("jaw_open"));
+  const adm::render::Image tex = adm::render::read_png(out / "ada.png");
+  ASSERT_EQ(tex.width, 512);
+  ASSERT_EQ(tex.height, 512);
+  const auto centre = tex.pixel(256, 200), corner = tex.pixel(2, 2);
+  EXPECT_GT(int(centre[0]) + centre[1] + centre[2], 150);  // the face
+  EXPECT_EQ(int(corner[0]) + corner[1] + corner[2], 0);    // black off the face
+
+  const auto refit = temp("ada-refit");
+  r = run(cat({"fit --landmarks ", quoted(dir / "landmarks.json"), " --model ", quoted(out / "ada.json"),
+               " --free pose,camera,expression --out ", quoted(refit)}));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const nlohmann::json a = read_json(dir / "fit.json"), b = read_json(refit / "fit.json");
+  EXPECT_LT(b["residuals"]["nme"].get<double>(), a["residuals"]["nme"].get<double>());
+  for (const auto& [name, value] : b["parameters"].items())
+    EXPECT_NEAR(value.get<double>(), a["parameters"][name].get<double>(), 0.05) << name;
+
+  r = run(cat({"refine ", quoted(out / "ada.json"), " --base ", quoted(out / "ada.base.obj"),
+               " --strategy contour --out ", quoted(out / "refined.obj")}));
+  EXPECT_EQ(r.code, 0) << r.out;
+  std::filesystem::remove_all(out);
+  std::filesystem::remove_all(refit);
+}
+
+TEST(CliFit, NewPersonNeedsThePhoto) {
+  adm::vision::Landmarks l = adm::vision::read_landmarks(hopper_fit() / "landmarks.json");
+  l.image_file.clear();
+  const auto file = temp("no-photo.json");
+  adm::vision::write_landmarks(file, l);
+  const auto out = temp("no-photo");
+  const Result r = run(cat({"fit --landmarks ", quoted(file), " --new-person ada --out ", quoted(out)}));
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("needs the photo"), std::string::npos) << r.out;
+  std::filesystem::remove(file);
 }
 
 }  // namespace
