@@ -76,6 +76,9 @@ struct Args {
   std::string save_renders;
 };
 
+// The options of every fit in the study (--solver).
+FitOptions g_options;
+
 [[noreturn]] void usage(int code) {
   std::cout << "adm-fit-study: the measured accuracy of adm::vision::fit (BENCHMARKS.md)\n"
                "  --cases N               random truths per case type (default 1000)\n"
@@ -85,7 +88,8 @@ struct Args {
                "  --e2e                   also: rendered faces and the portraits through the real detector\n"
                "  --e2e-only              only the end-to-end study\n"
                "  --save-renders DIR      write the end-to-end renders (with the landmarks drawn) there\n"
-               "  --json FILE             also write every figure as JSON\n";
+               "  --json FILE             also write every figure as JSON\n"
+               "  --solver S              auto (default), ceres or dense: FitOptions::solver\n";
   std::exit(code);
 }
 
@@ -105,6 +109,13 @@ Args parse(int argc, char** argv) {
     else if (s == "--e2e-only") a.e2e = true, a.synthetic = false;
     else if (s == "--save-renders") a.save_renders = value();
     else if (s == "--json") a.json_file = value();
+    else if (s == "--solver") {
+      const std::string v = value();
+      if (v == "auto") g_options.solver = FitSolver::kAuto;
+      else if (v == "ceres") g_options.solver = FitSolver::kCeres;
+      else if (v == "dense") g_options.solver = FitSolver::kDense;
+      else usage(2);
+    }
     else if (s == "-h" || s == "--help") usage(0);
     else {
       std::cerr << "adm-fit-study: unknown option '" << s << "'\n";
@@ -278,7 +289,7 @@ std::vector<TypeSummary> synthetic_study(const Args& a) {
       for (std::size_t k = 0; k < c.points.size(); ++k)
         c.outlier[k] = so.outlier_fraction > 0 &&
                        (c.landmarks.points[k].position.head<2>() - project(c.camera, c.points[k])).norm() >= so.outlier_min;
-      const FitResult r = fit(lm, c.landmarks);
+      const FitResult r = fit(lm, c.landmarks, g_options);
       out[t].e.push_back(errors(lm, c, r));
     }
     if ((i + 1) % 100 == 0)
@@ -389,7 +400,7 @@ Calibration calibrate(const Args& a, const std::string& set, bool interior) {
     const SyntheticCase truth = synthesize(lm, so, rng);
     std::vector<double> mean(P, 0), m2(P, 0), rep(P, 0);
     for (int d = 0; d < a.calibration_draws; ++d) {
-      const FitResult r = fit(lm, observe(truth, so, rng));
+      const FitResult r = fit(lm, observe(truth, so, rng), g_options);
       const std::vector<double> e = estimates(r), s = deviations(r);
       for (std::size_t k = 0; k < P; ++k) {
         mean[k] += e[k];
@@ -615,7 +626,7 @@ json e2e_study(const Args& a) {
       j["angles_true"] = {ec.angles.yaw, ec.angles.pitch, ec.angles.roll};
       try {
         const Detection det = detector.detect({image.width, image.height, image.rgba}, person + " " + ec.name);
-        const FitResult r = fit(lm, det.landmarks);
+        const FitResult r = fit(lm, det.landmarks, g_options);
         std::vector<Vec2> fitted = r.fitted;
         const double iod_true = (truth[LandmarkModel::kRightEyeOuter] - truth[LandmarkModel::kLeftEyeOuter]).norm();
         const double nme_fit = rms_between(fitted, truth) / iod_true;
@@ -623,10 +634,10 @@ json e2e_study(const Args& a) {
         const double rot = rotation_angle_degrees(r.pose.rotation, pose.rotation);
         // Diagnostics: the same detections fitted with the focal length known, and without the
         // detector's relative depth.
-        FitOptions known;
+        FitOptions known = g_options;
         known.focal = camera.focal;
         const FitResult rk = fit(lm, det.landmarks, known);
-        FitOptions no_depth;
+        FitOptions no_depth = g_options;
         no_depth.depth_weight = 0;
         const FitResult rd = fit(lm, det.landmarks, no_depth);
         const double rot_known = rotation_angle_degrees(rk.pose.rotation, pose.rotation);
@@ -711,7 +722,7 @@ json e2e_study(const Args& a) {
     j["photo"] = file;
     try {
       const Detection det = detector.detect({image.width, image.height, image.rgba}, file);
-      const FitResult r = fit(lm, det.landmarks);
+      const FitResult r = fit(lm, det.landmarks, g_options);
       std::ostringstream idn, mus;
       for (std::size_t n = 0; n < lm.identity_parameters().size(); ++n) {
         const std::size_t k = lm.identity_parameters()[n];

@@ -1,5 +1,6 @@
 // adm fit (IMAGE | --landmarks FILE) [--model canonical|astronaut|hopper|pca|MODEL.json]
 //         [--free pose,camera,expression,identity] [--focal PX] [--loss huber|cauchy|none]
+//         [--solver auto|ceres|dense]
 //         --out DIR [--json]
 // Fits the face model to a photo's landmarks (adm::vision, docs/vision.md) and writes, in DIR:
 //   fit.json        the fit (adm-fit v1: parameters, pose, camera, standard deviations,
@@ -45,7 +46,7 @@ namespace adm::cli {
 namespace {
 
 struct Options {
-  std::string image, landmarks, model = "pca", free = "pose,camera,expression,identity", loss = "huber", out;
+  std::string image, landmarks, model = "pca", free = "pose,camera,expression,identity", loss = "huber", solver = "auto", out;
   std::string new_person;
   double focal = 0;
   bool json = false;
@@ -159,6 +160,14 @@ vision::FitOptions fit_options(const Options& o) {
     f.loss = vision::RobustLoss::kNone;
   else
     throw InvalidInput(detail::concat("--loss ", o.loss, ": expected huber, cauchy or none"));
+  if (o.solver == "auto")
+    f.solver = vision::FitSolver::kAuto;
+  else if (o.solver == "ceres")
+    f.solver = vision::FitSolver::kCeres;
+  else if (o.solver == "dense")
+    f.solver = vision::FitSolver::kDense;
+  else
+    throw InvalidInput(detail::concat("--solver ", o.solver, ": expected auto, ceres or dense"));
   return f;
 }
 
@@ -410,6 +419,8 @@ Command add_fit(CLI::App& app) {
   sub->add_option("--free", o->free, "the groups estimated, comma-separated (default: all)");
   sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated)");
   sub->add_option("--loss", o->loss, "robust loss: huber (default), cauchy or none");
+  sub->add_option("--solver", o->solver,
+                  "ceres (Ceres Solver), dense (adm's dense Levenberg-Marquardt) or auto (default: ceres)");
   sub->add_option("--out", o->out, "output directory")->required();
   sub->add_option("--new-person", o->new_person,
                   "also make the photo a new individual NAME: NAME.json (the face model), NAME.png, NAME.base.obj");

@@ -378,12 +378,23 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
       case Model::Kind::kWeightedRotation: {
         const double w = weights_[s * weight_fields_.size() + st.weight];
         const double angle = q[st.ks[0]] * w;
-        const double ca = std::cos(angle), sa = std::sin(angle);
+        const double ca = angle == 0 ? 1.0 : std::cos(angle), sa = angle == 0 ? 0.0 : std::sin(angle);
         p = st.centre + detail::rotate(p - st.centre, st.axis, ca, sa);
-        if (J) {
-          for (Eigen::Index c = 0; c < J->cols(); ++c) J->col(c) = detail::rotate(J->col(c), st.axis, ca, sa);
-          J->col(col(st.ks[0])) += w * st.axis.cross(p - st.centre);
+        // The Jacobian's columns rotated alike (by the rotation's matrix; not at all where the
+        // angle is 0, which rotate() leaves bit for bit), plus the angle's own column.
+        if (J && angle != 0) {
+          const Vec3& a = st.axis;
+          Eigen::Matrix3d Rw = (1 - ca) * a * a.transpose();
+          Rw.diagonal().array() += ca;
+          Rw(0, 1) -= sa * a.z(), Rw(0, 2) += sa * a.y();
+          Rw(1, 0) += sa * a.z(), Rw(1, 2) -= sa * a.x();
+          Rw(2, 0) -= sa * a.y(), Rw(2, 1) += sa * a.x();
+          for (Eigen::Index c = 0; c < J->cols(); ++c) {
+            const Vec3 v = J->col(c);
+            J->col(c) = Rw * v;
+          }
         }
+        if (J && w != 0) J->col(col(st.ks[0])) += w * st.axis.cross(p - st.centre);
         break;
       }
     }

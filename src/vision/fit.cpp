@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -201,6 +202,24 @@ struct BlockLayout {
 struct Robust {
   RobustLoss kind = RobustLoss::kNone;
   double a = 1;
+  // rho(s), rho'(s), and the curvature of rho(|e|^2) along e, rho' + 2 s rho'', clamped at 0
+  // (Huber's is 0 on its linear part; Cauchy's is negative beyond s = a^2).
+  void rho(double s, double& r, double& r1, double& radial) const {
+    r = s;
+    r1 = radial = 1;
+    if (kind == RobustLoss::kHuber) {
+      if (s <= a * a) return;
+      const double rs = std::sqrt(s);
+      r = 2 * a * rs - a * a;
+      r1 = a / rs;
+      radial = 0;
+    } else if (kind == RobustLoss::kCauchy) {
+      const double b = a * a;
+      r = b * std::log1p(s / b);
+      r1 = 1 / (1 + s / b);
+      radial = std::max(0.0, r1 * (b - s) / (b + s));
+    }
+  }
   // g and dg/ds at s.
   void weight(double s, double& g, double& dg) const {
     g = 1;
@@ -222,6 +241,15 @@ struct Robust {
       dg = (drho * s - rho) / (s * s) / (2 * g);
     }
   }
+};
+
+// The free unknowns' tangent space, as Ceres's manifolds define it: the rotation's 3 (the
+// quaternion manifold's delta, a rotation by 2 |delta| about delta in camera axes), the
+// translation's 3, log f (or log s), the free model parameters, the depth's scale and offset.
+// An offset of -1: held.
+struct Tangent {
+  int rotation = -1, translation = -1, scale = -1, q = -1, depth = -1, n = 0;
+  std::vector<std::size_t> free_q;  // model parameter of tangent coordinate q + j
 };
 
 // Every landmark's residual, 2 rows (pixels) or 3 (pixels + relative depth, or cm) each,
@@ -248,47 +276,16 @@ class LandmarksCost final : public ceres::CostFunction {
     if (layout.has_depth) sizes->push_back(2);
   }
 
+  const std::vector<Row>& rows() const { return rows_; }
+  int height(const Row& r) const { return pixels_ ? (r.depth ? 3 : 2) : 3; }
+
   bool Evaluate(double const* const* x, double* r, double** J) const override {
     const std::size_t P = cache_->n_parameters();
     const bool want_q = J != nullptr && layout_.has_q && J[layout_.q] != nullptr;
-    cache_->update(layout_.has_q ? x[layout_.q] : nullptr, want_q);  // a model without parameters: its points once
-    const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
-    const Eigen::Matrix3d R = Q.toRotationMatrix();
-    const Eigen::Map<const Vec3> t(x[1]);
-    const double e2 = std::exp(x[2][0]);  // f (pixels) or the scale s (cm)
     const bool has_depth = layout_.has_depth;
-    const double da = has_depth ? x[layout_.depth][0] : 0, db = has_depth ? x[layout_.depth][1] : 0;
-    std::size_t row = 0;
-    for (const Row& L : rows_) {
-      const Vec3& p = cache_->point(L.i);
-      const Vec3 Rp = R * p;
-      const int m = pixels_ ? (L.depth ? 3 : 2) : 3;
+    return landmarks(x, want_q, [&](const Row& L, std::size_t row, int m, const double* res_in, const Landmark& d) {
       double* res = r + row;
-      // d(residual)/dX (m x 3) and the raw residual.
-      Eigen::Matrix3d dX = Eigen::Matrix3d::Zero();
-      double dlog[3] = {0, 0, 0};  // d(residual)/d(log f or log s)
-      if (pixels_) {
-        const Vec3 X = Rp + t;
-        if (!(X.z() < -1e-9)) return false;  // behind the camera: Ceres rejects the step
-        const double iz = 1.0 / -X.z();
-        const double u = cx_ + e2 * X.x() * iz, v = cy_ - e2 * X.y() * iz;
-        res[0] = L.k * (u - L.obs.x());
-        res[1] = L.k * (v - L.obs.y());
-        dX.row(0) << L.k * e2 * iz, 0, L.k * e2 * X.x() * iz * iz;
-        dX.row(1) << 0, -L.k * e2 * iz, -L.k * e2 * X.y() * iz * iz;
-        dlog[0] = L.k * (u - cx_);
-        dlog[1] = L.k * (v - cy_);
-        if (L.depth) {
-          const double kd = L.k * depth_ratio_;
-          res[2] = kd * (da * -X.z() + db - L.obs.z());
-          dX.row(2) << 0, 0, -kd * da;
-        }
-      } else {
-        const Vec3 X = e2 * Rp + t;
-        for (int a = 0; a < 3; ++a) res[a] = L.k * (X(a) - L.obs(a));
-        dX = L.k * e2 * Eigen::Matrix3d::Identity();  // d/d(Rp) times e2; t's own is k I
-        for (int a = 0; a < 3; ++a) dlog[a] = L.k * e2 * Rp(a);
-      }
+      std::copy(res_in, res_in + m, res);
       double sq = 0;
       for (int a = 0; a < m; ++a) sq += res[a] * res[a];
       double g = 1, dg = 0;
@@ -310,7 +307,7 @@ class LandmarksCost final : public ceres::CostFunction {
       };
       if (J != nullptr) {
         if (J[0]) {
-          const Eigen::Matrix<double, 3, 4> D = dX * drotate_dquaternion(x[0], p);
+          const Eigen::Matrix<double, 3, 4> D = d.dX * drotate_dquaternion(x[0], *d.p);
           double* B = J[0] + 4 * row;
           for (int a = 0; a < m; ++a)
             for (int c = 0; c < 4; ++c) B[4 * a + c] = D(a, c);
@@ -319,21 +316,20 @@ class LandmarksCost final : public ceres::CostFunction {
         if (J[1]) {
           double* B = J[1] + 3 * row;
           for (int a = 0; a < m; ++a)
-            for (int c = 0; c < 3; ++c) B[3 * a + c] = pixels_ ? dX(a, c) : (a == c ? L.k : 0.0);
+            for (int c = 0; c < 3; ++c) B[3 * a + c] = d.dt(a, c);
           correct(B, 3);
         }
         if (J[2]) {
           double* B = J[2] + row;
-          for (int a = 0; a < m; ++a) B[a] = dlog[a];
+          for (int a = 0; a < m; ++a) B[a] = d.dlog[a];
           correct(B, 1);
         }
         if (want_q) {
           const double* Jp = cache_->jacobian(L.i);  // 3 x P, column-major
-          const Eigen::Matrix3d A = dX * R;
           double* B = J[layout_.q] + row * P;
           for (int a = 0; a < m; ++a) {
             double* Ba = B + static_cast<std::size_t>(a) * P;
-            const double a0 = A(a, 0), a1 = A(a, 1), a2 = A(a, 2);
+            const double a0 = d.dp(a, 0), a1 = d.dp(a, 1), a2 = d.dp(a, 2);
             for (std::size_t k = 0; k < P; ++k) Ba[k] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
           }
           correct(B, P);
@@ -341,23 +337,123 @@ class LandmarksCost final : public ceres::CostFunction {
         if (has_depth && J[layout_.depth]) {
           double* Jd = J[layout_.depth] + 2 * row;
           std::fill(Jd, Jd + 2 * m, 0.0);
-          if (L.depth) {
-            const double kd = L.k * depth_ratio_;
-            const Vec3 X = Rp + t;
-            Jd[4] = kd * -X.z();
-            Jd[5] = kd;
-          }
+          if (L.depth)
+            for (int c = 0; c < 2; ++c) Jd[4 + c] = d.ddepth[c];
           correct(Jd, 2);
         }
       }
       if (g != 1)
         for (int a = 0; a < m; ++a) res[a] *= g;
+    });
+  }
+
+  /// The residuals without the loss, r (num_residuals()), and, with A, their Jacobian in the
+  /// tangent space T (Ceres's manifolds' deltas; row-major, num_residuals() x T.n, written
+  /// whole): for the dense solver, which applies the loss per landmark.
+  bool evaluate_tangent(double const* const* x, double* r, double* A, const Tangent& T) const {
+    const auto n = static_cast<std::size_t>(T.n);
+    return landmarks(x, A != nullptr && T.q >= 0, [&](const Row& L, std::size_t row, int m, const double* res,
+                                                     const Landmark& d) {
+      std::copy(res, res + m, r + row);
+      if (A == nullptr) return;
+      // The tangent's blocks are contiguous, so every entry of the row is written.
+      const Vec3& Rp = d.Rp;
+      const double* Jp = T.q >= 0 ? cache_->jacobian(L.i) : nullptr;
+      for (int a = 0; a < m; ++a) {
+        double* Aa = A + (row + static_cast<std::size_t>(a)) * n;
+        if (T.rotation >= 0) {
+          // The rotation's tangent delta turns R p by 2 delta x R p: the row dX_a (-2 [R p]x),
+          // which is -2 dX_a x R p.
+          const double x0 = d.dX(a, 0), x1 = d.dX(a, 1), x2 = d.dX(a, 2);
+          Aa[T.rotation + 0] = -2 * (x1 * Rp.z() - x2 * Rp.y());
+          Aa[T.rotation + 1] = -2 * (x2 * Rp.x() - x0 * Rp.z());
+          Aa[T.rotation + 2] = -2 * (x0 * Rp.y() - x1 * Rp.x());
+        }
+        if (T.translation >= 0)
+          for (int c = 0; c < 3; ++c) Aa[T.translation + c] = d.dt(a, c);
+        if (T.scale >= 0) Aa[T.scale] = d.dlog[a];
+        if (Jp != nullptr) {
+          const double a0 = d.dp(a, 0), a1 = d.dp(a, 1), a2 = d.dp(a, 2);
+          double* Aq = Aa + T.q;
+          for (std::size_t c = 0; c < T.free_q.size(); ++c) {
+            const std::size_t k = T.free_q[c];
+            Aq[c] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
+          }
+        }
+        if (T.depth >= 0)
+          for (int c = 0; c < 2; ++c) Aa[T.depth + c] = a == 2 ? d.ddepth[c] : 0.0;
+      }
+    });
+  }
+
+ private:
+  // One landmark's derivatives: of its residual rows with respect to the camera-frame point X
+  // (dX), to the translation (dt), to log f or log s (dlog), to the model point p (dp = dX R
+  // times the scale), to the depth's scale and offset (its third row's, ddepth).
+  struct Landmark {
+    const Vec3* p;
+    Vec3 Rp;
+    Eigen::Matrix3d dX, dt, dp;
+    double dlog[3];
+    double ddepth[2];
+  };
+
+  // Calls write(row, first row, rows, residual, derivatives) for each landmark at x; false
+  // where a landmark is behind the camera.
+  template <class Write>
+  bool landmarks(double const* const* x, bool want_q, Write&& write) const {
+    cache_->update(layout_.has_q ? x[layout_.q] : nullptr, want_q);  // a model without parameters: its points once
+    const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
+    const Eigen::Matrix3d R = Q.toRotationMatrix();
+    const Eigen::Map<const Vec3> t(x[1]);
+    const double e2 = std::exp(x[2][0]);  // f (pixels) or the scale s (cm)
+    const bool has_depth = layout_.has_depth;
+    const double da = has_depth ? x[layout_.depth][0] : 0, db = has_depth ? x[layout_.depth][1] : 0;
+    std::size_t row = 0;
+    Landmark d;
+    double res[3];
+    for (const Row& L : rows_) {
+      const Vec3& p = cache_->point(L.i);
+      d.p = &p;
+      d.Rp = R * p;
+      const int m = height(L);
+      d.dX.setZero();
+      d.dlog[0] = d.dlog[1] = d.dlog[2] = 0;
+      d.ddepth[0] = d.ddepth[1] = 0;
+      if (pixels_) {
+        const Vec3 X = d.Rp + t;
+        if (!(X.z() < -1e-9)) return false;  // behind the camera: Ceres rejects the step
+        const double iz = 1.0 / -X.z();
+        const double u = cx_ + e2 * X.x() * iz, v = cy_ - e2 * X.y() * iz;
+        res[0] = L.k * (u - L.obs.x());
+        res[1] = L.k * (v - L.obs.y());
+        d.dX.row(0) << L.k * e2 * iz, 0, L.k * e2 * X.x() * iz * iz;
+        d.dX.row(1) << 0, -L.k * e2 * iz, -L.k * e2 * X.y() * iz * iz;
+        d.dlog[0] = L.k * (u - cx_);
+        d.dlog[1] = L.k * (v - cy_);
+        if (L.depth) {
+          const double kd = L.k * depth_ratio_;
+          res[2] = kd * (da * -X.z() + db - L.obs.z());
+          d.dX.row(2) << 0, 0, -kd * da;
+          d.ddepth[0] = kd * -X.z();
+          d.ddepth[1] = kd;
+        }
+        d.dt = d.dX;
+        d.dp = d.dX * R;
+      } else {
+        const Vec3 X = e2 * d.Rp + t;
+        for (int a = 0; a < 3; ++a) res[a] = L.k * (X(a) - L.obs(a));
+        d.dX = L.k * e2 * Eigen::Matrix3d::Identity();  // d/d(Rp) times e2; t's own is k I
+        d.dt = L.k * Eigen::Matrix3d::Identity();
+        for (int a = 0; a < 3; ++a) d.dlog[a] = L.k * e2 * d.Rp(a);
+        d.dp = d.dX * R;
+      }
+      write(L, row, m, res, d);
       row += static_cast<std::size_t>(m);
     }
     return true;
   }
 
- private:
   PointCache* cache_;
   std::vector<Row> rows_;
   bool pixels_;
@@ -413,6 +509,35 @@ struct State {
   double depth[2] = {0, 0};
 };
 
+// How linearize() forms the curvature of a landmark's rho(|e|^2) / 2, with e = e(x) and its
+// Jacobian J (the residuals' own second derivatives left out, as in Gauss-Newton):
+//   kMajorizer: rho' J^T J, the curvature of the quadratic that bounds the loss from above
+//     (rho is concave in s), as Ceres forms it for a loss function (Triggs et al.'s correction,
+//     which is the scaling by sqrt(rho') where rho'' <= 0, as for Huber and Cauchy). It is
+//     safe far from the solution, but along e it overstates the curvature (Huber's is 0 on its
+//     linear part), so the steps fall short by about the share of landmarks there and converge
+//     linearly (about 5x per step at sigma = 1 px).
+//   kNewton: J^T W J, W = rho' (I - u u^T) + max(rho' + 2 s rho'', 0) u u^T, u = e / |e|: exact
+//     across e and clamped at 0 along it. Quadratic convergence once the landmarks keep their
+//     side of the loss's bend, i.e. near the solution.
+// The gradient is the exact rho' J^T e in every case.
+enum class Curvature { kMajorizer, kNewton };
+
+// The dense solver's work space: the landmarks' residual without the loss (the loss is applied
+// per landmark), the blocks' Jacobians, the rows in the tangent space.
+struct Linearization {
+  std::unique_ptr<LandmarksCost> cost;
+  BlockLayout layout;
+  Tangent tangent;
+  Robust robust;
+  std::vector<double> r;
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> A;  // rows x tangent
+  Eigen::VectorXd g;
+  Eigen::RowVectorXd eJ;
+  bool scores = false;  // fill G
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;  // landmarks x tangent: rho' J^T e
+};
+
 double median(std::vector<double> v) {
   if (v.empty()) return 0;
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
@@ -444,8 +569,23 @@ class Fitter {
   void start_depth(const std::vector<Vec3>& pts);
   // Residual components (pixels or cm) at the state, of the weight-1 landmarks present.
   std::vector<double> residual_components() const;
-  ceres::Solver::Summary solve(double sigma, bool loose = false);
+  // One solve at sigma, by the solver FitOptions::solver chooses.
+  void solve(double sigma, bool loose = false);
+  void solve_ceres(double sigma, bool loose);
+  void solve_dense(double sigma, bool loose);
+  BlockLayout layout() const;
+  Robust robust() const;
+  std::unique_ptr<LandmarksCost> landmarks_cost(double sigma, const BlockLayout& layout, Robust robust) const;
   void build(ceres::Problem& problem, double sigma);
+  Tangent tangent() const;
+  Linearization linearization(double sigma) const;
+  // x moved by delta in the tangent space (no projection onto the bounds).
+  void plus(const Tangent& T, const State& x, const Eigen::VectorXd& delta, State& out) const;
+  // The objective at `x` (half the sum of rho over the landmarks plus the priors' squares); with
+  // H and g, also its curvature and gradient in the tangent space. False where a landmark is
+  // behind the camera.
+  bool linearize(Linearization& lin, const State& x, Curvature curvature, double& value, Eigen::MatrixXd* H,
+                 Eigen::VectorXd* g) const;
   void covariance(FitResult& out, double sigma);
   Vec2 project_point(const Vec3& p) const;
 
@@ -461,7 +601,15 @@ class Fitter {
   std::vector<bool> held_;          // per model parameter
   State s_;
   std::unique_ptr<PointCache> cache_;
+  bool dense_ = false;  // the solver of this fit
+  // The dense solve's Newton curvature H and scores G at its solution (covariance()'s).
+  struct Final {
+    double sigma;
+    Eigen::MatrixXd H, G;
+  };
+  std::optional<Final> final_;
   int iterations_ = 0;
+  double cost_ = kNaN;
   std::string termination_;
   bool converged_ = false;
 };
@@ -697,15 +845,37 @@ std::vector<double> Fitter::residual_components() const {
   return e;
 }
 
-void Fitter::build(ceres::Problem& problem, double sigma) {
+BlockLayout Fitter::layout() const {
   BlockLayout layout;
-  const bool any_free = std::find(held_.begin(), held_.end(), false) != held_.end();
-  const bool all_free = std::find(held_.begin(), held_.end(), true) == held_.end();
   layout.has_q = P_ > 0;
   int next = 3;
   if (layout.has_q) layout.q = next++;
   layout.has_depth = pixels_ && use_depth_;
   if (layout.has_depth) layout.depth = next++;
+  return layout;
+}
+
+Robust Fitter::robust() const {
+  Robust robust;
+  robust.kind = o_.loss;
+  robust.a = o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345);
+  return robust;
+}
+
+std::unique_ptr<LandmarksCost> Fitter::landmarks_cost(double sigma, const BlockLayout& layout, Robust robust) const {
+  std::vector<LandmarksCost::Row> rows;
+  for (std::size_t i = 0; i < lm_.size(); ++i) {
+    if (w_[i] <= 0) continue;
+    rows.push_back({i, obs_.points[i].position, std::sqrt(w_[i]) / sigma, layout.has_depth && obs_.points[i].has_z});
+  }
+  return std::make_unique<LandmarksCost>(cache_.get(), std::move(rows), pixels_, camera_, layout,
+                                         std::sqrt(o_.depth_weight), robust);
+}
+
+void Fitter::build(ceres::Problem& problem, double sigma) {
+  const BlockLayout layout = this->layout();
+  const bool any_free = std::find(held_.begin(), held_.end(), false) != held_.end();
+  const bool all_free = std::find(held_.begin(), held_.end(), true) == held_.end();
 
   problem.AddParameterBlock(s_.rotation.coeffs().data(), 4, new ceres::EigenQuaternionManifold);
   problem.AddParameterBlock(s_.translation.data(), 3);
@@ -734,20 +904,10 @@ void Fitter::build(ceres::Problem& problem, double sigma) {
   }
   if (layout.has_depth) problem.AddParameterBlock(s_.depth, 2);
 
-  Robust robust;
-  robust.kind = o_.loss;
-  robust.a = o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345);
   std::vector<double*> blocks = {s_.rotation.coeffs().data(), s_.translation.data(), &s_.log_focal};
   if (layout.has_q) blocks.push_back(s_.q.data());
   if (layout.has_depth) blocks.push_back(s_.depth);
-  std::vector<LandmarksCost::Row> rows;
-  for (std::size_t i = 0; i < lm_.size(); ++i) {
-    if (w_[i] <= 0) continue;
-    rows.push_back({i, obs_.points[i].position, std::sqrt(w_[i]) / sigma, layout.has_depth && obs_.points[i].has_z});
-  }
-  problem.AddResidualBlock(
-      new LandmarksCost(cache_.get(), std::move(rows), pixels_, camera_, layout, std::sqrt(o_.depth_weight), robust),
-      nullptr, blocks);
+  problem.AddResidualBlock(landmarks_cost(sigma, layout, robust()).release(), nullptr, blocks);
   if (layout.has_q && o_.free_identity) {
     std::vector<std::size_t> ks;
     for (std::size_t k : lm_.identity_parameters())
@@ -758,7 +918,14 @@ void Fitter::build(ceres::Problem& problem, double sigma) {
     problem.AddResidualBlock(new ScalarPrior(log_focal0_, o_.focal_prior_sd), nullptr, &s_.log_focal);
 }
 
-ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
+void Fitter::solve(double sigma, bool loose) {
+  if (dense_)
+    solve_dense(sigma, loose);
+  else
+    solve_ceres(sigma, loose);
+}
+
+void Fitter::solve_ceres(double sigma, bool loose) {
   ceres::Problem problem;
   build(problem, sigma);
   ceres::Solver::Options so;
@@ -784,8 +951,285 @@ ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
   iterations_ += static_cast<int>(summary.num_successful_steps + summary.num_unsuccessful_steps);
   termination_ = ceres::TerminationTypeToString(summary.termination_type) + std::string(": ") + summary.message;
   converged_ = summary.termination_type == ceres::CONVERGENCE;
+  cost_ = summary.final_cost;
   s_.rotation.normalize();
-  return summary;
+}
+
+Tangent Fitter::tangent() const {
+  Tangent t;
+  const auto take = [&](int& at, int size) {
+    at = t.n;
+    t.n += size;
+  };
+  if (o_.free_pose) {
+    take(t.rotation, 3);
+    take(t.translation, 3);
+  }
+  if (!pixels_ || focal_free_) take(t.scale, 1);
+  for (std::size_t k = 0; k < P_; ++k)
+    if (!held_[k]) t.free_q.push_back(k);
+  if (!t.free_q.empty()) take(t.q, static_cast<int>(t.free_q.size()));
+  if (use_depth_) take(t.depth, 2);
+  return t;
+}
+
+std::array<const double*, 5> parameter_blocks(const State& x, const BlockLayout& L) {
+  std::array<const double*, 5> b = {x.rotation.coeffs().data(), x.translation.data(), &x.log_focal, nullptr, nullptr};
+  if (L.has_q) b[static_cast<std::size_t>(L.q)] = x.q.data();
+  if (L.has_depth) b[static_cast<std::size_t>(L.depth)] = x.depth;
+  return b;
+}
+
+bool Fitter::linearize(Linearization& lin, const State& x, Curvature curvature, double& value, Eigen::MatrixXd* H,
+                       Eigen::VectorXd* g) const {
+  const Tangent& T = lin.tangent;
+  const auto blocks = parameter_blocks(x, lin.layout);
+  const bool jacobian = H != nullptr;
+  if (!lin.cost->evaluate_tangent(blocks.data(), lin.r.data(), jacobian ? lin.A.data() : nullptr, T)) return false;
+  if (jacobian) lin.g.setZero(T.n);
+  if (lin.scores) lin.G.resize(static_cast<Eigen::Index>(lin.cost->rows().size()), T.n);
+  value = 0;
+  std::size_t row = 0, landmark = 0;
+  for (const LandmarksCost::Row& R : lin.cost->rows()) {
+    const int m = lin.cost->height(R);
+    const double* e = lin.r.data() + row;
+    double sq = 0;
+    for (int a = 0; a < m; ++a) sq += e[a] * e[a];
+    double rho = 0, rho1 = 0, radial = 0;
+    lin.robust.rho(sq, rho, rho1, radial);
+    value += 0.5 * rho;
+    if (jacobian) {
+      // The loss on this landmark's rows J (m x n, row-major) and its part of the gradient,
+      // rho' J^T e; then the rows become B = alpha J + beta e (e^T J), whose B^T B is the
+      // curvature.
+      const auto n = static_cast<std::size_t>(T.n);
+      double* J = lin.A.data() + row * n;
+      double* eJ = lin.eJ.data();
+      double* grad = lin.g.data();
+      for (std::size_t c = 0; c < n; ++c) {
+        double v = 0;
+        for (int a = 0; a < m; ++a) v += e[a] * J[static_cast<std::size_t>(a) * n + c];
+        eJ[c] = v;
+        grad[c] += rho1 * v;
+      }
+      if (lin.scores)
+        for (std::size_t c = 0; c < n; ++c) lin.G(static_cast<Eigen::Index>(landmark), static_cast<Eigen::Index>(c)) = rho1 * eJ[c];
+      // W^(1/2) J.
+      const double alpha = std::sqrt(rho1);
+      const double beta =
+          curvature == Curvature::kNewton && radial != rho1 && sq > 0 ? -(alpha - std::sqrt(radial)) / sq : 0.0;
+      for (int a = 0; a < m; ++a) {
+        double* Ja = J + static_cast<std::size_t>(a) * n;
+        const double b = beta * e[a];
+        for (std::size_t c = 0; c < n; ++c) Ja[c] = alpha * Ja[c] + b * eJ[c];
+      }
+    }
+    row += static_cast<std::size_t>(m);
+    ++landmark;
+  }
+  if (jacobian) {
+    H->setZero(T.n, T.n);
+    H->selfadjointView<Eigen::Lower>().rankUpdate(lin.A.transpose());
+    *H = H->selfadjointView<Eigen::Lower>();
+    *g = lin.g;
+  }
+  // The priors.
+  if (T.q >= 0 && o_.free_identity) {
+    const double inv = 1.0 / o_.identity_prior_sd;
+    for (std::size_t c = 0; c < T.free_q.size(); ++c) {
+      const std::size_t k = T.free_q[c];
+      if (lm_.model().parameters()[k].name.rfind("pca_", 0) != 0) continue;
+      const double r = inv * x.q[k];
+      value += 0.5 * r * r;
+      if (jacobian) {
+        const auto i = static_cast<Eigen::Index>(static_cast<std::size_t>(T.q) + c);
+        (*H)(i, i) += inv * inv;
+        (*g)(i) += inv * r;
+      }
+    }
+  }
+  if (pixels_ && focal_free_) {
+    const double inv = 1.0 / o_.focal_prior_sd, r = inv * (x.log_focal - log_focal0_);
+    value += 0.5 * r * r;
+    if (jacobian) {
+      (*H)(T.scale, T.scale) += inv * inv;
+      (*g)(T.scale) += inv * r;
+    }
+  }
+  return std::isfinite(value);
+}
+
+// Levenberg-Marquardt on dense matrices, for a small problem started near its solution (a
+// warm start in tracking: 936 residuals and 16 unknowns), where Ceres's general machinery
+// (building and preprocessing the problem, the per-block bookkeeping of every evaluation)
+// costs several times the arithmetic. The same objective as the Ceres solve (the same
+// residuals, loss, priors and bounds); the loss applied per landmark as Ceres applies a loss
+// function (so the curvature in each landmark's tangential direction is exact, where the square-
+// root form's overstates it by up to 2x and the steps fall short); Marquardt's diagonal
+// damping, as Ceres's LM, with Nielsen's update; the bounds by projection, with the parameters
+// at a bound whose gradient points out of the box held for the step. Ceres's tolerances.
+Linearization Fitter::linearization(double sigma) const {
+  Linearization lin;
+  lin.layout = layout();
+  lin.tangent = tangent();
+  lin.robust = robust();
+  lin.cost = landmarks_cost(sigma, lin.layout, Robust{});  // the loss is applied per landmark
+  const auto m = static_cast<std::size_t>(lin.cost->num_residuals());
+  lin.r.resize(m);
+  lin.eJ.resize(lin.tangent.n);
+  lin.A.resize(static_cast<Eigen::Index>(m), lin.tangent.n);
+  return lin;
+}
+
+void Fitter::plus(const Tangent& T, const State& x, const Eigen::VectorXd& delta, State& out) const {
+  out = x;
+  if (T.rotation >= 0) {
+    ceres::EigenQuaternionManifold().Plus(x.rotation.coeffs().data(), delta.data() + T.rotation,
+                                          out.rotation.coeffs().data());
+    for (int c = 0; c < 3; ++c) out.translation(c) = x.translation(c) + delta(T.translation + c);
+  }
+  if (T.scale >= 0) out.log_focal = x.log_focal + delta(T.scale);
+  for (std::size_t c = 0; c < T.free_q.size(); ++c)
+    out.q[T.free_q[c]] = x.q[T.free_q[c]] + delta(static_cast<Eigen::Index>(static_cast<std::size_t>(T.q) + c));
+  if (T.depth >= 0)
+    for (int c = 0; c < 2; ++c) out.depth[c] = x.depth[c] + delta(T.depth + c);
+}
+
+void Fitter::solve_dense(double sigma, bool loose) {
+  Linearization lin = linearization(sigma);
+  const Tangent& T = lin.tangent;
+  const int n = T.n;
+
+  const double ftol = loose ? 1e-4 : 1e-6, ptol = loose ? 1e-5 : 1e-7, gtol = 1e-10;
+  const auto& ps = lm_.model().parameters();
+  State x = s_, trial = s_;
+  double cost = 0, trial_cost = 0;
+  Eigen::MatrixXd H, trial_H, M;
+  Eigen::VectorXd g, trial_g, delta(n);
+  converged_ = false;
+  final_.reset();
+  Curvature curvature = Curvature::kMajorizer, x_curvature = curvature;
+  lin.scores = o_.covariance;  // keep the scores of the solution's linearization for covariance()
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> x_scores;
+  if (!linearize(lin, x, curvature, cost, &H, &g)) {
+    termination_ = "FAILURE: dense LM: the start puts a landmark behind the camera";
+    return;
+  }
+  if (n == 0) {
+    converged_ = true;
+    cost_ = cost;
+    termination_ = "CONVERGENCE: dense LM: nothing to estimate";
+    return;
+  }
+  std::swap(x_scores, lin.G);
+  double lambda = 1e-4, nu = 2;  // Ceres's LM: an initial trust region radius of 1e4
+  termination_ = "NO_CONVERGENCE: dense LM: the maximum number of iterations";
+  std::vector<bool> active(static_cast<std::size_t>(n));
+  for (int it = 0; it < o_.max_iterations; ++it) {
+    // The parameters at a bound whose descent direction leaves the box stay there this step.
+    double gmax = 0;
+    for (int i = 0; i < n; ++i) {
+      bool hold = false;
+      if (T.q >= 0 && i >= T.q && i < T.q + static_cast<int>(T.free_q.size())) {
+        const std::size_t k = T.free_q[static_cast<std::size_t>(i - T.q)];
+        hold = (x.q[k] <= ps[k].min && g(i) > 0) || (x.q[k] >= ps[k].max && g(i) < 0);
+      }
+      active[static_cast<std::size_t>(i)] = !hold;
+      if (!hold) gmax = std::max(gmax, std::abs(g(i)));
+    }
+    if (gmax <= gtol) {
+      converged_ = true;
+      termination_ = "CONVERGENCE: dense LM: gradient tolerance";
+      break;
+    }
+    M = H;
+    for (int i = 0; i < n; ++i) {
+      if (!active[static_cast<std::size_t>(i)]) {
+        M.row(i).setZero();
+        M.col(i).setZero();
+        M(i, i) = 1;
+        continue;
+      }
+      M(i, i) += lambda * std::clamp(H(i, i), 1e-6, 1e32);
+    }
+    Eigen::VectorXd rhs = -g;
+    for (int i = 0; i < n; ++i)
+      if (!active[static_cast<std::size_t>(i)]) rhs(i) = 0;
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(M);
+    delta = ldlt.solve(rhs);
+    ++iterations_;
+    double predicted = 0;
+    bool ok = ldlt.info() == Eigen::Success && delta.allFinite();
+    if (ok) {
+      // The trial state, the model parameters projected onto their ranges (delta becomes the
+      // step taken).
+      // The model's own prediction of the decrease, before the projection.
+      const double to_go = -(g.dot(delta) + 0.5 * delta.dot(H * delta));
+      plus(T, x, delta, trial);
+      bool projected = false;
+      for (std::size_t c = 0; c < T.free_q.size(); ++c) {
+        const std::size_t k = T.free_q[c];
+        const auto i = static_cast<Eigen::Index>(static_cast<std::size_t>(T.q) + c);
+        const double v = std::clamp(trial.q[k], ps[k].min, ps[k].max);
+        projected = projected || v != trial.q[k];
+        trial.q[k] = v;
+        delta(i) = trial.q[k] - x.q[k];
+      }
+      predicted = -(g.dot(delta) + 0.5 * delta.dot(H * delta));
+      // Near the solution (the undamped model predicts less than 5 % of the cost to go),
+      // Newton's curvature from here on; where it predicts less than the function tolerance
+      // for a step inside the bounds, done.
+      const bool undamped = lambda <= 1e-3;
+      if (undamped && to_go < 5e-2 * cost) curvature = Curvature::kNewton;
+      if (undamped && !projected && to_go >= 0 && to_go <= ftol * cost) {
+        converged_ = true;
+        termination_ = "CONVERGENCE: dense LM: function tolerance (predicted)";
+        break;
+      }
+      ok = linearize(lin, trial, curvature, trial_cost, &trial_H, &trial_g);
+    }
+    if (ok && trial_cost < cost) {
+      const double ratio = predicted > 0 ? (cost - trial_cost) / predicted : 0;
+      const double change = cost - trial_cost;
+      // |x| over the ambient coordinates, as Ceres measures the parameter tolerance.
+      double xnorm2 = x.rotation.coeffs().squaredNorm() + x.translation.squaredNorm() + x.log_focal * x.log_focal +
+                      x.depth[0] * x.depth[0] + x.depth[1] * x.depth[1];
+      for (double v : x.q) xnorm2 += v * v;
+      const double small_step = ptol * (std::sqrt(xnorm2) + ptol);
+      const double previous = cost;
+      std::swap(x, trial);
+      std::swap(H, trial_H);
+      std::swap(g, trial_g);
+      std::swap(x_scores, lin.G);
+      x_curvature = curvature;
+      cost = trial_cost;
+      lambda *= std::max(1.0 / 3.0, 1 - std::pow(2 * ratio - 1, 3));
+      nu = 2;
+      if (change <= ftol * previous) {
+        converged_ = true;
+        termination_ = "CONVERGENCE: dense LM: function tolerance";
+        break;
+      }
+      if (delta.norm() <= small_step) {
+        converged_ = true;
+        termination_ = "CONVERGENCE: dense LM: parameter tolerance";
+        break;
+      }
+    } else {
+      trial = x;
+      lambda *= nu;
+      nu *= 2;
+      if (lambda > 1e32) {
+        termination_ = "FAILURE: dense LM: no step decreases the cost";
+        break;
+      }
+    }
+  }
+  cost_ = cost;
+  if (o_.covariance && x_curvature == Curvature::kNewton && n > 0)
+    final_ = Final{sigma, std::move(H), Eigen::MatrixXd(x_scores)};
+  s_ = std::move(x);
+  s_.rotation.normalize();
 }
 
 // The covariance of the estimate: (J^T J)^-1 of the normalised residuals' Jacobian at the
@@ -796,56 +1240,36 @@ ceres::Solver::Summary Fitter::solve(double sigma, bool loose) {
 // the parameters' own units. (Ceres's Covariance computes the same; this is a third of its
 // time at this size.)
 void Fitter::covariance(FitResult& out, double sigma) {
-  ceres::Problem problem;
-  build(problem, sigma);
-  std::vector<double*> blocks;
-  std::vector<int> offset;
-  int n = 0;
-  const auto add = [&](double* b, int tangent) {
-    blocks.push_back(b);
-    offset.push_back(n);
-    n += tangent;
-  };
-  double* rot = s_.rotation.coeffs().data();
-  if (o_.free_pose) {
-    add(rot, 3);
-    add(s_.translation.data(), 3);
+  Linearization lin = linearization(sigma);
+  const Tangent& T = lin.tangent;
+  const int n = T.n;
+  if (n == 0) return;
+  double value = 0;
+  // The dense solve's last linearization when it is Newton's at the solution and this sigma.
+  Eigen::MatrixXd H;
+  Eigen::MatrixXd V;
+  if (final_ && final_->sigma == sigma) {
+    H = std::move(final_->H);
+    V = final_->G.transpose() * final_->G;
+  } else {
+    Eigen::VectorXd g;
+    lin.scores = true;
+    if (!linearize(lin, s_, Curvature::kNewton, value, &H, &g)) return;
+    V = lin.G.transpose() * lin.G;
   }
-  const bool scale_free = !pixels_ || focal_free_;
-  if (scale_free) add(&s_.log_focal, 1);
-  std::vector<std::size_t> free_q;
-  for (std::size_t k = 0; k < P_; ++k)
-    if (!held_[k]) free_q.push_back(k);
-  if (!free_q.empty()) add(s_.q.data(), static_cast<int>(free_q.size()));
-  if (use_depth_) add(s_.depth, 2);
-  if (blocks.empty()) return;
-  ceres::Problem::EvaluateOptions eo;
-  eo.parameter_blocks = blocks;
-  eo.num_threads = 1;
-  double cost = 0;
-  ceres::CRSMatrix crs;
-  if (!problem.Evaluate(eo, &cost, nullptr, nullptr, &crs) || crs.num_cols != n) return;
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
-  for (int r = 0; r < crs.num_rows; ++r)
-    for (int a = crs.rows[static_cast<std::size_t>(r)]; a < crs.rows[static_cast<std::size_t>(r) + 1]; ++a)
-      for (int b = a; b < crs.rows[static_cast<std::size_t>(r) + 1]; ++b) {
-        const double v = crs.values[static_cast<std::size_t>(a)] * crs.values[static_cast<std::size_t>(b)];
-        const int i = crs.cols[static_cast<std::size_t>(a)], j = crs.cols[static_cast<std::size_t>(b)];
-        H(i, j) += v;
-        if (i != j) H(j, i) += v;
-      }
+  final_.reset();
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
   if (eig.info() != Eigen::Success) return;
   const Eigen::VectorXd& ev = eig.eigenvalues();
   const double cut = 1e-12 * std::max(ev.maxCoeff(), 0.0);
   Eigen::VectorXd inv(n);
   for (int i = 0; i < n; ++i) inv(i) = ev(i) > cut ? 1.0 / ev(i) : 0.0;
-  const Eigen::MatrixXd C = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  const Eigen::MatrixXd Hinv = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  const Eigen::MatrixXd C = Hinv * V * Hinv;
   const auto var = [&](int i) { return std::max(C(i, i), 0.0); };
-  std::size_t b = 0;
-  if (o_.free_pose) {
+  if (T.rotation >= 0) {
     // The quaternion manifold's tangent delta rotates by 2 |delta| about delta (camera axes).
-    const Eigen::Matrix3d Cr = 4.0 * C.block(offset[b], offset[b], 3, 3);
+    const Eigen::Matrix3d Cr = 4.0 * C.block(T.rotation, T.rotation, 3, 3);
     for (int a = 0; a < 3; ++a) out.rotation_std(a) = std::sqrt(std::max(Cr(a, a), 0.0)) / kDeg;
     // Yaw, pitch, roll by the delta method, their derivative by central differences.
     Eigen::Matrix3d G;
@@ -860,19 +1284,11 @@ void Fitter::covariance(FitResult& out, double sigma) {
     const Eigen::Matrix3d Ca = G * Cr * G.transpose();
     out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
                       std::sqrt(std::max(Ca(2, 2), 0.0))};
-    ++b;
-    for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(var(offset[b] + a));
-    ++b;
+    for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(var(T.translation + a));
   }
-  if (scale_free) {
-    const double sd = std::exp(s_.log_focal) * std::sqrt(var(offset[b]));
-    (pixels_ ? out.focal_std : out.scale_std) = sd;
-    ++b;
-  }
-  if (!free_q.empty()) {
-    for (std::size_t j = 0; j < free_q.size(); ++j) out.q_std[free_q[j]] = std::sqrt(var(offset[b] + static_cast<int>(j)));
-    ++b;
-  }
+  if (T.scale >= 0) (pixels_ ? out.focal_std : out.scale_std) = std::exp(s_.log_focal) * std::sqrt(var(T.scale));
+  for (std::size_t j = 0; j < T.free_q.size(); ++j)
+    out.q_std[T.free_q[j]] = std::sqrt(var(T.q + static_cast<int>(j)));
 }
 
 FitResult Fitter::run() {
@@ -880,6 +1296,7 @@ FitResult Fitter::run() {
   validate();
   start_parameters();
   cache_ = std::make_unique<PointCache>(lm_);
+  dense_ = o_.solver == FitSolver::kDense || (o_.solver == FitSolver::kAuto && o_.warm_start != nullptr);
 
   double sigma = o_.sigma;
   if (o_.warm_start) {
@@ -971,6 +1388,8 @@ FitResult Fitter::run() {
   out.iod = pixels_ ? (out.fitted[a] - out.fitted[b]).norm() : (out.fitted_3d[a] - out.fitted_3d[b]).norm();
   out.nme = out.iod > 0 ? out.rms / out.iod : kNaN;
   out.iterations = iterations_;
+  out.solver = dense_ ? "dense" : "ceres";
+  out.cost = cost_;
   out.termination = termination_;
   out.converged = converged_;
   if (o_.covariance) covariance(out, sigma);
@@ -1045,6 +1464,65 @@ detail::JacobianCheck Fitter::check(const FitResult& at, double h, double h_mode
     }
     ++out.blocks;
   }
+
+  // The dense solver's rows in the tangent space, and its gradient away from the solution
+  // (there it is 0), against central differences along the tangent's coordinates.
+  const double sigma = std::max(at.sigma, o_.sigma_floor);
+  Linearization lin = f.linearization(sigma);
+  const Tangent& T = lin.tangent;
+  const std::size_t rows = lin.r.size(), n = static_cast<std::size_t>(T.n);
+  const auto is_model = [&](std::size_t c) {
+    return T.q >= 0 && c >= static_cast<std::size_t>(T.q) && c < static_cast<std::size_t>(T.q) + T.free_q.size();
+  };
+  const auto step_of = [&](const State& x, std::size_t c) {
+    if (!is_model(c)) return h * (T.translation >= 0 && c >= 3 && c < 6 ? std::max(1.0, x.translation.norm()) : 1.0);
+    return h_model * std::max(1.0, std::abs(x.q[T.free_q[c - static_cast<std::size_t>(T.q)]]));
+  };
+  std::vector<double> A(rows * n), r0(rows), rp(rows), rm(rows);
+  const auto evaluate = [&](const State& x, double* r, double* J) {
+    ADM_CHECK(lin.cost->evaluate_tangent(parameter_blocks(x, lin.layout).data(), r, J, T),
+              "check_fit_jacobians: a residual failed to evaluate");
+  };
+  evaluate(f.s_, r0.data(), A.data());
+  State moved;
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(T.n);
+  double diff[2] = {0, 0}, size[2] = {0, 0};
+  for (std::size_t c = 0; c < n; ++c) {
+    const double step = step_of(f.s_, c);
+    d.setZero();
+    d(static_cast<Eigen::Index>(c)) = step;
+    f.plus(T, f.s_, d, moved);
+    evaluate(moved, rp.data(), nullptr);
+    f.plus(T, f.s_, -d, moved);
+    evaluate(moved, rm.data(), nullptr);
+    const int g = is_model(c) ? 1 : 0;
+    for (std::size_t i = 0; i < rows; ++i) {
+      const double numeric = (rp[i] - rm[i]) / (2 * step), analytic = A[i * n + c];
+      diff[g] = std::max(diff[g], std::abs(analytic - numeric));
+      size[g] = std::max(size[g], std::abs(analytic));
+    }
+  }
+  out.tangent_pose_camera = diff[0] / std::max(size[0], 1e-300);
+  out.tangent_model = diff[1] / std::max(size[1], 1e-300);
+  State away;
+  f.plus(T, f.s_, Eigen::VectorXd::Constant(T.n, 1e-2), away);
+  Eigen::MatrixXd H;
+  Eigen::VectorXd grad;
+  double value = 0, vp = 0, vm = 0;
+  ADM_CHECK(f.linearize(lin, away, Curvature::kNewton, value, &H, &grad), "check_fit_jacobians: failed to evaluate");
+  double gdiff = 0, gsize = 0;
+  for (std::size_t c = 0; c < n; ++c) {
+    const double step = step_of(away, c);
+    d.setZero();
+    d(static_cast<Eigen::Index>(c)) = step;
+    f.plus(T, away, d, moved);
+    ADM_CHECK(f.linearize(lin, moved, Curvature::kNewton, vp, nullptr, nullptr), "check_fit_jacobians: failed");
+    f.plus(T, away, -d, moved);
+    ADM_CHECK(f.linearize(lin, moved, Curvature::kNewton, vm, nullptr, nullptr), "check_fit_jacobians: failed");
+    gdiff = std::max(gdiff, std::abs(grad(static_cast<Eigen::Index>(c)) - (vp - vm) / (2 * step)));
+    gsize = std::max(gsize, std::abs(grad(static_cast<Eigen::Index>(c))));
+  }
+  out.gradient = gdiff / std::max(gsize, 1e-300);
   return out;
 }
 

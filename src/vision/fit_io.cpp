@@ -65,7 +65,9 @@ std::string format_fit(const FitResult& r) {
   Json fitted = Json::array();
   for (const Vec2& x : r.fitted) fitted.push_back(Json::array({number(x.x()), number(x.y())}));
   j["fitted"] = fitted;
-  j["solver"] = {{"iterations", r.iterations},
+  j["solver"] = {{"method", r.solver},
+                 {"iterations", r.iterations},
+                 {"cost", number(r.cost)},
                  {"seconds", r.seconds},
                  {"termination", r.termination},
                  {"converged", r.converged}};

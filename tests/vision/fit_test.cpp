@@ -3,7 +3,10 @@
 // reported uncertainty, bad input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <string>
 #include <filesystem>
 #include <random>
 #include <ctime>
@@ -235,6 +238,10 @@ TEST(Fit, JacobiansMatchCentralDifferences) {
   EXPECT_LT(j.pose_camera, 1e-5);
   // The model's samples are float32: central differences of them are good to about 1e-3.
   EXPECT_LT(j.model, 1e-2);
+  // The dense solver's rows in the tangent space and its gradient of the robust objective.
+  EXPECT_LT(j.tangent_pose_camera, 1e-5);
+  EXPECT_LT(j.tangent_model, 1e-2);
+  EXPECT_LT(j.gradient, 1e-3);
   // 3D points (cm): the similarity's blocks.
   Landmarks cm = c.landmarks;
   cm.units = LandmarkUnits::kCentimetres;
@@ -248,6 +255,90 @@ TEST(Fit, JacobiansMatchCentralDifferences) {
   const vision::detail::JacobianCheck j3 = vision::detail::check_fit_jacobians(pca(), cm, plain, r3);
   EXPECT_LT(j3.pose_camera, 1e-5);
   EXPECT_LT(j3.model, 1e-2);
+  EXPECT_LT(j3.tangent_pose_camera, 1e-5);
+  EXPECT_LT(j3.tangent_model, 1e-2);
+  EXPECT_LT(j3.gradient, 1e-3);
+}
+
+// Both solvers minimise the same objective. At the same sigma and from the same start, where
+// the minimum is inside the bounds they reach the same solution, to a small fraction of its
+// standard deviation (with depth, with Cauchy's loss, for 3D points); where parameters sit at
+// their bounds or the model cannot fit the data (the identity held away from the truth), the
+// dense solver's objective is at most Ceres's (whose projected steps creep along the bounds).
+TEST(Fit, DenseAndCeresSolversAgree) {
+  std::mt19937_64 rng(23);
+  struct Variant {
+    const char* name;
+    SyntheticOptions so;
+    FitOptions o;
+    bool centimetres = false;
+    bool interior = true;
+  };
+  std::vector<Variant> variants;
+  SyntheticOptions noisy;
+  noisy.noise = 1;
+  noisy.expression_min = 0.1;
+  noisy.expression_max = 0.9;
+  FitOptions at_sigma;
+  at_sigma.sigma = 1;
+  variants.push_back({"sigma 1 px", noisy, at_sigma});
+  SyntheticOptions depth = noisy;
+  depth.depth = true;
+  variants.push_back({"with depth", depth, at_sigma});
+  FitOptions cauchy = at_sigma;
+  cauchy.loss = RobustLoss::kCauchy;
+  variants.push_back({"Cauchy", noisy, cauchy});
+  FitOptions cm_sigma;
+  cm_sigma.sigma = 0.02;
+  variants.push_back({"3D points", noisy, cm_sigma, true});
+  SyntheticOptions at_bounds = noisy;
+  at_bounds.expression_min = at_bounds.expression_max = 0;
+  variants.push_back({"muscles at 0", at_bounds, at_sigma, false, false});
+  FitOptions held = at_sigma;
+  held.free_identity = false;
+  held.fixed["smile_left"] = 0.4;
+  variants.push_back({"identity held, a muscle given", noisy, held, false, false});
+  for (const Variant& v : variants)
+    for (int trial = 0; trial < 3; ++trial) {
+      SCOPED_TRACE(std::string(v.name) + ", trial " + std::to_string(trial));
+      const SyntheticCase c = synthesize(pca(), v.so, rng);
+      Landmarks obs = c.landmarks;
+      if (v.centimetres) {
+        obs.units = LandmarkUnits::kCentimetres;
+        obs.image_width = obs.image_height = 0;
+        std::normal_distribution<double> n(0, 0.02);
+        for (std::size_t i = 0; i < obs.points.size(); ++i) {
+          obs.points[i].has_z = true;
+          obs.points[i].position = c.points[i] + Vec3(n(rng), n(rng), n(rng));
+        }
+      }
+      FitOptions oc = v.o, od = v.o;
+      oc.solver = FitSolver::kCeres;
+      od.solver = FitSolver::kDense;
+      const FitResult rc = fit(pca(), obs, oc);
+      const FitResult rd = fit(pca(), obs, od);
+      EXPECT_EQ(rc.solver, "ceres");
+      EXPECT_EQ(rd.solver, "dense");
+      ASSERT_TRUE(rc.converged) << rc.termination;
+      ASSERT_TRUE(rd.converged) << rd.termination;
+      // The tolerances: a relative cost change of 1e-6 for both.
+      EXPECT_LE(rd.cost, rc.cost * (1 + 2e-6)) << rc.termination << "; " << rd.termination;
+      for (std::size_t k = 0; k < rc.q.size(); ++k) {
+        if (!rc.q_free[k]) {
+          EXPECT_EQ(rd.q[k], rc.q[k]) << rc.names[k];
+          continue;
+        }
+        EXPECT_GE(rd.q[k], pca().model().parameters()[k].min);
+        EXPECT_LE(rd.q[k], pca().model().parameters()[k].max);
+        if (!v.interior) continue;
+        EXPECT_NEAR(rd.q[k], rc.q[k], 0.05 * rc.q_std[k]) << rc.names[k];
+        EXPECT_NEAR(rd.q_std[k], rc.q_std[k], 0.05 * rc.q_std[k]) << rc.names[k];
+      }
+      if (v.interior) {
+        EXPECT_LT(rotation_angle_degrees(rd.pose.rotation, rc.pose.rotation), 0.05 * rc.rotation_std.norm());
+        EXPECT_NEAR(rd.cost, rc.cost, 2e-6 * rc.cost);
+      }
+    }
 }
 
 TEST(Fit, ThreeDimensionalPointsGiveTheSimilarity) {
@@ -333,6 +424,29 @@ TEST(Fit, WarmStartReachesTheColdSolution) {
   for (std::size_t k = 0; k < cold.q.size(); ++k) EXPECT_NEAR(warm.q[k], cold.q[k], 1e-5) << cold.names[k];
   EXPECT_TRUE(warm.converged) << warm.termination;
   EXPECT_LT(warm.iterations, cold.iterations);
+  EXPECT_EQ(warm.solver, "dense");  // FitSolver::kAuto: the dense solver for a warm start
+  EXPECT_EQ(cold.solver, "ceres");
+  // Tracking: the next frame, the head and the expression moved a little; the warm fit from
+  // the previous frame by either solver lands where a cold fit does.
+  SyntheticCase next = c;
+  next.pose.rotation = rotation_from_angles({2, -1, 0.5}) * c.pose.rotation;
+  next.pose.translation += Vec3(0.3, -0.2, 0.5);
+  for (std::size_t k : pca().expression_parameters())
+    next.q[k] = std::clamp(next.q[k] + 0.05, pca().model().parameters()[k].min, pca().model().parameters()[k].max);
+  const std::vector<Vec3> p = pca().points(next.q);
+  for (std::size_t i = 0; i < p.size(); ++i) next.points[i] = next.pose.rotation * p[i] + next.pose.translation;
+  next.landmarks = observe(next, so, rng);
+  const FitResult next_cold = fit(pca(), next.landmarks);
+  for (FitSolver solver : {FitSolver::kDense, FitSolver::kCeres}) {
+    FitOptions o;
+    o.warm_start = &cold;
+    o.solver = solver;
+    const FitResult r = fit(pca(), next.landmarks, o);
+    ASSERT_TRUE(r.converged) << r.termination;
+    for (std::size_t k = 0; k < r.q.size(); ++k)
+      EXPECT_NEAR(r.q[k], next_cold.q[k], 0.05 * next_cold.q_std[k]) << r.solver << " " << r.names[k];
+    EXPECT_LT(rotation_angle_degrees(r.pose.rotation, next_cold.pose.rotation), 0.05 * next_cold.rotation_std.norm());
+  }
 }
 
 // The reported standard deviations against the spread of the estimates over repeated noise

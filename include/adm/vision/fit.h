@@ -14,10 +14,12 @@
 // deviations of the PCA face), and the expression parameters bounded to their ranges.
 // The start needs no guess: an affine camera from the stable landmarks (linear least squares,
 // re-weighted), its nearest similarity, the focal length of the default field of view; then
-// the full solve. The covariance of the estimate at the solution, (J^T J)^-1 of the normalised
-// residuals (so in the parameters' own units), gives a standard deviation per estimated
-// parameter. All landmarks form one residual block with the robust loss folded into it (its
-// square-root form), so the model is evaluated once per step for all of them.
+// the full solve. The covariance of the estimate at the solution, the M-estimator's sandwich
+// H^-1 V H^-1 (H the objective's curvature, V the spread of the landmarks' gradients; in the
+// parameters' own units), gives a standard deviation per estimated parameter. For Ceres all
+// landmarks form one residual block with the robust loss folded into it (its square-root
+// form), so the model is evaluated once per step for all of them; the dense solver (FitSolver)
+// applies the loss per landmark.
 //
 // Solves: a first one at the start's residual spread (loose tolerances), then to convergence
 // at the spread of the solution's residuals, repeated until sigma and the residuals agree
@@ -84,6 +86,16 @@ class LandmarkModel {
 
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
+/// The nonlinear least-squares solver (docs/vision.md, "The solvers"). Both minimise the same
+/// objective with the same tolerances, and their solutions agree to a few hundredths of a
+/// standard deviation. kCeres: Ceres Solver's trust region (Levenberg-Marquardt, dense normal
+/// Cholesky, bounds by projection). kDense: adm's own Levenberg-Marquardt on dense matrices
+/// with the same residuals and Jacobians, without Ceres's per-step bookkeeping, and with the
+/// loss applied per landmark (Newton's curvature near the solution: fewer steps); made for
+/// small problems, such as warm starts in tracking. kAuto: kDense for a warm start, kCeres
+/// otherwise.
+enum class FitSolver { kAuto, kCeres, kDense };
+
 struct FitOptions {
   // What is estimated. A group held fixed keeps its start (the defaults, `fixed`, or the warm
   // start's values).
@@ -119,6 +131,7 @@ struct FitOptions {
   /// as unknowns, at this weight relative to x and y (0: ignore it).
   double depth_weight = 0.05;
 
+  FitSolver solver = FitSolver::kAuto;
   int max_iterations = 100;
   bool covariance = true;  ///< compute the standard deviations
   /// A previous solution to start from (tracking): no closed-form start, one solve at its
@@ -162,9 +175,13 @@ struct FitResult {
   double sigma = 0;                ///< the landmark noise used (estimated or given)
   double loss_scale = 0;           ///< pixels (sigma times FitOptions::loss_scale)
 
+  /// The objective at the solution, at `sigma`: half the sum over the landmarks of rho(w_i |e_i|^2
+  /// / sigma^2) plus half the priors' squares (Ceres's cost; lower is better for either solver).
+  double cost = 0;
   int iterations = 0;
   double seconds = 0;
-  std::string termination;         ///< Ceres's termination type and message
+  std::string solver;              ///< "ceres" or "dense"
+  std::string termination;         ///< the solver's termination type and message
   bool converged = false;
 
   /// The value of the parameter named `name`. \throws InvalidInput naming an unknown one.
@@ -188,6 +205,14 @@ struct JacobianCheck {
   double pose_camera = 0;
   double model = 0;
   std::size_t blocks = 0;  ///< residual blocks checked
+  /// The dense solver's (FitSolver::kDense): its residuals' Jacobian in the tangent space
+  /// (the quaternion manifold's delta) against central differences along each tangent
+  /// coordinate, over the pose and camera columns and over the model's; and its gradient of
+  /// the robust objective, at a state moved off the solution, against central differences of
+  /// the objective (max |analytic - numeric| / max |analytic|).
+  double tangent_pose_camera = 0;
+  double tangent_model = 0;
+  double gradient = 0;
 };
 [[nodiscard]] JacobianCheck check_fit_jacobians(const LandmarkModel& model, const Landmarks& landmarks,
                                                 const FitOptions& options, const FitResult& at, double h = 1e-6,

@@ -10,7 +10,7 @@
 //    "residuals": {"per_landmark": [px | null], "rms", "iod", "nme", "sigma", "loss_scale",
 //                  "used"},
 //    "fitted": [[x, y], ...]  (px; the model's landmark points in the image),
-//    "solver": {"iterations", "seconds", "termination", "converged"}}
+//    "solver": {"method" ("ceres" or "dense"), "iterations", "cost", "seconds", "termination", "converged"}}
 // NaN (a held parameter's standard deviation) is written as null.
 #pragma once
 
