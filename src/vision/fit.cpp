@@ -534,7 +534,7 @@ struct Linearization {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> A;  // rows x tangent
   Eigen::VectorXd g;
   Eigen::RowVectorXd eJ;
-  bool scores = false;  // fill G
+  bool scores = false;  // fill G (in a Newton linearization)
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;  // landmarks x tangent: rho' J^T e
 };
 
@@ -1012,7 +1012,7 @@ bool Fitter::linearize(Linearization& lin, const State& x, Curvature curvature, 
         eJ[c] = v;
         grad[c] += rho1 * v;
       }
-      if (lin.scores)
+      if (lin.scores && curvature == Curvature::kNewton)
         for (std::size_t c = 0; c < n; ++c) lin.G(static_cast<Eigen::Index>(landmark), static_cast<Eigen::Index>(c)) = rho1 * eJ[c];
       // W^(1/2) J.
       const double alpha = std::sqrt(rho1);
@@ -1161,9 +1161,8 @@ void Fitter::solve_dense(double sigma, bool loose) {
     double predicted = 0;
     bool ok = ldlt.info() == Eigen::Success && delta.allFinite();
     if (ok) {
-      // The trial state, the model parameters projected onto their ranges (delta becomes the
-      // step taken).
-      // The model's own prediction of the decrease, before the projection.
+      // The model's own prediction of the decrease; then the trial state, the model parameters
+      // projected onto their ranges (delta becomes the step taken).
       const double to_go = -(g.dot(delta) + 0.5 * delta.dot(H * delta));
       plus(T, x, delta, trial);
       bool projected = false;
