@@ -37,6 +37,7 @@ Model::NodeId Model::push(Node n) {
   for (std::size_t k : n.ks) ADM_CHECK(k < params_.size(), "model: parameter index ", k, " does not exist");
   for (const FieldPtr& f : n.fields) ADM_CHECK(f != nullptr, "model: a node has a null field");
   nodes_.push_back(std::move(n));
+  node_names_.emplace_back();
   return nodes_.size() - 1;
 }
 
@@ -71,6 +72,36 @@ void Model::set_output(NodeId node) {
   ADM_CHECK(node < nodes_.size(), "model: output node ", node, " does not exist");
   output_ = node;
   output_set_ = true;
+}
+
+void Model::set_node_name(NodeId node, std::string name) {
+  ADM_CHECK(node < nodes_.size(), "model: node ", node, " does not exist");
+  if (!name.empty())
+    for (std::size_t i = 0; i < nodes_.size(); ++i)
+      ADM_CHECK(i == node || node_names_[i] != name, "model: node ", i, " is already named '", name, "'");
+  node_names_[node] = std::move(name);
+}
+
+const std::string& Model::node_name(NodeId node) const {
+  ADM_CHECK(node < nodes_.size(), "model: node ", node, " does not exist");
+  return node_names_[node];
+}
+
+void Model::set_field_name(const FieldPtr& field, std::string name) {
+  ADM_CHECK(field != nullptr, "model: cannot name a null field");
+  if (name.empty()) {
+    field_names_.erase(field.get());
+    return;
+  }
+  for (const auto& [f, named] : field_names_)
+    ADM_CHECK(f == field.get() || named.name != name, "model: another field is already named '", name, "'");
+  field_names_[field.get()] = {field, std::move(name)};
+}
+
+const std::string& Model::field_name(const VectorField& field) const {
+  static const std::string kNone;
+  const auto it = field_names_.find(&field);
+  return it == field_names_.end() ? kNone : it->second.name;
 }
 
 void Model::check_q(std::span<const double> q) const {

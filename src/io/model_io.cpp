@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -11,6 +12,7 @@
 #include <functional>
 #include <iterator>
 #include <map>
+#include <set>
 #include <string>
 #include <unordered_map>
 #include <vector>
@@ -47,7 +49,21 @@ const char* node_kind_name(Model::Kind kind) {
   return "?";
 }
 
-std::string node_name(std::size_t i) { return detail::concat("node", i); }
+// A name the saver makes up (prefix + index) that no item of the model is named: "node3",
+// else "node3_1", ...
+std::string fresh_name(const char* prefix, std::size_t i, const std::set<std::string>& taken) {
+  std::string name = detail::concat(prefix, i);
+  for (std::size_t k = 1; taken.count(name); ++k) name = detail::concat(prefix, i, '_', k);
+  return name;
+}
+
+// A field name that can be part of a file name as it is.
+bool is_file_safe(const std::string& name) {
+  return !name.empty() && name.front() != '.' && name.size() <= 100 &&
+         std::all_of(name.begin(), name.end(), [](char c) {
+           return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+         });
+}
 
 Json vec(const Vec3& v) { return Json::array({v.x(), v.y(), v.z()}); }
 
@@ -92,7 +108,13 @@ void print(std::string& out, const Json& j, int indent) {
 
 class Saver {
  public:
-  Saver(const Model& model, const std::filesystem::path& path) : model_(model), path_(path) {}
+  Saver(const Model& model, const std::filesystem::path& path) : model_(model), path_(path) {
+    std::set<std::string> taken;
+    for (std::size_t i = 0; i < model_.n_nodes(); ++i) taken.insert(model_.node_name(i));
+    for (std::size_t i = 0; i < model_.n_nodes(); ++i)
+      node_names_.push_back(model_.node_name(i).empty() ? fresh_name("node", i, taken) : model_.node_name(i));
+    for (const Model::Node& n : model_.nodes()) reserve_field_names(n.fields);
+  }
 
   Json run() {
     Json params = Json::array();
@@ -104,12 +126,13 @@ class Saver {
                         {"description", p.description}});
     Json nodes = Json::array();
     for (std::size_t i = 0; i < model_.nodes().size(); ++i) nodes.push_back(node(i));
-    return {{"format", kFormat},
-            {"version", kVersion},
-            {"parameters", std::move(params)},
-            {"fields", std::move(fields_)},
-            {"nodes", std::move(nodes)},
-            {"output", node_name(model_.output())}};
+    Json root = {{"format", kFormat}, {"version", kVersion}};
+    if (!model_.base().empty()) root["base"] = base_reference();
+    root["parameters"] = std::move(params);
+    root["fields"] = std::move(fields_);
+    root["nodes"] = std::move(nodes);
+    root["output"] = node_names_[model_.output()];
+    return root;
   }
   struct Grid {
     const GridField* field;
@@ -119,14 +142,35 @@ class Saver {
   [[nodiscard]] const std::vector<Grid>& grids() const { return grids_; }
 
  private:
+  // The base as the saved file must name it to reach the same mesh: relative to the saved
+  // file's directory (so the two can move together), absolute when no relative path exists.
+  std::string base_reference() const {
+    const std::filesystem::path base = std::filesystem::absolute(model_.base()).lexically_normal();
+    const std::filesystem::path dir = std::filesystem::absolute(path_).lexically_normal().parent_path();
+    const std::filesystem::path relative = base.lexically_relative(dir);
+    return (relative.empty() ? base : relative).generic_string();
+  }
+
+  // Every name the model gives a field it reaches, taken before the saver makes any up.
+  void reserve_field_names(const std::vector<FieldPtr>& fields) {
+    for (const FieldPtr& f : fields) {
+      if (!seen_.insert(f.get()).second) continue;
+      if (const std::string& name = model_.field_name(*f); !name.empty()) taken_.insert(name);
+      if (const auto* s = dynamic_cast<const ScaledField*>(f.get())) reserve_field_names({s->field()});
+      if (const auto* sum = dynamic_cast<const SumField*>(f.get())) reserve_field_names(sum->fields());
+      if (const auto* fo = dynamic_cast<const FalloffField*>(f.get()); fo && fo->direction_field())
+        reserve_field_names({fo->direction_field()});
+    }
+  }
+
   Json node(std::size_t i) {
     const Model::Node& n = model_.nodes()[i];
     const auto where = [&](std::size_t m) {
       return detail::concat("node ", i, " (", node_kind_name(n.kind), ") field ", m);
     };
     const auto param = [&](std::size_t k) { return model_.parameters()[n.ks[k]].name; };
-    Json j = {{"name", node_name(i)}, {"kind", node_kind_name(n.kind)}};
-    if (n.kind != Model::Kind::kConstant) j["input"] = node_name(n.input);
+    Json j = {{"name", node_names_[i]}, {"kind", node_kind_name(n.kind)}};
+    if (n.kind != Model::Kind::kConstant) j["input"] = node_names_[n.input];
     switch (n.kind) {
       case Model::Kind::kConstant:
         j["field"] = field(n.fields[0], where(0));
@@ -197,11 +241,18 @@ class Saver {
       detail::throw_invalid_input(detail::concat(path_.string(), ": cannot save ", where, ": a field of kind '",
                                                  f->kind(), "' has no file form (bake it into a GridField first)"));
     }
-    const std::string name = detail::concat("field", names_.size());
+    const std::string& given = model_.field_name(*f);
+    const std::string name = given.empty() ? fresh_name("field", names_.size(), taken_) : given;
+    if (given.empty()) taken_.insert(name);
     if (j["kind"] == "grid") {
       grids_.back().name = name;
-      grids_.back().file = detail::concat(path_.stem().string(), '.', name, ".exr");
-      j["file"] = grids_.back().file;
+      // <stem>.<name>.exr, or <stem>.field<i>.exr for a name that cannot be part of a file name.
+      const std::string tag = is_file_safe(name) ? name : fresh_name("field", names_.size(), taken_);
+      std::string file = detail::concat(path_.stem().string(), '.', tag, ".exr");
+      for (std::size_t k = 1; !files_.insert(file).second; ++k)
+        file = detail::concat(path_.stem().string(), '.', tag, '_', k, ".exr");
+      grids_.back().file = file;
+      j["file"] = file;
     }
     names_.emplace(f.get(), name);
     Json named = {{"name", name}};
@@ -212,6 +263,9 @@ class Saver {
 
   const Model& model_;
   const std::filesystem::path& path_;
+  std::vector<std::string> node_names_;
+  std::set<const VectorField*> seen_;
+  std::set<std::string> taken_, files_;  // field names; grid file names
   std::unordered_map<const VectorField*, std::string> names_;
   Json fields_ = Json::array();
   std::vector<Grid> grids_;
@@ -298,7 +352,12 @@ class Loader {
     if (version.get<std::int64_t>() > kVersion)
       fail(at / "version", "version ", version.get<std::int64_t>(), " of ", kFormat, "; this adm reads version ",
            kVersion);
-    members(root, at, {"format", "version", "parameters", "fields", "nodes", "output"});
+    members(root, at, {"format", "version", "parameters", "fields", "nodes", "output"}, {"base"});
+    if (root.contains("base")) {
+      const std::string base = text(root["base"], at / "base");
+      if (base.empty()) fail(at / "base", "an empty file name (leave \"base\" out when the model has none)");
+      model_.set_base((path_.parent_path() / base).lexically_normal());
+    }
     load_parameters(array(root["parameters"], at / "parameters"), at / "parameters");
     load_fields(array(root["fields"], at / "fields"), at / "fields");
     load_nodes(array(root["nodes"], at / "nodes"), at / "nodes");
@@ -475,8 +534,10 @@ class Loader {
     }
     fields_.resize(fs.size());
     for (std::size_t i :
-         dependency_order(deps, [&](const auto& c) { cycle(at, "fields", fs, c, "each is built from the next"); }))
+         dependency_order(deps, [&](const auto& c) { cycle(at, "fields", fs, c, "each is built from the next"); })) {
       fields_[i] = build_field(fs[i], where[i], specs[i]->kind);
+      model_.set_field_name(fields_[i], fs[i]["name"].get<std::string>());
+    }
   }
 
   FieldPtr build_field(const Json& f, const At& at, const std::string& kind) const {
@@ -548,8 +609,11 @@ class Loader {
       deps[i].push_back(it->second);
     }
     for (std::size_t i :
-         dependency_order(deps, [&](const auto& c) { cycle(at, "nodes", ns, c, "each takes the next as input"); }))
-      node_ids_[ns[i]["name"].get<std::string>()] = build_node(ns[i], where[i], specs[i]->kind);
+         dependency_order(deps, [&](const auto& c) { cycle(at, "nodes", ns, c, "each takes the next as input"); })) {
+      const std::string name = ns[i]["name"].get<std::string>();
+      node_ids_[name] = build_node(ns[i], where[i], specs[i]->kind);
+      model_.set_node_name(node_ids_[name], name);
+    }
   }
 
   Model::NodeId build_node(const Json& n, const At& at, const std::string& kind) {

@@ -98,5 +98,30 @@ TEST(Model, ParametersAreChecked) {
   }
 }
 
+TEST(Model, NodeAndFieldNamesAreUniqueAndFollowCopies) {
+  Model m;
+  const FieldPtr a = constant_field(Vec3::Zero()), b = constant_field(Vec3::Ones());
+  const auto n0 = m.add_constant(a);
+  const auto n1 = m.add_vector(n0, m.add_parameter({"k", 0, -1, 1, ""}), b);
+  EXPECT_EQ(m.node_name(n1), "");  // unnamed until named
+  EXPECT_EQ(m.field_name(*a), "");
+  m.set_node_name(n0, "rest");
+  m.set_field_name(a, "zero");
+  EXPECT_THROW(m.set_node_name(n1, "rest"), InvalidInput);  // another node's name
+  EXPECT_THROW(m.set_field_name(b, "zero"), InvalidInput);  // another field's name
+  EXPECT_THROW(m.set_node_name(5, "x"), InvalidInput);
+  EXPECT_THROW((void)m.node_name(5), InvalidInput);
+  EXPECT_THROW(m.set_field_name(nullptr, "x"), InvalidInput);
+  m.set_node_name(n0, "rest");  // its own name again
+  m.set_field_name(a, "");      // unnamed again: the name is free
+  m.set_field_name(b, "zero");
+  const Model copy = m;
+  EXPECT_EQ(copy.node_name(n0), "rest");
+  EXPECT_EQ(copy.field_name(*b), "zero");
+  EXPECT_EQ(copy.field_name(*a), "");
+  m.set_base("face.base.obj");
+  EXPECT_EQ(Model(m).base(), "face.base.obj");
+}
+
 }  // namespace
 }  // namespace adm

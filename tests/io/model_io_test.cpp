@@ -12,6 +12,7 @@
 #include "adm/field/falloff_field.h"
 #include "adm/field/grid_field.h"
 #include "adm/field/model.h"
+#include "adm/io/field_io.h"
 #include "adm/io/model_io.h"
 #include "io/io_test_util.h"
 
@@ -391,6 +392,159 @@ TEST(ModelIo, AFailedSaveLeavesTheOldFiles) {
   EXPECT_EQ(test::read_text(dir / "m.field0.exr"), exr);
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 2);
   EXPECT_NO_THROW((void)io::load_model(dir / "m.json"));
+}
+
+// ---- names and the base ------------------------------------------------------------------
+
+// A model written by hand (not by save_model): names of its own, grid files named its way,
+// a field used by two others, a grid field whose name has a space.
+const char* kHandWritten = R"({
+  "format": "adm-model",
+  "version": 1,
+  "parameters": [
+    {"name": "smile", "default": 0, "min": -1, "max": 1, "description": "lip corners up"},
+    {"name": "jaw", "default": 0, "min": 0, "max": 0.5, "description": "opens the mouth"}
+  ],
+  "fields": [
+    {"name": "lift", "kind": "falloff", "region": {"kind": "points", "points": [[0.5, 0.4]]},
+     "radius": 0.2, "direction": "up"},
+    {"name": "up", "kind": "constant", "value": [0, 0, 1]},
+    {"name": "half up", "kind": "scaled", "field": "up", "scale": 0.5},
+    {"name": "rest", "kind": "grid", "file": "samples/rest-geometry.exr"},
+    {"name": "chin weight", "kind": "grid", "file": "samples/weight.exr"}
+  ],
+  "nodes": [
+    {"name": "neutral", "kind": "constant", "field": "rest"},
+    {"name": "smiling", "kind": "add_vector", "input": "neutral", "parameter": "smile", "field": "lift"},
+    {"name": "raised", "kind": "add_vector", "input": "smiling", "parameter": "smile", "field": "half up"},
+    {"name": "face", "kind": "weighted_rotation", "input": "raised", "parameter": "jaw", "weight": "chin weight",
+     "centre": [0.5, 0.7, -0.3], "axis": [1, 0, 0]}
+  ],
+  "output": "face"
+})";
+
+std::filesystem::path write_hand_written(const test::TempDir& dir) {
+  std::filesystem::create_directories(dir / "hand/samples");
+  io::write_grid_field_exr(*GridField::bake(*constant_field(Vec3(0.1, 0.2, 0.3)), 3, 4),
+                           dir / "hand/samples/rest-geometry.exr");
+  io::write_grid_field_exr(*GridField::bake(*constant_field(Vec3(1, 0, 0)), 2, 2), dir / "hand/samples/weight.exr");
+  test::write_text(dir / "hand/face.json", kHandWritten);
+  return dir / "hand/face.json";
+}
+
+std::set<std::string> names_of(const Json& items) {
+  std::set<std::string> out;
+  for (const Json& item : items) out.insert(item["name"].get<std::string>());
+  return out;
+}
+
+TEST(ModelIo, AHandWrittenFilesNamesSurviveALoadAndASave) {
+  test::TempDir dir;
+  const Model m = io::load_model(write_hand_written(dir));
+  ASSERT_EQ(m.n_nodes(), 4u);
+  EXPECT_EQ(m.node_name(m.output()), "face");
+  EXPECT_EQ(m.field_name(*m.nodes()[m.output()].fields[0]), "chin weight");
+  std::filesystem::create_directories(dir / "out");
+  io::save_model(m, dir / "out/saved.json");
+
+  const Json hand = Json::parse(kHandWritten), saved = Json::parse(test::read_text(dir / "out/saved.json"));
+  EXPECT_EQ(names_of(saved["nodes"]), names_of(hand["nodes"]));
+  EXPECT_EQ(names_of(saved["fields"]), names_of(hand["fields"]));
+  EXPECT_EQ(saved["output"], "face");
+  // Each node refers to the same named input, parameter and fields as in the hand-written file.
+  for (const Json& h : hand["nodes"]) {
+    const auto it = std::find_if(saved["nodes"].begin(), saved["nodes"].end(),
+                                 [&](const Json& n) { return n["name"] == h["name"]; });
+    ASSERT_NE(it, saved["nodes"].end()) << h["name"];
+    EXPECT_EQ(*it, h) << h["name"];
+  }
+  for (const Json& h : hand["fields"]) {
+    const auto it = std::find_if(saved["fields"].begin(), saved["fields"].end(),
+                                 [&](const Json& f) { return f["name"] == h["name"]; });
+    ASSERT_NE(it, saved["fields"].end()) << h["name"];
+    if (h["kind"] == "grid") {
+      // Written beside the saved file, named after the field where the name can be a file name.
+      const std::string file = (*it)["file"];
+      EXPECT_EQ(std::filesystem::path(file).parent_path(), "") << file;
+      EXPECT_TRUE(std::filesystem::exists(dir / "out" / file)) << file;
+      EXPECT_EQ(file.find(' '), std::string::npos) << file;
+      if (h["name"] == "rest") {
+        EXPECT_EQ(file, "saved.rest.exr");
+      }
+    } else {
+      EXPECT_EQ(*it, h) << h["name"];
+    }
+  }
+  for (std::size_t k = 0; k < hand["parameters"].size(); ++k)
+    EXPECT_EQ(saved["parameters"][k]["description"], hand["parameters"][k]["description"]);
+
+  // And once saved, they stay: loading and saving again writes the same bytes.
+  const Model again = io::load_model(dir / "out/saved.json");
+  std::filesystem::create_directories(dir / "out2");
+  io::save_model(again, dir / "out2/saved.json");
+  EXPECT_EQ(test::read_text(dir / "out2/saved.json"), test::read_text(dir / "out/saved.json"));
+  const std::vector<double> q{0.5, 0.25};
+  EXPECT_EQ(again.eval(q, Vec2(0.45, 0.5)), m.eval(q, Vec2(0.45, 0.5)));
+}
+
+TEST(ModelIo, NamesTheSaverMakesUpAvoidTheModelsOwn) {
+  test::TempDir dir;
+  Model m;
+  const auto k = m.add_parameter({"k", 0, -1, 1, ""});
+  const FieldPtr a = constant_field(Vec3(1, 0, 0)), b = constant_field(Vec3(0, 1, 0));
+  const auto n0 = m.add_constant(a);
+  const auto n1 = m.add_vector(n0, k, b);
+  m.add_vector(n1, k, a);
+  m.set_node_name(n0, "node1");  // what the saver would call node 1
+  m.set_field_name(b, "field0");  // and the first field it meets
+  io::save_model(m, dir / "m.json");
+  const Json j = Json::parse(test::read_text(dir / "m.json"));
+  EXPECT_EQ(names_of(j["nodes"]).size(), 3u);
+  EXPECT_EQ(names_of(j["fields"]).size(), 2u);
+  EXPECT_EQ(j["nodes"][0]["name"], "node1");
+  const Model back = io::load_model(dir / "m.json");
+  EXPECT_EQ(back.node_name(0), "node1");
+  const std::vector<double> q{0.5};
+  EXPECT_EQ(back.eval(q, Vec2(0.5, 0.5)), m.eval(q, Vec2(0.5, 0.5)));
+}
+
+TEST(ModelIo, TheBaseIsFoundFromTheModelFileAndSavedToReachTheSameMesh) {
+  test::TempDir dir;
+  std::filesystem::create_directories(dir / "models");
+  Json j = base();
+  j["base"] = "../meshes/square.obj";
+  const Model m = io::load_model(write_model(dir, j, "models/m.json"));
+  EXPECT_EQ(m.base(), dir / "meshes/square.obj");  // resolved against the model file; not read
+
+  const auto saved_base = [&](const std::string& where) {
+    std::filesystem::create_directories((dir / where).parent_path());
+    io::save_model(m, dir / where);
+    const Json s = Json::parse(test::read_text(dir / where));
+    EXPECT_EQ(io::load_model(dir / where).base(), dir / "meshes/square.obj") << where;
+    return s.value("base", "");
+  };
+  EXPECT_EQ(saved_base("models/again.json"), "../meshes/square.obj");
+  EXPECT_EQ(saved_base("elsewhere/deeper/m.json"), "../../meshes/square.obj");
+  EXPECT_EQ(saved_base("meshes/m.json"), "square.obj");
+  EXPECT_EQ(saved_base("m.json"), "meshes/square.obj");
+
+  // An absolute base stays reachable; a model without one is saved without the member.
+  j["base"] = (dir / "meshes/square.obj").string();
+  EXPECT_EQ(io::load_model(write_model(dir, j, "abs.json")).base(), dir / "meshes/square.obj");
+  io::save_model(io::load_model(write_model(dir, base(), "none.json")), dir / "none-saved.json");
+  EXPECT_FALSE(Json::parse(test::read_text(dir / "none-saved.json")).contains("base"));
+}
+
+TEST(ModelIo, ABadBaseIsNamed) {
+  test::TempDir dir;
+  Json j = base();
+  j["base"] = "";
+  expect_load_error(write_model(dir, j), {"/base", "empty file name"});
+  j["base"] = 3;
+  expect_load_error(write_model(dir, j), {"/base", "expected a string"});
+  j.erase("base");
+  j["bsae"] = "m.obj";
+  expect_load_error(write_model(dir, j), {"/bsae", "unknown member"});
 }
 
 }  // namespace

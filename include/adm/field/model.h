@@ -12,10 +12,15 @@
 //                                  that the weight field's first component scales)
 // Nodes are added in order and may only take earlier nodes as input, so a Model is a DAG by
 // construction; its output is the last node unless set otherwise.
+//
+// A model may also carry what its file says about it (model_io.h): names for its nodes and
+// fields, and its base polyhedron's file. They change nothing in evaluation.
 #pragma once
 
 #include <Eigen/Core>
 #include <array>
+#include <filesystem>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -56,6 +61,26 @@ class Model {
   NodeId add_weighted_rotation(NodeId input, std::size_t k, FieldPtr weight, const Vec3& centre, const Vec3& axis);
   void set_output(NodeId node);
   [[nodiscard]] std::size_t n_nodes() const noexcept { return nodes_.size(); }
+
+  /// Names a node ("" removes its name), as the model file names it; save_model writes it.
+  /// \throws InvalidInput for a node that does not exist, or a name another node has.
+  void set_node_name(NodeId node, std::string name);
+  /// The node's name, "" when it has none. \throws InvalidInput for a node that does not exist.
+  [[nodiscard]] const std::string& node_name(NodeId node) const;
+  /// Names a field ("" removes its name); the model keeps the field alive with its name, and
+  /// save_model writes it if a node reaches the field. Fields are shared, so the name belongs
+  /// to this model, not to the field. \throws InvalidInput for a null field, or a name
+  /// another field has.
+  void set_field_name(const FieldPtr& field, std::string name);
+  /// The field's name in this model, "" when it has none.
+  [[nodiscard]] const std::string& field_name(const VectorField& field) const;
+
+  /// The base polyhedron the model is meant to be adapted over [GVV §5.1]: the file of a
+  /// triangle mesh with (u,v) ("v:uv"); empty when the model names none. A relative path is
+  /// relative to the current directory (load_model resolves the file's own relative path
+  /// against the model file's directory). Not read or checked here.
+  void set_base(std::filesystem::path file) { base_ = std::move(file); }
+  [[nodiscard]] const std::filesystem::path& base() const noexcept { return base_; }
 
   /// p = F(q; uv). \throws InvalidInput if q has the wrong size, a value is non-finite or
   /// outside its parameter's range (named), or a field is undefined at uv.
@@ -98,6 +123,13 @@ class Model {
   std::vector<Node> nodes_;
   NodeId output_ = 0;
   bool output_set_ = false;
+  std::vector<std::string> node_names_;  // parallel to nodes_
+  struct NamedField {
+    FieldPtr field;  // keeps the key alive
+    std::string name;
+  };
+  std::map<const VectorField*, NamedField> field_names_;
+  std::filesystem::path base_;
 };
 
 }  // namespace adm

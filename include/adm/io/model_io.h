@@ -8,9 +8,10 @@
 //
 // Round trip: save_model(load_model(f)) writes the same bytes as f when f was written by
 // save_model, and a loaded model evaluates bit for bit like the saved one (numbers are
-// written so that they read back exactly; grid samples as doubles). A Model has no names
-// for its nodes and fields, so save_model names them node0.. and field0.. in order, and a
-// hand-written file's node and field names do not survive a load and a save.
+// written so that they read back exactly; grid samples as doubles). The loaded Model keeps
+// the file's node and field names (Model::node_name, Model::field_name) and its base
+// (Model::base), so a hand-written file's names survive a load and a save; items without a
+// name are saved as node<i> and field<j>.
 #pragma once
 
 #include <filesystem>
@@ -19,16 +20,21 @@
 
 namespace adm::io {
 
-/// Reads a model; grid files are found relative to the model file's directory.
+/// Reads a model; grid files and the optional "base" mesh are found relative to the model
+/// file's directory (Model::base() is that path; the mesh is not read here).
 /// \throws IOError if the model file or a grid file cannot be read; InvalidInput naming
 ///   the file, the JSON path (e.g. /nodes/3/parameter) and the item for: malformed JSON
 ///   (with line and column), another format or version, an unknown node or field kind, an
 ///   unknown or misspelt member, a missing member, a duplicate or unknown name (parameter,
 ///   field, node), a cycle, a default outside its range, a malformed grid file, a
-///   non-finite or non-numeric value, an array of the wrong length.
+///   non-finite or non-numeric value, an array of the wrong length, an empty or non-string
+///   "base".
 [[nodiscard]] Model load_model(const std::filesystem::path& path);
 
-/// Writes `model` to `path` and each grid field to "<stem>.<field>.exr" beside it. Checks
+/// Writes `model` to `path` and each grid field to "<stem>.<field name>.exr" beside it
+/// ("<stem>.field<j>.exr" for a name that cannot be part of a file name). Model::base(), if
+/// any, is written relative to `path`'s directory, so the saved file names the same mesh
+/// wherever it is saved (the mesh is not copied; absolute where no relative path exists). Checks
 /// everything before writing anything; each file is replaced atomically, the JSON last (so
 /// a failed save never leaves a truncated file; the set of files is not replaced as a unit).
 /// \throws InvalidInput for a model without nodes or with a field that cannot be saved
