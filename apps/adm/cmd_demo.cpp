@@ -5,8 +5,9 @@
 //                     Figure 3 (every person under the same expressions), the animation strip
 //   report.json       every number of the report
 //   images/*.png      the renders
-//   meshes/*.obj      the adapted meshes, and the RBMT base (the --base of `adm refine`)
-//   model/face.json   the model of the Figure 2 person (loadable by `adm refine`)
+//   meshes/*.obj      the adapted meshes, and the base in both forms
+//   model/face.json   the model of the Figure 2 person (loadable by `adm refine`), naming its
+//                     base polyhedron model/face.base.obj (the RBMT base)
 //   face.glb          the adapted face with its texture and one morph target per muscle
 #include <chrono>
 #include <cmath>
@@ -387,7 +388,12 @@ int run_demo(const DemoCmd& o) {
   report["animation"] = frames;
 
   progress.step("the model as JSON, loadable by adm refine");
-  io::save_model(model, model_dir / "face.json");
+  {
+    Model saved = model;  // with its base polyhedron, so adm refine needs no --base
+    saved.set_base(model_dir / "face.base.obj");
+    io::write_mesh(rbmt_mesh, saved.base());
+    io::save_model(saved, model_dir / "face.json");
+  }
 
   progress.step("glTF 2.0: the adapted face, its texture and a morph target per muscle");
   contour_model->set_parameters(model.defaults());
@@ -459,9 +465,9 @@ int run_demo(const DemoCmd& o) {
       << fixed(f["milliseconds"].get<double>(), 2) << "</td><td><a href=\"images/" << f["image"].get<std::string>()
       << "\">frame " << f["frame"] << "</a></td></tr>\n";
   }
-  h << "</table>\n<h2>Files</h2><ul><li><code>model/face.json</code>: the model (try <code>adm refine "
-       "model/face.json --base meshes/base-rbmt.obj --strategy contour --avg-error 1e-3 --max-level 6 --param jaw_open=0.5 "
-       "--out open.obj</code>)</li><li><code>meshes/</code>: the meshes of Figure 2</li><li><code>face.glb</code>: "
+  h << "</table>\n<h2>Files</h2><ul><li><code>model/face.json</code>: the model, over its base "
+       "<code>model/face.base.obj</code> (try <code>adm refine model/face.json --strategy contour --avg-error 1e-3 "
+       "--max-level 6 --param jaw_open=0.5 --out open.obj</code>)</li><li><code>meshes/</code>: the meshes of Figure 2</li><li><code>face.glb</code>: "
        "glTF 2.0, the contour-adapted face with its texture and the morph targets "
     << html_escape(nlohmann::json(muscles).dump()) << "</li><li><code>report.json</code>: every number above</li></ul>\n"
     << "<p>" << renderer.count() << " renders, " << fixed(progress.seconds(), 1) << " s in all.</p></body></html>\n";

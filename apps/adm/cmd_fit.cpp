@@ -15,7 +15,8 @@
 //   NAME.json, NAME.field*.exr   a face model: the person's rest field, made from the detected 3D
 //                   landmarks with the fitted expression taken out, followed by the face's muscles
 //   NAME.png        the photo unwrapped into the canonical (u,v) (512 x 512, black off the face)
-//   NAME.base.obj   the face's base mesh in (u,v), for adm refine --base and adm serve --base
+//   NAME.base.obj   the face's base mesh in (u,v), which NAME.json names as its "base" (so
+//                   adm refine and adm serve need no --base)
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -276,9 +277,11 @@ void write_new_person(const std::string& name, const std::filesystem::path& out,
       }
     }
 
-  io::save_model(*model, out / (name + ".json"));
+  // The base first and the model last, so a model on disk always finds the base it names.
+  model->set_base(out / (name + ".base.obj"));
+  io::write_mesh(face::face_base_mesh(data).rbmt, model->base());
   render::write_png(out / (name + ".png"), tex);
-  io::write_mesh(face::face_base_mesh(data).rbmt, out / (name + ".base.obj"));
+  io::save_model(*model, out / (name + ".json"));
 }
 
 int run(const Options& o) {
@@ -401,7 +404,7 @@ Command add_fit(CLI::App& app) {
       "Examples:\n"
       "  adm fit data/face/photos/grace_hopper.jpg --out fit-hopper\n"
       "  adm fit --landmarks photo.landmarks.json --model canonical --free pose,expression --out fit\n"
-      "  adm fit photo.jpg --new-person ada --out ada   then: adm serve ada/ada.json --texture ada/ada.png --base ada/ada.base.obj\n"
+      "  adm fit photo.jpg --new-person ada --out ada   then: adm serve ada/ada.json --texture ada/ada.png\n"
       "Writes fit.json, overlay.png, mesh.obj and face.glb in --out. Exit 1 if the solver did not converge.");
   auto* image = sub->add_option("image", o->image, "a PNG or JPEG photo (landmarks by adm detect's detector)");
   auto* lmk = sub->add_option("--landmarks", o->landmarks, "an adm-landmarks v1 file instead of a photo");

@@ -3,7 +3,8 @@
 //   listed); new vertices interpolate the parent edge's positions and (u,v).
 // adm refine MODEL.json --strategy uniform|normals|contour [thresholds] [--param NAME=VALUE]
 //   --out OUT [--stats S.json]
-//   adaptive refinement of a deformable model [GVV §5.2] over its base polyhedron in (u,v).
+//   adaptive refinement of a deformable model [GVV §5.2] over its base polyhedron in (u,v):
+//   --base, else the model file's "base", else the unit square.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -130,7 +131,7 @@ int refine_model(const RefineCmd& o) {
     throw InvalidInput(e.what());  // a missing or unreadable file is the user's input
   }
   const std::vector<double> q = parameters(*model, o.params);
-  Mesh base = o.base.empty() ? unit_square_base() : load_mesh(o.base);
+  Mesh base = model_base(*model, q, o.in, o.base);
   AdaptOptions limits;
   limits.max_level = o.max_level;
   limits.max_faces = o.max_faces;
@@ -191,14 +192,52 @@ Mesh unit_square_base() {
   return m;
 }
 
+Mesh model_base(const Model& model, std::span<const double> q, const std::string& model_file,
+                const std::string& base_option) {
+  Mesh base;
+  std::string which;  // the base, as the messages name it
+  if (!base_option.empty()) {
+    base = load_mesh(base_option);
+    which = detail::concat("the base '", base_option, "' (--base)");
+  } else if (!model.base().empty()) {
+    const std::string file = model.base().string();
+    try {
+      base = io::read_mesh(model.base());
+    } catch (const std::exception& e) {  // IOError or InvalidInput: either way the model file's defect
+      throw InvalidInput(detail::concat(model_file, ": its base polyhedron (\"base\"): ", e.what()));
+    }
+    which = detail::concat("its base '", file, "' (\"base\" in the model file)");
+  } else {
+    base = unit_square_base();
+    which = "the default base (the unit square; the model file names no \"base\")";
+  }
+  const auto uv = base.find_attribute<Vertex, Vec2>("v:uv");
+  if (!uv) throw InvalidInput(detail::concat(model_file, ": ", which, " has no (u,v) coordinates"));
+  for (Vertex v : base.vertices()) {
+    try {
+      (void)model.eval(q, (*uv)[v]);
+    } catch (const InvalidInput& e) {
+      const Vec2 p = (*uv)[v];
+      std::string what = detail::concat(model_file, ": the model is undefined at (u,v) = (", p.x(), ", ", p.y(),
+                                        "), vertex ", v.idx(), " of ", which, ": ", e.what());
+      if (base_option.empty() && model.base().empty())
+        what += "; give the base polyhedron the model is made for, a mesh with (u,v): --base MESH, or "
+                "\"base\": \"MESH\" in the model file";
+      throw InvalidInput(what);
+    }
+  }
+  return base;
+}
+
 Command add_refine(CLI::App& app) {
   auto o = std::make_shared<RefineCmd>();
   CLI::App* sub = app.add_subcommand("refine", "Refine a mesh uniformly, or a deformable model adaptively");
   sub->footer(
       "A mesh whose faces are listed from their subdivision edges and form blocks is used as it is;\n"
-      "any other is converted first (--method). A model is refined over its base polyhedron in (u,v)\n"
-      "(--base, default the unit square as 4 x 4 cells); thresholds --avg-error/--max-error are\n"
-      "fractions of the surface's bounding-box diagonal, angles are in degrees.\nExamples:\n"
+      "any other is converted first (--method). A model is refined over its base polyhedron in (u,v):\n"
+      "--base, else the one its file names (\"base\"), else the unit square as 4 x 4 cells.\n"
+      "Thresholds --avg-error/--max-error are fractions of the surface's bounding-box diagonal,\n"
+      "angles are in degrees.\nExamples:\n"
       "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj --stats s.json\n"
       "  adm refine examples/models/bumps.json --strategy contour --avg-error 5e-4 --param bump=0.8 --out b.obj");
   sub->add_option("IN", o->in, "A mesh (.obj, .ply) or a model (.json)")->required();
@@ -230,7 +269,7 @@ Command add_refine(CLI::App& app) {
       ->check(CLI::Range(std::size_t{1}, std::size_t{50'000'000}))
       ->default_val(1'000'000);
   sub->add_option("--param", o->params, "Model: NAME=VALUE (repeatable; defaults from the model)");
-  sub->add_option("--base", o->base, "Model: the base polyhedron, a mesh with (u,v)");
+  sub->add_option("--base", o->base, "Model: the base polyhedron, a mesh with (u,v) (default: the model's own)");
   sub->add_option("--stats", o->stats, "Write vertices, faces, max_level, ... as JSON");
   sub->add_flag("--json", o->json, "Print the statistics as JSON");
   return [o] { return is_model(o->in) ? refine_model(*o) : refine_mesh(*o); };

@@ -110,7 +110,7 @@ int run_serve(const ServeCmd& o) {
     } catch (const IOError& e) {
       throw InvalidInput(e.what());
     }
-    v.base = o.base.empty() ? unit_square_base() : load_mesh(o.base);
+    v.base = model_base(*v.model, v.model->defaults(), o.model, o.base);
     v.texture = o.texture;
     variants.push_back(std::move(v));
     what = model_path.string();
@@ -169,7 +169,8 @@ Command add_serve(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("serve", "Serve the interactive browser viewer of a deformable model");
   sub->footer(
       "Adapts the model on request (POST /api/adapt), fits the face to a photo's landmarks\n"
-      "(POST /api/fit) and serves the page (docs/viewer.md).\n"
+      "(POST /api/fit) and serves the page (docs/viewer.md). MODEL is adapted over --base, else the\n"
+      "base polyhedron its file names (\"base\"), else the unit square as 4 x 4 cells.\n"
       "Without MODEL: the bundled face (docs/face.md), its variants canonical, astronaut, hopper and\n"
       "pca over the face's RBMT base, data from $ADM_FACE_DATA, <prefix>/share/adm/face or the\n"
       "source tree's data/face/. The first line printed is\n"
@@ -187,7 +188,8 @@ Command add_serve(CLI::App& app) {
       ->check(CLI::Range(0, int(kMaxLevel)))
       ->default_val(24);
   sub->add_option("--texture", o->texture, "A PNG texture over (u,v) for the model");
-  sub->add_option("--base", o->base, "The base polyhedron, a mesh with (u,v) (default: the unit square)");
+  sub->add_option("--base", o->base,
+                  "The base polyhedron, a mesh with (u,v) (default: the model's own, else the unit square)");
   return [o] { return run_serve(*o); };
 }
 

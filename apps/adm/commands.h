@@ -7,8 +7,10 @@
 #include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
 
+#include "adm/field/model.h"
 #include "adm/hierarchy/rbmt.h"
 #include "adm/io/mesh_io.h"
 
@@ -29,8 +31,16 @@ Command add_detect(CLI::App& app);
 Command add_fit(CLI::App& app);
 
 /// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron of
-/// a model (adm refine, adm serve).
+/// a model that names none (adm refine, adm serve).
 Mesh unit_square_base();
+
+/// The base polyhedron to adapt a model (read from `model_file`) over: the mesh `base_option`
+/// (--base) if given, else the model's own ("base" in its file, Model::base()), else
+/// unit_square_base(). \throws InvalidInput if the mesh cannot be read or has no (u,v), or if
+/// the model is undefined at q at a base vertex's (u,v): the message names the vertex and the
+/// base, and for the unit square says to give one (--base, or "base" in the model file).
+Mesh model_base(const Model& model, std::span<const double> q, const std::string& model_file,
+                const std::string& base_option);
 
 /// The face data (adm serve, adm demo): $ADM_FACE_DATA, else <prefix>/share/adm/face next to
 /// the executable (installed, or the build tree), else the source tree's data/face/.

@@ -209,3 +209,41 @@ describe('other routes', () => {
     assert.equal((await request(server.port, { path: '/api/model' })).status, 200);
   });
 });
+
+// A MODEL whose file names its base polyhedron ("base", relative to the file) is adapted over
+// that mesh when no --base is given: a square in the middle of (u,v), not the unit square.
+describe('a model with its own base', () => {
+  let own, dir;
+  before(async () => {
+    dir = fs.mkdtempSync(path.join(os.tmpdir(), 'adm-serve-base-'));
+    fs.mkdirSync(path.join(dir, 'meshes'));
+    const corners = [[0.25, 0.25], [0.75, 0.25], [0.75, 0.75], [0.25, 0.75]];
+    fs.writeFileSync(path.join(dir, 'meshes', 'middle.obj'),
+                     corners.map(([u, v]) => `v ${u} ${v} 0\nvt ${u} ${v}\n`).join('') + 'f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n');
+    fs.writeFileSync(path.join(dir, 'model.json'), JSON.stringify({
+      format: 'adm-model', version: 1, base: 'meshes/middle.obj',
+      parameters: [{ name: 'lift', default: 0, min: 0, max: 1 }],
+      fields: [{ name: 'up', kind: 'constant', value: [0, 0, 1] },
+               { name: 'bump', kind: 'falloff', region: { kind: 'points', points: [[0.5, 0.5]] }, radius: 0.2,
+                 direction: 'up' }],
+      nodes: [{ name: 'flat', kind: 'constant', field: 'up' },
+              { name: 'raised', kind: 'add_vector', input: 'flat', parameter: 'lift', field: 'bump' }],
+      output: 'raised',
+    }));
+    own = await startServer([path.join(dir, 'model.json'), '--web-root', root]);
+  });
+  after(async () => {
+    const { code } = await own.stop('SIGTERM');
+    assert.equal(code, 0, own.stderr());
+    fs.rmSync(dir, { recursive: true, force: true });
+  });
+
+  test('is adapted over it', async () => {
+    const r = await postAdapt(own.port, { strategy: 'uniform', thresholds: { depth: 3 }, params: { lift: 1 } });
+    assert.equal(r.status, 200, String(r.data));
+    const m = decodeMesh(r.data);
+    assert.ok(m.nf > 0);
+    for (let k = 0; k < 2 * m.nv; ++k)
+      assert.ok(m.uv[k] >= 0.25 && m.uv[k] <= 0.75, `(u,v) component ${m.uv[k]} is outside the base's square`);
+  });
+});

@@ -10,6 +10,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "adm/field/grid_field.h"
+#include "adm/io/mesh_io.h"
+#include "adm/io/model_io.h"
 #include "support/run_command.h"
 
 namespace {
@@ -313,6 +316,111 @@ TEST(Cli, EverySubcommandThatWritesAcceptsJson) {
     EXPECT_TRUE(nlohmann::json::accept(r.out)) << c << " printed:\n" << r.out;
   }
   std::filesystem::remove_all(out);
+}
+
+}  // namespace
+
+namespace {
+
+// A model that is undefined at (u,v) = (0, 0): a 9 x 9 bilinear geometry image with that
+// corner sample masked (as a face's rest field is masked off the face), plus a bump.
+adm::Model cornerless_model() {
+  std::vector<adm::Vec3> samples;
+  std::vector<std::uint8_t> mask(81, 1);
+  for (int i = 0; i < 9; ++i)
+    for (int j = 0; j < 9; ++j) samples.emplace_back(j / 8.0, i / 8.0, 0);
+  mask[0] = 0;
+  adm::Model m;
+  const auto k = m.add_parameter({"lift", 0, 0, 1, "raises the middle"});
+  m.add_vector(m.add_constant(std::make_shared<adm::GridField>(9, 9, std::move(samples),
+                                                                adm::Interpolation::kBilinear, std::move(mask))),
+               k, adm::constant_field(adm::Vec3(0, 0, 1)));
+  return m;
+}
+
+// The square [lo, hi]^2 as two triangles, with (u,v) = (x, y).
+void write_square(const std::filesystem::path& path, double lo, double hi) {
+  std::filesystem::create_directories(path.parent_path());
+  std::ofstream out(path);
+  for (const auto& [u, v] : {std::pair{lo, lo}, {hi, lo}, {hi, hi}, {lo, hi}})
+    out << "v " << u << ' ' << v << " 0\nvt " << u << ' ' << v << '\n';
+  out << "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
+}
+
+// Every (u,v) of a mesh file lies in [lo, hi]^2.
+::testing::AssertionResult uv_within(const std::filesystem::path& mesh, double lo, double hi) {
+  const adm::Mesh m = adm::io::read_mesh(mesh);
+  const auto uv = m.find_attribute<adm::Vertex, adm::Vec2>("v:uv");
+  if (!uv) return ::testing::AssertionFailure() << mesh << " has no (u,v)";
+  for (adm::Vertex v : m.vertices()) {
+    const adm::Vec2 p = (*uv)[v];
+    if (p.x() < lo || p.x() > hi || p.y() < lo || p.y() > hi)
+      return ::testing::AssertionFailure() << "(u,v) = " << p.transpose() << " outside [" << lo << ", " << hi << "]^2";
+  }
+  return ::testing::AssertionSuccess();
+}
+
+TEST(Cli, AModelIsRefinedOverTheBaseItsFileNames) {
+  const auto dir = temp("model-base");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir / "model");
+  write_square(dir / "meshes/middle.obj", 0.25, 0.75);
+  write_square(dir / "meshes/quarter.obj", 0.5, 0.75);
+  // The model file names its base by hand, relative to itself.
+  adm::io::save_model(cornerless_model(), dir / "model/face.json");
+  auto json = nlohmann::ordered_json::parse(std::ifstream(dir / "model/face.json"));
+  json["base"] = "../meshes/middle.obj";
+  std::ofstream(dir / "model/face.json") << json.dump(2);
+  const std::string model = (dir / "model/face.json").string(), out = (dir / "out.obj").string();
+
+  // No --base: the model's own. Uniform depth 2 doubles the RBMT base's faces twice.
+  Result r = run("refine " + model + " --strategy uniform --depth 2 --json --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["faces"].get<std::size_t>(), 4 * j["base_faces"].get<std::size_t>());
+  EXPECT_TRUE(uv_within(out, 0.25, 0.75));
+  // --base wins over the file's.
+  r = run("refine " + model + " --base " + (dir / "meshes/quarter.obj").string() +
+          " --strategy uniform --depth 2 --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(uv_within(out, 0.5, 0.75));
+  // From another directory, the relative "base" is still found next to the model.
+  r = adm::test::run_command("cd / && " + std::string(ADM_CLI) + " refine " + model +
+                             " --strategy uniform --depth 1 --out " + out);
+  EXPECT_EQ(r.code, 0) << r.out;
+
+  // A base that is not there: the model file and the missing mesh are named, for both commands.
+  std::filesystem::rename(dir / "meshes/middle.obj", dir / "meshes/moved.obj");
+  for (const std::string& command : {"refine " + model + " --out " + out, "serve " + model + " --port 0 --web-root /nonexistent/web"}) {
+    r = run(command);
+    EXPECT_EQ(r.code, 2) << command << ": " << r.out;
+    EXPECT_NE(r.out.find(model), std::string::npos) << command << ": " << r.out;
+    EXPECT_NE(r.out.find("middle.obj"), std::string::npos) << command << ": " << r.out;
+    EXPECT_NE(r.out.find("\"base\""), std::string::npos) << command << ": " << r.out;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, AModelUndefinedOnTheDefaultBaseSaysToGiveOne) {
+  const auto dir = temp("no-base");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  adm::io::save_model(cornerless_model(), dir / "m.json");  // names no base: the unit square
+  const std::string model = (dir / "m.json").string();
+  for (const std::string& command : {"refine " + model + " --strategy contour --out " + (dir / "o.obj").string(),
+                                     "serve " + model + " --port 0 --web-root /nonexistent/web"}) {
+    const Result r = run(command);
+    EXPECT_EQ(r.code, 2) << command << ": " << r.out;
+    for (const char* part : {"undefined at (u,v) = (0, 0)", "unit square", "--base"})
+      EXPECT_NE(r.out.find(part), std::string::npos) << command << ": '" << part << "' not in " << r.out;
+    EXPECT_NE(r.out.find(model), std::string::npos) << command << ": " << r.out;
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "o.obj"));
+  write_square(dir / "middle.obj", 0.25, 0.75);
+  const Result r = run("refine " + model + " --base " + (dir / "middle.obj").string() + " --out " +
+                       (dir / "o.obj").string());
+  EXPECT_EQ(r.code, 0) << r.out;
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -154,8 +154,9 @@ TEST(CliFit, NewPersonFromAPhoto) {
   for (const auto& [name, value] : b["parameters"].items())
     EXPECT_NEAR(value.get<double>(), a["parameters"][name].get<double>(), 0.05) << name;
 
-  r = run(cat({"refine ", quoted(out / "ada.json"), " --base ", quoted(out / "ada.base.obj"),
-               " --strategy contour --out ", quoted(out / "refined.obj")}));
+  // ada.json names its base, so adm refine needs no --base.
+  EXPECT_EQ(model.base(), out / "ada.base.obj");
+  r = run(cat({"refine ", quoted(out / "ada.json"), " --strategy contour --out ", quoted(out / "refined.obj")}));
   EXPECT_EQ(r.code, 0) << r.out;
   std::filesystem::remove_all(out);
   std::filesystem::remove_all(refit);

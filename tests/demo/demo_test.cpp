@@ -58,8 +58,8 @@ TEST_F(Demo, RunsAndWritesEveryFileItLists) {
   ASSERT_EQ(result_.code, 0) << result_.out;
   EXPECT_NE(result_.out.find("adm demo ["), std::string::npos) << "no progress shown:\n" << result_.out;
   EXPECT_NE(result_.out.find("10/10"), std::string::npos) << result_.out;
-  for (const char* f : {"report.html", "report.json", "face.glb", "model/face.json", "meshes/base.obj",
-                        "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj", "meshes/contour.obj",
+  for (const char* f : {"report.html", "report.json", "face.glb", "model/face.json", "model/face.base.obj",
+                        "meshes/base.obj", "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj", "meshes/contour.obj",
                         "images/animation-strip-1.png", "images/animation-strip-2.png"})
     EXPECT_TRUE(std::filesystem::is_regular_file(dir_ / f)) << f;
   const auto j = report();
@@ -169,9 +169,11 @@ TEST_F(Demo, TheModelJsonIsLoadableByAdmRefine) {
   ASSERT_EQ(result_.code, 0) << result_.out;
   const adm::Model m = adm::io::load_model(dir_ / "model/face.json");
   EXPECT_NO_THROW((void)m.parameter("jaw_open"));
+  // It names its base polyhedron, beside it, so adm refine needs no --base.
+  EXPECT_EQ(m.base(), dir_ / "model/face.base.obj");
+  EXPECT_TRUE(adm::io::read_mesh(m.base()).has_attribute<adm::Vertex>("v:uv"));
   const std::string out = (dir_ / "refined.obj").string();
-  const Result r = run("refine " + (dir_ / "model/face.json").string() + " --base " +
-                       (dir_ / "meshes/base-rbmt.obj").string() +
+  const Result r = run("refine " + (dir_ / "model/face.json").string() +
                        " --strategy contour --avg-error 2e-3 --max-level 5 --param jaw_open=0.5 --out " + out);
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_GT(adm::io::read_mesh(out).n_faces(), 792u);
