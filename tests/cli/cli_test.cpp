@@ -423,4 +423,30 @@ TEST(Cli, AModelUndefinedOnTheDefaultBaseSaysToGiveOne) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Cli, AMistypedCommandIsNamedWithTheNearestOne) {
+  struct Case {
+    std::string args, typed, nearest;  // nearest "": no suggestion
+  };
+  const Case cases[] = {{"refin x.obj", "refin", "refine"},
+                        {"nosuch file.obj", "nosuch", ""},
+                        {"fitt --help", "fitt", "fit"},
+                        {"--help rfeine", "rfeine", "refine"},
+                        {"SVG x.obj", "SVG", "svg"}};
+  for (const Case& c : cases) {
+    const Result r = run(c.args);
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find("unknown command '" + c.typed + "'"), std::string::npos) << c.args << ": " << r.out;
+    if (c.nearest.empty())
+      EXPECT_EQ(r.out.find("did you mean"), std::string::npos) << c.args << ": " << r.out;
+    else
+      EXPECT_NE(r.out.find("did you mean '" + c.nearest + "'?"), std::string::npos) << c.args << ": " << r.out;
+    for (const char* command : {"info", "split", "svg", "rbmt", "refine", "demo", "serve", "detect", "fit"})
+      EXPECT_NE(r.out.find(command), std::string::npos) << c.args << ": " << command << " not listed in " << r.out;
+    EXPECT_EQ(r.out.find("Usage:"), std::string::npos) << c.args << ": printed the help\n" << r.out;
+  }
+  // A known command still runs, with options before it.
+  EXPECT_EQ(run("--version").code, 0);
+  EXPECT_EQ(run("info --json " + kFace).code, 0);
+}
+
 }  // namespace
