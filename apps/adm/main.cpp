@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <cctype>
 #include <exception>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <string>
@@ -60,7 +61,8 @@ std::vector<std::string> nearest_commands(const std::string& word, const std::ve
 // unknown, having said so on stderr.
 bool unknown_command(int argc, char** argv, const CLI::App& app) {
   std::vector<std::string> commands;
-  for (const CLI::App* sub : app.get_subcommands(std::function<bool(const CLI::App*)>{})) commands.push_back(sub->get_name());
+  for (const CLI::App* sub : app.get_subcommands(std::function<bool(const CLI::App*)>{}))
+    commands.push_back(sub->get_name());
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     if (arg == "--") return false;

@@ -391,7 +391,8 @@ TEST(Cli, AModelIsRefinedOverTheBaseItsFileNames) {
 
   // A base that is not there: the model file and the missing mesh are named, for both commands.
   std::filesystem::rename(dir / "meshes/middle.obj", dir / "meshes/moved.obj");
-  for (const std::string& command : {"refine " + model + " --out " + out, "serve " + model + " --port 0 --web-root /nonexistent/web"}) {
+  for (const std::string& command :
+       {"refine " + model + " --out " + out, "serve " + model + " --port 0 --web-root /nonexistent/web"}) {
     r = run(command);
     EXPECT_EQ(r.code, 2) << command << ": " << r.out;
     EXPECT_NE(r.out.find(model), std::string::npos) << command << ": " << r.out;

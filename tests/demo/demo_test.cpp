@@ -59,8 +59,8 @@ TEST_F(Demo, RunsAndWritesEveryFileItLists) {
   EXPECT_NE(result_.out.find("adm demo ["), std::string::npos) << "no progress shown:\n" << result_.out;
   EXPECT_NE(result_.out.find("10/10"), std::string::npos) << result_.out;
   for (const char* f : {"report.html", "report.json", "face.glb", "model/face.json", "model/face.base.obj",
-                        "meshes/base.obj", "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj", "meshes/contour.obj",
-                        "images/animation-strip-1.png", "images/animation-strip-2.png"})
+                        "meshes/base.obj", "meshes/base-rbmt.obj", "meshes/uniform.obj", "meshes/normals.obj",
+                        "meshes/contour.obj", "images/animation-strip-1.png", "images/animation-strip-2.png"})
     EXPECT_TRUE(std::filesystem::is_regular_file(dir_ / f)) << f;
   const auto j = report();
   std::set<std::string> images;
