@@ -35,6 +35,17 @@ bool crosses(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& b) {
   return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
 }
 
+// Segment pq goes through the joint j of a wall (its segments aj and jb) from one side of the
+// wall to the other: j is on pq strictly between p and q, and a and b are strictly on opposite
+// sides of pq's line. crosses() cannot see it: pq only touches each of the two segments at its
+// end, so a polyline wall would have a gap at every joint.
+bool through_joint(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& j, const Vec2& b) {
+  const Vec2 d = q - p;
+  if (cross2(d, j - p) != 0 || !((j - p).dot(d) > 0) || !((q - j).dot(d) > 0)) return false;
+  const double da = cross2(d, a - p), db = cross2(d, b - p);
+  return (da > 0 && db < 0) || (da < 0 && db > 0);
+}
+
 }  // namespace
 
 FalloffField::FalloffField(FalloffRegion region, double radius, Vec3 direction, const FalloffOptions& options)
@@ -69,6 +80,8 @@ void FalloffField::init() {
     for (std::size_t i = 0; i < wall.size(); ++i)
       ADM_CHECK(wall[i].allFinite(), "falloff field: barrier ", b, " point ", i, " is not finite");
     for (std::size_t i = 0; i + 1 < wall.size(); ++i) walls_.emplace_back(wall[i].cwiseProduct(s), wall[i + 1].cwiseProduct(s));
+    for (std::size_t i = 1; i + 1 < wall.size(); ++i)
+      joints_.push_back({wall[i - 1].cwiseProduct(s), wall[i].cwiseProduct(s), wall[i + 1].cwiseProduct(s)});
   }
   // A wall's end sees the region directly or not at all (no path bends twice).
   for (const auto& wall : options_.barriers)
@@ -83,6 +96,8 @@ void FalloffField::init() {
 bool FalloffField::blocked(const Vec2& a, const Vec2& b) const {
   for (const auto& [p, q] : walls_)
     if (crosses(a, b, p, q)) return true;
+  for (const auto& [p, j, q] : joints_)
+    if (through_joint(a, b, p, j, q)) return true;
   return false;
 }
 

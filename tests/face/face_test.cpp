@@ -4,9 +4,13 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <random>
 #include <set>
 
+#include "adm/adapt/criteria.h"
+#include "adm/adapt/deformable_surface.h"
+#include "adm/core/planar.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
 #include "adm/hierarchy/hierarchy.h"
@@ -196,6 +200,127 @@ TEST(FaceMuscles, EachMovesWhatItShouldAndNothingElse) {
   EXPECT_LT(st.x(), -0.5);
   EXPECT_LT(std::abs(st.y()), 0.2 * std::abs(st.x()));
   EXPECT_EQ(move("stretch_right", corner_l), Vec3::Zero());
+}
+
+// The contour-adapted face of adm demo's Figure 2 (its thresholds), at rest: its vertices land
+// on the mouth's slit (the boundary splits there) and near it.
+const AdaptiveModel& contour_face() {
+  static const std::unique_ptr<AdaptiveModel> am = [] {
+    AdaptOptions options;
+    options.max_level = 6;
+    options.max_faces = 400'000;
+    auto m = std::make_unique<AdaptiveModel>(models().variant("hopper").model, face_base_mesh(data()).rbmt,
+                                             contour_criterion({1e-3, 0, 0.1, 2}), options);
+    m->adapt();
+    return m;
+  }();
+  return *am;
+}
+
+TEST(FaceMuscles, TheOpenJawMovesEachLipWithItsOwnSideAndTearsNoTriangleNearTheMouth) {
+  const Model& m = *models().variant("hopper").model;
+  const FaceMuscles& mu = models().muscles;
+  const std::vector<double> q0 = m.defaults(), q1 = q_with(m, {{"jaw_open", 1}});
+  // The share of the jaw's rotation a point follows: its displacement over the displacement a
+  // full turn (weight 1) would give it there (the same rest point, the same axis: exactly
+  // sin(w a / 2) / sin(a / 2) for weight w and the largest angle a).
+  const auto share = [&](const Vec2& t) {
+    const Vec3 rest = m.eval(q0, t);
+    const Vec3 full = mu.jaw_centre + Eigen::AngleAxisd(mu.jaw_max_radians, mu.jaw_axis) * (rest - mu.jaw_centre);
+    return (m.eval(q1, t) - rest).norm() / (full - rest).norm();
+  };
+  const auto ring = [&](const char* name) {
+    std::vector<Vec2> r;
+    for (std::uint32_t v : data().region(name)) r.push_back(data().uv[v]);
+    return r;
+  };
+  const std::vector<Vec2> upper = ring("lipsUpperInner"), lower = ring("lipsLowerInner");
+  const auto distance = [](const std::vector<Vec2>& polyline, const Vec2& t) {
+    double d = 1e300;
+    for (std::size_t i = 0; i + 1 < polyline.size(); ++i)
+      d = std::min(d, (detail::nearest_on_segment(t, polyline[i], polyline[i + 1]) - t).norm());
+    return d;
+  };
+  // The upper ring's v at u (a function of u between the corners).
+  const auto upper_v = [&](double u) {
+    for (std::size_t i = 0; i + 1 < upper.size(); ++i)
+      if (upper[i].x() <= u && u <= upper[i + 1].x())
+        return upper[i].y() + (u - upper[i].x()) / (upper[i + 1].x() - upper[i].x()) * (upper[i + 1].y() - upper[i].y());
+    return upper.back().y();
+  };
+  const Vec2 corner_r = upper.front(), corner_l = upper.back();
+  ASSERT_EQ(corner_r, lower.front());
+  ASSERT_EQ(corner_l, lower.back());
+  const auto cm_to_corner = [&](const Vec2& t) {
+    return std::min((t - corner_r).cwiseProduct(kCmPerUV).norm(), (t - corner_l).cwiseProduct(kCmPerUV).norm());
+  };
+  // The corners follow the jaw part way, by design (docs/face.md): the upper lip beside them
+  // less, the lower lip more.
+  const double corner = std::max(share(corner_r), share(corner_l));
+  ASSERT_GT(corner, 0.3);
+  ASSERT_LT(corner, 0.95);
+
+  const Mesh& mesh = contour_face().mesh();
+  const auto uv = *mesh.find_attribute<Vertex, Vec2>("v:uv");
+  // The inner upper lip's vertices of the mesh by u, with their shares (the corners included).
+  std::map<double, double> upper_rim{{corner_r.x(), share(corner_r)}, {corner_l.x(), share(corner_l)}};
+  for (Vertex v : mesh.vertices())
+    if (distance(upper, uv[v]) < 1e-9) upper_rim[uv[v].x()] = share(uv[v]);
+  std::size_t n_upper = 0, n_lower = 0, n_above = 0;
+  for (Vertex v : mesh.vertices()) {
+    const Vec2 t = uv[v];
+    const bool on_upper = distance(upper, t) < 1e-9, on_lower = distance(lower, t) < 1e-9;
+    if (on_upper && on_lower) continue;  // a corner
+    const double s = share(t);
+    const bool far = cm_to_corner(t) > 1.0;
+    if (on_upper) {
+      // The inner upper lip: still, but for the corners' pull.
+      ++n_upper;
+      EXPECT_TRUE(mesh.is_boundary(v)) << "vertex " << v.idx();
+      EXPECT_LE(s, corner + 1e-9) << "upper lip vertex " << v.idx() << " at " << t.transpose();
+      if (far) {
+        EXPECT_LT(s, 0.05) << "upper lip vertex " << v.idx() << " at " << t.transpose();
+      }
+    } else if (on_lower) {
+      // The inner lower lip: the jaw's motion.
+      ++n_lower;
+      EXPECT_GE(s, corner - 1e-9) << "lower lip vertex " << v.idx() << " at " << t.transpose();
+      if (far) {
+        EXPECT_GT(s, 0.95) << "lower lip vertex " << v.idx() << " at " << t.transpose();
+      }
+    } else if (t.x() > corner_r.x() && t.x() < corner_l.x() && t.y() > upper_v(t.x())) {
+      // Above the slit, on the upper lip and up to the nose: no more than the inner upper lip
+      // below it, whose vertices on either side of its u bound it (the way around the slit's
+      // wall only grows upward, and toward the middle).
+      ++n_above;
+      const auto right = upper_rim.upper_bound(t.x());
+      const double bound = std::max(right->second, std::prev(right)->second);
+      EXPECT_LE(s, bound + 1e-9) << "vertex " << v.idx() << " above the slit at " << t.transpose();
+    }
+  }
+  EXPECT_GT(n_upper, 20u);  // the contour strategy refines the slit
+  EXPECT_GT(n_lower, 20u);
+  EXPECT_GT(n_above, 100u);
+
+  // No sliver: within 4 cm of the mouth no edge of a triangle grows more than 6 times (the
+  // lips part at the corners and the jaw pulls the cheeks, which stretches edges about 4
+  // times; a vertex following the other lip would move the jaw's 2.6 cm against neighbours a
+  // few millimetres away).
+  const Vec2 mouth = (corner_r + corner_l) / 2;
+  std::size_t near = 0;
+  for (Face f : mesh.faces()) {
+    const auto t = mesh.vertices(f);
+    bool in = false;
+    for (Vertex v : t) in = in || (uv[v] - mouth).cwiseProduct(kCmPerUV).norm() < 4;
+    if (!in) continue;
+    ++near;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const Vec2 a = uv[t[k]], b = uv[t[(k + 1) % 3]];
+      const double before = (m.eval(q0, a) - m.eval(q0, b)).norm(), after = (m.eval(q1, a) - m.eval(q1, b)).norm();
+      EXPECT_LT(after, 6 * before) << "face " << f.idx() << " edge " << a.transpose() << " - " << b.transpose();
+    }
+  }
+  EXPECT_GT(near, 500u);
 }
 
 TEST(FaceRetargeting, TheSameParametersMoveEveryPersonByTheSameFieldValue) {

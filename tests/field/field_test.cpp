@@ -280,5 +280,30 @@ TEST(FalloffField, BarriersMakePathsGoAroundTheirEnds) {
   }
 }
 
+TEST(FalloffField, APolylineBarrierHasNoGapAtItsJoints) {
+  // The wall of BarriersMakePathsGoAroundTheirEnds, two segments meeting at (0.5, 0.5), right
+  // above the middle of the region's flat top: the points straight above the joint, whose way
+  // to the region goes through it, are walled off like their neighbours.
+  const FalloffRegion below{FalloffRegion::Kind::kPolygon, {{0.4, 0.3}, {0.6, 0.3}, {0.6, 0.49}, {0.4, 0.49}}};
+  const std::vector<Vec2> wall{{0.3, 0.5}, {0.5, 0.5}, {0.7, 0.5}};
+  const FalloffField f(below, 0.5, Vec3(0, -1, 0), FalloffOptions{Vec2(1, 1), {wall}});
+  for (const double y : {0.51, 0.55, 0.7}) {
+    const Vec2 p(0.5, y);
+    // Around an end: at least the way to the nearer end and from it to the region.
+    const double around = (p - Vec2(0.3, 0.5)).norm() + (Vec2(0.3, 0.5) - Vec2(0.4, 0.49)).norm();
+    EXPECT_NEAR(f.distance(p), around, 1e-12) << p.transpose();
+    EXPECT_NEAR(f.distance(p), f.distance(Vec2(0.5 + 1e-9, y)), 1e-8) << p.transpose();
+  }
+  // The same with a wall that bends at the joint (a path crossing it there is walled off), and
+  // one that only touches the path at its joint (a V opening away from it: not walled off).
+  const FalloffRegion point{FalloffRegion::Kind::kPoints, {{0.8, 0.5}}};
+  const FalloffField bent(point, 1, Vec3(1, 0, 0), FalloffOptions{Vec2(1, 1), {{{0.45, 0.3}, {0.5, 0.5}, {0.6, 0.6}}}});
+  const FalloffField touching(point, 1, Vec3(1, 0, 0),
+                              FalloffOptions{Vec2(1, 1), {{{0.4, 0.6}, {0.5, 0.5}, {0.6, 0.6}}}});
+  const Vec2 p(0.2, 0.5);  // its straight way to (0.8, 0.5) goes through (0.5, 0.5)
+  EXPECT_GT(bent.distance(p), 0.6 + 1e-3);
+  EXPECT_NEAR(touching.distance(p), 0.6, 1e-12);
+}
+
 }  // namespace
 }  // namespace adm

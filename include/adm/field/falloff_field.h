@@ -15,9 +15,11 @@
 //             its distance is min over the ends e it sees of |p - e| + d(e) (one bend: the
 //             geodesic distance when the wall is one segment and the region is in sight of its
 //             ends, an upper bound of it otherwise). A path that only touches a wall at an
-//             end is not blocked.
+//             end is not blocked; one through a joint of a wall's polyline is, when it passes
+//             from one side of the wall to the other there (a polyline has no gap at a joint).
 #pragma once
 
+#include <array>
 #include <variant>
 #include <vector>
 
@@ -78,6 +80,7 @@ class FalloffField final : public VectorField {
   // In the scaled frame: the region's points, the walls' segments, their ends and d(end).
   std::vector<Vec2> scaled_;
   std::vector<std::pair<Vec2, Vec2>> walls_;
+  std::vector<std::array<Vec2, 3>> joints_;  // each wall's interior points with their neighbours
   std::vector<std::pair<Vec2, double>> ends_;
   // The region's bounding box grown by the radius: the weight is 0 outside it (every path is
   // at least the straight distance, which is at least the distance to the box).
