@@ -25,6 +25,7 @@ namespace {
   X(glGetError) X(glGetIntegerv) X(glViewport) X(glClearColor) X(glClearDepth) X(glClear) X(glEnable)            \
   X(glDisable) X(glDepthFunc) X(glDepthMask) X(glPolygonOffset) X(glLineWidth) X(glMatrixMode) X(glLoadMatrixf)  \
   X(glEnableClientState) X(glDisableClientState) X(glVertexPointer) X(glNormalPointer) X(glTexCoordPointer)     \
+  X(glColorPointer) X(glColor4f)                                                                                  \
   X(glDrawElements) X(glFinish) X(glPixelStorei) X(glGenTextures) X(glDeleteTextures) X(glBindTexture)          \
   X(glTexImage2D) X(glTexParameteri) X(glGenerateMipmap) X(glActiveTexture) X(glCreateShader) X(glShaderSource) \
   X(glCompileShader) X(glGetShaderiv) X(glGetShaderInfoLog) X(glDeleteShader) X(glCreateProgram)                \
@@ -56,16 +57,18 @@ Gl load_functions() {
 constexpr const char* kVertexShader = R"(#version 120
 varying vec3 normal_eye;
 varying vec2 uv;
+varying vec3 tint;
 void main() {
   normal_eye = gl_NormalMatrix * gl_Normal;
   uv = gl_MultiTexCoord0.st;
+  tint = gl_Color.rgb;
   gl_Position = ftransform();
 }
 )";
 
-// fill: 0 flat colour, 1 lit colour, 2 lit texture. Orthographic camera: the view vector is
-// +z in eye space. A back face is lit with its normal flipped (gl_FrontFacing), so both
-// sides of an open mesh look alike.
+// fill: 0 flat colour, 1 lit colour, 2 lit texture, each times the vertices' tint (white
+// without colours). Orthographic camera: the view vector is +z in eye space. A back face is
+// lit with its normal flipped (gl_FrontFacing), so both sides of an open mesh look alike.
 constexpr const char* kFragmentShader = R"(#version 120
 uniform int fill;
 uniform vec4 colour;
@@ -75,9 +78,10 @@ uniform float specular;
 uniform sampler2D image;
 varying vec3 normal_eye;
 varying vec2 uv;
+varying vec3 tint;
 void main() {
   if (fill == 0) {
-    gl_FragColor = vec4(colour.rgb, 1.0);
+    gl_FragColor = vec4(colour.rgb * tint, 1.0);
     return;
   }
   float len = length(normal_eye);
@@ -86,7 +90,7 @@ void main() {
   float diffuse = max(dot(n, light), 0.0);
   vec3 h = normalize(light + vec3(0.0, 0.0, 1.0));
   float highlight = diffuse > 0.0 ? specular * pow(max(dot(n, h), 0.0), 32.0) : 0.0;
-  vec3 base = fill == 2 ? texture2D(image, uv).rgb : colour.rgb;
+  vec3 base = (fill == 2 ? texture2D(image, uv).rgb : colour.rgb) * tint;
   gl_FragColor = vec4(base * (ambient + (1.0 - ambient) * diffuse) + vec3(highlight), 1.0);
 }
 )";
@@ -251,6 +255,7 @@ void draw(Context& c, const DrawList& f) {
   gl.glDisableClientState(GL_VERTEX_ARRAY);
   gl.glDisableClientState(GL_NORMAL_ARRAY);
   gl.glDisableClientState(GL_TEXTURE_COORD_ARRAY);
+  gl.glDisableClientState(GL_COLOR_ARRAY);
   gl.glDisable(GL_POLYGON_OFFSET_FILL);
   gl.glDepthMask(GL_TRUE);
   gl.glViewport(0, 0, f.width, f.height);
@@ -287,6 +292,12 @@ void draw(Context& c, const DrawList& f) {
     gl.glEnableClientState(GL_TEXTURE_COORD_ARRAY);
     gl.glTexCoordPointer(2, GL_FLOAT, 0, f.uv);
   }
+  if (f.colors) {
+    gl.glEnableClientState(GL_COLOR_ARRAY);
+    gl.glColorPointer(3, GL_FLOAT, 0, f.colors);
+  } else {
+    gl.glColor4f(1, 1, 1, 1);
+  }
   {
     std::optional<Texture> texture;
     if (f.fill == Fill::kLitTextured) {
@@ -308,6 +319,8 @@ void draw(Context& c, const DrawList& f) {
   }
   gl.glDisableClientState(GL_NORMAL_ARRAY);
   gl.glDisableClientState(GL_TEXTURE_COORD_ARRAY);
+  gl.glDisableClientState(GL_COLOR_ARRAY);
+  gl.glColor4f(1, 1, 1, 1);  // the edges are the wire colour, untinted
   if (f.n_edges > 0) {
     gl.glUniform1i(c.u_fill, 0);
     gl.glUniform4f(c.u_colour, f.wire.r, f.wire.g, f.wire.b, 1.0f);

@@ -20,6 +20,7 @@ struct DrawList {
   const float* vertices = nullptr;
   const float* normals = nullptr;  // 3 per vertex, for kLit*
   const float* uv = nullptr;       // 2 per vertex, for kLitTextured
+  const float* colors = nullptr;   // 3 per vertex multiplying the fill's colour, or null (white)
   std::size_t n_vertices = 0;
   const std::uint32_t* triangles = nullptr;  // 3 per triangle
   std::size_t n_triangles = 0;

@@ -120,6 +120,13 @@ void check_mesh(const TriangleMesh& mesh, Style style) {
   for (std::size_t v = 0; v < mesh.normals.size(); ++v)
     ADM_CHECK(all_finite(normals + 3 * v, 3), "adm::render: normal ", v, " (", mesh.normals[v].transpose(),
               ") is not finite");
+  ADM_CHECK(mesh.colors.empty() || mesh.colors.size() == n, "adm::render: the mesh has ", mesh.colors.size(),
+            " colors for ", n, " positions (give one per vertex, or none)");
+  const float* colors = flat(mesh.colors);
+  for (std::size_t v = 0; v < mesh.colors.size(); ++v)
+    for (std::size_t c = 0; c < 3; ++c)
+      ADM_CHECK(std::isfinite(colors[3 * v + c]) && colors[3 * v + c] >= 0 && colors[3 * v + c] <= 1,
+                "adm::render: color ", v, " (", mesh.colors[v].transpose(), ") is not in [0, 1]");
   const float* uv = flat(mesh.uv);
   for (std::size_t v = 0; v < mesh.uv.size(); ++v)
     ADM_CHECK(all_finite(uv + 2 * v, 2), "adm::render: uv ", v, " (", mesh.uv[v].transpose(), ") is not finite");
@@ -127,11 +134,14 @@ void check_mesh(const TriangleMesh& mesh, Style style) {
 }
 
 // Each undirected edge once (a wire drawn twice would be the same pixels, but twice the work).
-std::vector<std::uint32_t> unique_edges(const TriangleMesh& mesh) {
+// Of the first n_triangles only.
+std::vector<std::uint32_t> unique_edges(const TriangleMesh& mesh, std::size_t n_triangles) {
+  n_triangles = std::min(n_triangles, mesh.triangles.size());
   std::vector<std::uint64_t> keys;
-  keys.reserve(3 * mesh.triangles.size());
-  for (const auto& t : mesh.triangles)
+  keys.reserve(3 * n_triangles);
+  for (std::size_t f = 0; f < n_triangles; ++f)
     for (std::size_t k = 0; k < 3; ++k) {
+      const auto& t = mesh.triangles[f];
       const std::uint32_t a = t[k], b = t[(k + 1) % 3];
       if (a != b) keys.push_back(std::uint64_t{std::min(a, b)} << 32 | std::max(a, b));
     }
@@ -277,7 +287,7 @@ Image render(const TriangleMesh& mesh, const RenderOptions& o) {
   f.specular = o.specular;
 
   std::vector<std::uint32_t> edges;
-  if (has_wire(o.style)) edges = unique_edges(mesh);
+  if (has_wire(o.style)) edges = unique_edges(mesh, o.wire_triangles);
   f.edges = edges.data();
   f.n_edges = edges.size() / 2;
 
@@ -287,6 +297,7 @@ Image render(const TriangleMesh& mesh, const RenderOptions& o) {
     f.vertices = flat(mesh.uv);
     f.fill = internal::Fill::kFlat;
     f.depth_test = false;
+    f.colors = flat(mesh.colors);
     f.modelview = rotation_matrix(Eigen::Matrix3d::Identity());
     f.projection = frame(Eigen::AlignedBox2d(Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 1)), -1, 1, o);
   } else {
@@ -295,6 +306,7 @@ Image render(const TriangleMesh& mesh, const RenderOptions& o) {
     if (mesh.normals.empty()) computed_normals = vertex_normals(mesh);
     const auto& normals = mesh.normals.empty() ? computed_normals : mesh.normals;
     f.normals = flat(normals);
+    f.colors = flat(mesh.colors);
     f.fill = internal::Fill::kLit;
     if (is_textured(o.style)) {
       f.fill = internal::Fill::kLitTextured;

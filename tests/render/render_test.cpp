@@ -371,6 +371,65 @@ TEST(Render, WireframeDrawsTheVisibleEdgesOnly) {
   EXPECT_FALSE(is_wire(image.pixel(30, 30)));
 }
 
+TEST(Render, VertexColorsTintTheSurfaceAndTheTexture) {
+  // The square's left half white, its right half dark: the two triangles of square(1, 0, true)
+  // are the lower-left and the upper-right halves of the other diagonal; colour by vertex x.
+  TriangleMesh mesh = square(1);
+  for (const auto& p : mesh.positions) mesh.colors.emplace_back(p.x() < 0 ? Eigen::Vector3f(1, 1, 1) : Eigen::Vector3f(0.1f, 0.1f, 0.1f));
+  const Image white{1, 1, {255, 255, 255, 255}};
+  for (const Style style : {Style::kShaded, Style::kTextured, Style::kUV}) {
+    RenderOptions o;
+    o.style = style;
+    o.texture = &white;
+    o.width = o.height = 100;
+    o.margin = 0;
+    o.surface = {0.8f, 0.8f, 0.8f, 1};
+    const Image plain = render(square(1), o), tinted = render(mesh, o);
+    // Toward the left edge the tint is near white, toward the right near 0.1: interpolated.
+    EXPECT_NEAR(luminance(tinted.pixel(2, 50)), luminance(plain.pixel(2, 50)), 8) << int(style);
+    EXPECT_LT(luminance(tinted.pixel(97, 50)), 0.2 * luminance(plain.pixel(97, 50))) << int(style);
+    EXPECT_GT(luminance(tinted.pixel(25, 50)), luminance(tinted.pixel(75, 50))) << int(style);
+  }
+  TriangleMesh wrong = mesh;
+  wrong.colors.pop_back();
+  ADM_EXPECT_INVALID(render(wrong, RenderOptions{}), "3 colors for 4 positions");
+  wrong = mesh;
+  wrong.colors[1].z() = 1.5f;
+  ADM_EXPECT_INVALID(render(wrong, RenderOptions{}), "color 1");
+}
+
+TEST(Render, WireTrianglesLimitsTheWireframeToTheFirstTriangles) {
+  // Two squares side by side; the wireframe of the first one's triangles only.
+  TriangleMesh mesh = square(1);
+  TriangleMesh right = square(1);
+  for (auto& p : right.positions) mesh.positions.push_back(p + Eigen::Vector3f(2, 0, 0));
+  for (const auto& t : right.triangles) mesh.triangles.push_back({t[0] + 4, t[1] + 4, t[2] + 4});
+  mesh.uv.clear();
+  RenderOptions o;
+  o.style = Style::kShadedWireframe;
+  o.width = 200;
+  o.height = 100;
+  o.margin = 0;
+  o.wire = {1, 0, 0, 1};
+  o.surface = {0.6f, 0.6f, 0.6f, 1};
+  o.line_width = 3;
+  const auto is_wire = [](const Rgba& p) { return p[0] > p[1] + 80; };
+  const auto diagonal_wire = [&](const Image& image, int x0) {  // along the square's diagonal
+    int n = 0;
+    for (int k = 20; k <= 80; k += 5) n += is_wire(image.pixel(x0 + k, 100 - k));
+    return n;
+  };
+  const Image all = render(mesh, o);
+  EXPECT_GE(diagonal_wire(all, 0), 12);
+  EXPECT_GE(diagonal_wire(all, 100), 12);
+  o.wire_triangles = 2;
+  const Image first = render(mesh, o);
+  EXPECT_GE(diagonal_wire(first, 0), 12);
+  EXPECT_EQ(diagonal_wire(first, 100), 0);
+  EXPECT_FALSE(is_wire(first.pixel(150, 50)));  // the second square is still drawn, unwired
+  EXPECT_NE(first.pixel(150, 50), to_bytes(o.background));
+}
+
 TEST(Render, ThreeQuarterViewShowsTheSideAndStaysInside) {
   const TriangleMesh box = cuboid(2, 1, 0.5f);
   RenderOptions o = black_background();

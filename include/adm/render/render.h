@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -22,6 +23,9 @@ struct TriangleMesh {
   std::vector<Eigen::Vector3f> positions;
   std::vector<Eigen::Vector3f> normals;  // empty: computed by vertex_normals()
   std::vector<Eigen::Vector2f> uv;       // OBJ convention, v up; needed by kUV and kTextured*
+  /// Empty, or #V linear RGB in [0, 1] multiplying the surface colour or the texture at each
+  /// vertex (interpolated across triangles): e.g. a dark inside of a mouth on a textured face.
+  std::vector<Eigen::Vector3f> colors;
   std::vector<std::array<std::uint32_t, 3>> triangles;
 };
 
@@ -89,6 +93,9 @@ struct RenderOptions {
   Color surface{0.8f, 0.8f, 0.8f, 1};
   Color wire{0.1f, 0.1f, 0.1f, 1};
   float line_width = 1;  ///< edge width in output pixels, (0, 32]
+  /// The wireframe styles draw the edges of the first this many triangles only (all by
+  /// default): a mesh's own triangles, not those added after them to close it for display.
+  std::size_t wire_triangles = static_cast<std::size_t>(-1);
   /// Toward the directional light, in camera coordinates (x right, y up, z toward the
   /// viewer); normalised. Lambert diffuse plus a Blinn-Phong highlight, per pixel, both sides
   /// of each triangle lit (the back with the flipped normal).
@@ -105,7 +112,7 @@ struct RenderOptions {
 ///
 /// Throws adm::InvalidInput naming the offending element for invalid input: a triangle
 /// index out of range, a non-finite position, normal or uv, normals or uv of the wrong
-/// length, uv missing for kUV / kTextured*, texture missing or invalid for kTextured*, a size,
+/// length, colors of the wrong length or outside [0, 1], uv missing for kUV / kTextured*, texture missing or invalid for kTextured*, a size,
 /// supersample, margin, colour, line width or light out of range, a camera with a non-positive
 /// or non-finite focal length, a non-finite principal point or translation, or a rotation that
 /// is not one (|R^T R - I| > 1e-6 or det R < 0). Throws std::runtime_error
