@@ -82,6 +82,7 @@ void check_mesh(const GltfMesh& mesh, bool check_unit_normals) {
     throw InvalidInput(concat("the mesh has ", nv, " positions; glTF allows fewer than 2^32 - 1"));
   check_length(mesh.normals.size(), nv, "normals", true);
   check_length(mesh.uv.size(), nv, "uv", true);
+  check_length(mesh.colors.size(), nv, "colors", true);
   for (std::size_t k = 0; k < mesh.morph_targets.size(); ++k) {
     const GltfMorphTarget& target = mesh.morph_targets[k];
     check_length(target.position_deltas.size(), nv, target_label(mesh, k) + ".position_deltas", false);
@@ -101,6 +102,11 @@ void check_mesh(const GltfMesh& mesh, bool check_unit_normals) {
   check_finite(mesh.positions, "positions", "xyz");
   check_finite(mesh.normals, "normals", "xyz");
   check_finite(mesh.uv, "uv", "uv");
+  check_finite(mesh.colors, "colors", "rgb");
+  for (std::size_t i = 0; i < mesh.colors.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      if (mesh.colors[i][c] < 0 || mesh.colors[i][c] > 1)
+        throw InvalidInput(concat("colors[", i, "].", "rgb"[c], " = ", mesh.colors[i][c], " is outside [0, 1]"));
   for (std::size_t k = 0; k < mesh.morph_targets.size(); ++k) {
     check_finite(mesh.morph_targets[k].position_deltas, target_label(mesh, k) + ".position_deltas", "xyz");
     check_finite(mesh.morph_targets[k].normal_deltas, target_label(mesh, k) + ".normal_deltas", "xyz");
@@ -199,6 +205,7 @@ tinygltf::Model build_model(const GltfMesh& mesh) {
     primitive.attributes["TEXCOORD_0"] =
         add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_TYPE_VEC2, nv);
   }
+  if (!mesh.colors.empty()) primitive.attributes["COLOR_0"] = add_vec3(model, mesh.colors, false);
   for (const GltfMorphTarget& target : mesh.morph_targets) {
     std::map<std::string, int> attributes;
     attributes["POSITION"] = add_vec3(model, target.position_deltas, true);
@@ -414,6 +421,35 @@ class Reader {
     return uv;
   }
 
+  // COLOR_0: VEC3 or VEC4 (alpha dropped), FLOAT or normalized UNSIGNED_BYTE/SHORT.
+  [[nodiscard]] std::vector<Eigen::Vector3f> read_colors(int index) const {
+    const bool rgba = index >= 0 && static_cast<std::size_t>(index) < model_.accessors.size() &&
+                      model_.accessors[static_cast<std::size_t>(index)].type == TINYGLTF_TYPE_VEC4;
+    const View view = locate(
+        index, "COLOR_0", rgba ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3,
+        {TINYGLTF_COMPONENT_TYPE_FLOAT, TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT});
+    if (view.component_type != TINYGLTF_COMPONENT_TYPE_FLOAT && !view.normalized)
+      throw error(concat("accessor ", index, " (COLOR_0) has integer components but is not normalized"));
+    std::vector<Eigen::Vector3f> colors(view.count);
+    for (std::size_t i = 0; i < view.count; ++i) {
+      const unsigned char* p = view.base + i * view.stride;
+      for (int c = 0; c < 3; ++c) {
+        float t = 0;
+        if (view.component_type == TINYGLTF_COMPONENT_TYPE_FLOAT) {
+          std::memcpy(&t, p + 4 * c, 4);
+        } else if (view.component_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) {
+          t = static_cast<float>(p[c]) / 255.0f;
+        } else {
+          std::uint16_t s = 0;
+          std::memcpy(&s, p + 2 * c, 2);
+          t = static_cast<float>(s) / 65535.0f;
+        }
+        colors[i][c] = t;
+      }
+    }
+    return colors;
+  }
+
   [[nodiscard]] std::vector<std::array<std::uint32_t, 3>> read_triangles(int index) const {
     const View view = locate(index, "indices", TINYGLTF_TYPE_SCALAR,
                              {TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE, TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT,
@@ -458,6 +494,7 @@ class Reader {
     if (const int normal = attribute(primitive.attributes, "NORMAL"); normal >= 0)
       mesh.normals = read_floats<3>(normal, "NORMAL");
     if (const int uv = attribute(primitive.attributes, "TEXCOORD_0"); uv >= 0) mesh.uv = read_texcoords(uv);
+    if (const int color = attribute(primitive.attributes, "COLOR_0"); color >= 0) mesh.colors = read_colors(color);
     if (primitive.indices >= 0) {
       mesh.triangles = read_triangles(primitive.indices);
     } else {

@@ -29,7 +29,7 @@ std::vector<std::uint8_t> bytes_of(const std::filesystem::path& p) {
   return {s.begin(), s.end()};
 }
 
-/// A curved nx x ny grid with unit normals, uv, two morph targets (one with normal deltas)
+/// A curved nx x ny grid with unit normals, uv, colours, two morph targets (one with normal deltas)
 /// and the bundled PNG; one duplicate triangle makes the index count odd, so the
 /// UNSIGNED_SHORT index view's length is not a multiple of 4.
 io::GltfMesh sample_mesh(int nx = 4, int ny = 3) {
@@ -43,6 +43,7 @@ io::GltfMesh sample_mesh(int nx = 4, int ny = 3) {
     // v in [0.5, 1]: there 1 - v is a float, so the glTF v flip is exact (see gltf.h).
     m.uv.emplace_back(static_cast<float>(p.x()) / static_cast<float>(nx) * 0.9f + 0.01f,
                       0.5f + static_cast<float>(p.y()) / static_cast<float>(ny) * 0.4999f);
+    m.colors.emplace_back(static_cast<float>(p.x()) / static_cast<float>(nx), 0.25f, p.y() > 1 ? 1.0f : 0.0f);
   }
   m.triangles = soup.triangles;
   m.triangles.push_back(soup.triangles.front());
@@ -66,6 +67,7 @@ void expect_equal(const io::GltfMesh& a, const io::GltfMesh& b) {
   EXPECT_EQ(a.positions, b.positions);
   EXPECT_EQ(a.normals, b.normals);
   EXPECT_EQ(a.uv, b.uv);
+  EXPECT_EQ(a.colors, b.colors);
   EXPECT_EQ(a.triangles, b.triangles);
   ASSERT_EQ(a.morph_targets.size(), b.morph_targets.size());
   for (std::size_t k = 0; k < a.morph_targets.size(); ++k) {
@@ -170,6 +172,7 @@ TEST_P(GltfContainer, FollowsTheSpecification) {
   EXPECT_EQ(position["max"].get<std::vector<double>>(), hi);
   expect_vertex_accessor(accessor(primitive["attributes"]["NORMAL"]), "VEC3");
   expect_vertex_accessor(accessor(primitive["attributes"]["TEXCOORD_0"]), "VEC2");
+  expect_vertex_accessor(accessor(primitive["attributes"]["COLOR_0"]), "VEC3");
   const json& indices = accessor(primitive["indices"]);
   EXPECT_EQ(indices["componentType"], kUnsignedShort);  // fewer than 65536 vertices
   EXPECT_EQ(indices["type"], "SCALAR");
@@ -324,19 +327,23 @@ std::string base64(const std::string& bytes) {
   return out;
 }
 
-TEST(Gltf, ReadsInterleavedNonIndexedFilesWithQuantizedUvAndNoMaterial) {
+TEST(Gltf, ReadsInterleavedNonIndexedFilesWithQuantizedUvAndColorsAndNoMaterial) {
   // A file as another tool might write it: POSITION and NORMAL interleaved in one view
-  // (byteStride 24), TEXCOORD_0 as normalized UNSIGNED_BYTE, no indices, no material.
+  // (byteStride 24), TEXCOORD_0 as normalized UNSIGNED_BYTE, COLOR_0 as normalized
+  // UNSIGNED_BYTE RGBA, no indices, no material.
   TempDir dir;
   const std::vector<float> interleaved = {0, 0, 0, 0, 0, 1, 2, 0, 0, 0, 0, 1, 0, 3, 0, 0, 0, 1};
   std::string bin(reinterpret_cast<const char*>(interleaved.data()), interleaved.size() * sizeof(float));
   bin += std::string("\x00\xff\xff\xff\x00\x00", 6);
+  bin += std::string(2, '\0');  // the colours' view starts 4-byte aligned, at 80
+  bin += std::string("\xff\x00\x00\x80\x00\xff\x00\xff\x00\x00\xff\x00", 12);
   json j;
   j["asset"] = {{"version", "2.0"}};
   j["buffers"] =
       json::array({{{"byteLength", bin.size()}, {"uri", "data:application/octet-stream;base64," + base64(bin)}}});
   j["bufferViews"] = json::array({{{"buffer", 0}, {"byteLength", 72}, {"byteStride", 24}, {"target", kArrayBuffer}},
-                                  {{"buffer", 0}, {"byteOffset", 72}, {"byteLength", 6}, {"target", kArrayBuffer}}});
+                                  {{"buffer", 0}, {"byteOffset", 72}, {"byteLength", 6}, {"target", kArrayBuffer}},
+                                  {{"buffer", 0}, {"byteOffset", 80}, {"byteLength", 12}, {"target", kArrayBuffer}}});
   j["accessors"] =
       json::array({{{"bufferView", 0},
                     {"componentType", kFloat},
@@ -345,9 +352,10 @@ TEST(Gltf, ReadsInterleavedNonIndexedFilesWithQuantizedUvAndNoMaterial) {
                     {"min", {0, 0, 0}},
                     {"max", {2, 3, 0}}},
                    {{"bufferView", 0}, {"byteOffset", 12}, {"componentType", kFloat}, {"count", 3}, {"type", "VEC3"}},
-                   {{"bufferView", 1}, {"componentType", 5121}, {"normalized", true}, {"count", 3}, {"type", "VEC2"}}});
+                   {{"bufferView", 1}, {"componentType", 5121}, {"normalized", true}, {"count", 3}, {"type", "VEC2"}},
+                   {{"bufferView", 2}, {"componentType", 5121}, {"normalized", true}, {"count", 3}, {"type", "VEC4"}}});
   json primitive;
-  primitive["attributes"] = {{"POSITION", 0}, {"NORMAL", 1}, {"TEXCOORD_0", 2}};
+  primitive["attributes"] = {{"POSITION", 0}, {"NORMAL", 1}, {"TEXCOORD_0", 2}, {"COLOR_0", 3}};
   j["meshes"] = json::array({json{{"primitives", json::array({primitive})}}});
   j["nodes"] = json::array({json{{"mesh", 0}}});
   j["scenes"] = json::array({json{{"nodes", json::array({0})}}});
@@ -357,6 +365,7 @@ TEST(Gltf, ReadsInterleavedNonIndexedFilesWithQuantizedUvAndNoMaterial) {
   EXPECT_EQ(m.normals, std::vector<Eigen::Vector3f>(3, Eigen::Vector3f(0, 0, 1)));
   // glTF (u, v) = (0, 1), (1, 1), (0, 0), v down; adm's v = 1 - glTF's v.
   EXPECT_EQ(m.uv, (std::vector<Eigen::Vector2f>{{0, 0}, {1, 0}, {0, 1}}));
+  EXPECT_EQ(m.colors, (std::vector<Eigen::Vector3f>{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}));  // alpha dropped
   EXPECT_EQ(m.triangles, (std::vector<std::array<std::uint32_t, 3>>{{0, 1, 2}}));
   // glTF's defaults without a material.
   EXPECT_EQ(m.metallic, 1.0f);
@@ -388,6 +397,9 @@ TEST(Gltf, InvalidMeshesAreRejectedNamingArrayAndElement) {
   m.uv.emplace_back(0, 0);
   rejects(m, "uv has 21 elements, expected 20");
   m = good;
+  m.colors.pop_back();
+  rejects(m, "colors has 19 elements, expected 20");
+  m = good;
   m.morph_targets[0].position_deltas.pop_back();
   rejects(m, "morph_targets[0] ('smile').position_deltas has 19 elements");
   m = good;
@@ -413,6 +425,12 @@ TEST(Gltf, InvalidMeshesAreRejectedNamingArrayAndElement) {
   m = good;
   m.uv[3].y() = std::numeric_limits<float>::infinity();
   rejects(m, "uv[3].v is infinite");
+  m = good;
+  m.colors[2].x() = std::numeric_limits<float>::quiet_NaN();
+  rejects(m, "colors[2].r is NaN");
+  m = good;
+  m.colors[7].z() = 1.25f;
+  rejects(m, "colors[7].b = 1.25 is outside [0, 1]");
   m = good;
   m.morph_targets[1].position_deltas[0].z() = -std::numeric_limits<float>::infinity();
   rejects(m, "morph_targets[1] ('blink').position_deltas[0].z is infinite");

@@ -44,6 +44,9 @@ struct GltfMesh {
   /// in [0.5, 1]; every v in [0, 1] that is a multiple of 2^-24) and otherwise off by at
   /// most half an ulp of 1 - v (2^-25 for v in [0, 0.5)).
   std::vector<Eigen::Vector2f> uv;
+  /// #V vertex colours, linear RGB in [0, 1], or empty: COLOR_0, which glTF multiplies with
+  /// the base colour and its texture (e.g. a dark inside of a mouth on a textured face).
+  std::vector<Eigen::Vector3f> colors;
   /// #F triangles, counter-clockwise seen from the front (glTF's winding); at least one.
   std::vector<std::array<std::uint32_t, 3>> triangles;
   /// The bytes of a PNG file, embedded as the material's base-colour texture; or empty.
@@ -64,9 +67,9 @@ struct GltfMesh {
 inline constexpr float kGltfUnitTolerance = 0.005f;
 
 /// Checks what write_gltf requires, naming the array and the element of the first defect:
-/// at least one vertex and one triangle; normals, uv, and every target's deltas empty or #V
+/// at least one vertex and one triangle; normals, uv, colors and every target's deltas empty or #V
 /// long (position deltas always #V); normal deltas only with normals; weights empty or one
-/// per target; indices < #V; every coordinate, delta and weight finite; normals of unit
+/// per target; indices < #V; every coordinate, delta and weight finite; colors in [0, 1]; normals of unit
 /// length; metallic and roughness in [0, 1]; texture_png starts with the PNG signature and
 /// comes with uv; fewer than 2^32 - 1 vertices.
 /// \throws InvalidInput ("positions[3].y is NaN", "triangles[7][2] = 12 is out of range
@@ -79,7 +82,7 @@ void validate(const GltfMesh& mesh);
 /// BIN chunks), ".gltf" is JSON with the buffer embedded as a base64 data URI (the PNG is
 /// a bufferView of that buffer). Layout: asset {version "2.0", generator "adm"}, one scene
 /// with one node with mesh 0; one primitive (TRIANGLES) with POSITION (min/max), NORMAL,
-/// TEXCOORD_0, indices (UNSIGNED_SHORT up to 65535 vertices, since 65535 is the primitive
+/// TEXCOORD_0, COLOR_0 (VEC3 FLOAT), indices (UNSIGNED_SHORT up to 65535 vertices, since 65535 is the primitive
 /// restart value, else UNSIGNED_INT), targets (POSITION with min/max, NORMAL), one
 /// material; every bufferView tightly packed, 4-byte aligned, with its target set.
 /// \throws InvalidInput if validate(mesh) fails, the extension is neither, or the binary
@@ -89,7 +92,8 @@ void write_gltf(const std::filesystem::path& path, const GltfMesh& mesh);
 /// Reads the first primitive of the first mesh of a .gltf or .glb file (recognised by its
 /// content: GLB starts with the magic "glTF"). Reads what write_gltf writes, and files of
 /// other tools that use the same features: TRIANGLES mode; FLOAT positions, normals and
-/// deltas; FLOAT or normalized UNSIGNED_BYTE/SHORT uv; indices of any unsigned type or none;
+/// deltas; FLOAT or normalized UNSIGNED_BYTE/SHORT uv and COLOR_0 (VEC3, or VEC4 whose alpha
+/// is dropped); indices of any unsigned type or none;
 /// buffers embedded, in the GLB BIN chunk or in files beside `path`. The base-colour
 /// texture is returned when it is a PNG (other image types leave texture_png empty).
 /// Missing material values take glTF's defaults (metallic 1, roughness 1, single-sided);
