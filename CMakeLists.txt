@@ -80,7 +80,7 @@ adm_add_module(render
 # CGAL's constrained Delaunay triangulation (private: CGAL stays out of every header).
 find_package(CGAL REQUIRED)
 adm_add_module(face
-  SOURCES src/face/face_data.cpp src/face/base_mesh.cpp src/face/face_model.cpp
+  SOURCES src/face/face_data.cpp src/face/base_mesh.cpp src/face/face_model.cpp src/face/face_surface.cpp
   PUBLIC_DEPS adm::adapt adm::field adm::hierarchy
   PRIVATE_DEPS adm::io CGAL::CGAL $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
 target_compile_definitions(adm_face PRIVATE ADM_SOURCE_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

@@ -13,6 +13,7 @@
 #include "adm/core/planar.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
+#include "adm/face/face_surface.h"
 #include "adm/hierarchy/hierarchy.h"
 #include "adm/mesh/build.h"
 
@@ -321,6 +322,129 @@ TEST(FaceMuscles, TheOpenJawMovesEachLipWithItsOwnSideAndTearsNoTriangleNearTheM
     }
   }
   EXPECT_GT(near, 500u);
+}
+
+// The surface with the vertices at the same position made one (the cavity's first ring is the
+// mouth's rim again): a mesh, which build_mesh checks is manifold and consistently oriented.
+Mesh welded(const FaceSurface& s, std::size_t n_triangles) {
+  std::map<std::array<double, 3>, std::uint32_t> at;
+  std::vector<std::uint32_t> id(s.positions.size());
+  std::vector<Vec3> points;
+  for (std::size_t i = 0; i < s.positions.size(); ++i) {
+    const auto [it, added] = at.try_emplace({s.positions[i].x(), s.positions[i].y(), s.positions[i].z()},
+                                            static_cast<std::uint32_t>(points.size()));
+    if (added) points.push_back(s.positions[i]);
+    id[i] = it->second;
+  }
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  for (std::size_t f = 0; f < n_triangles; ++f)
+    triangles.push_back({id[s.triangles[f][0]], id[s.triangles[f][1]], id[s.triangles[f][2]]});
+  return build_mesh(points, triangles);
+}
+
+double uv_area(const std::vector<Vec2>& polygon) {
+  double a = 0;
+  for (std::size_t i = 0, j = polygon.size() - 1; i < polygon.size(); j = i++) a += detail::cross2(polygon[j], polygon[i]);
+  return std::abs(a) / 2;
+}
+
+TEST(FaceSurface, ClosesTheEyesLikeTheDataAndLinesTheMouthWithACavityTheJawCarries) {
+  const FaceOpenings openings = face_openings(data());
+  const Model& m = *models().variant("hopper").model;
+  const Mesh& rest = contour_face().mesh();
+  const FaceSurface s = face_surface(rest, openings);
+
+  // The mesh first, unchanged: its live vertices in index order, its faces in index order.
+  ASSERT_EQ(s.mesh_vertices, rest.n_vertices());
+  ASSERT_EQ(s.mesh_triangles, rest.n_faces());
+  ASSERT_EQ(s.positions.size(), s.uv.size());
+  ASSERT_EQ(s.positions.size(), s.colours.size());
+  ASSERT_EQ(s.triangles.size(), s.mesh_triangles + s.eye_triangles + s.cavity_triangles);
+  const auto uv = *rest.find_attribute<Vertex, Vec2>("v:uv");
+  std::vector<Vertex> vertex_of;
+  for (Vertex v : rest.vertices()) vertex_of.push_back(v);
+  for (std::size_t i = 0; i < s.mesh_vertices; ++i) {
+    EXPECT_EQ(s.positions[i], rest.point(vertex_of[i]));
+    EXPECT_EQ(s.uv[i], uv[vertex_of[i]]);
+    EXPECT_EQ(s.colours[i], Vec3::Ones());
+  }
+  std::size_t f = 0;
+  for (Face face : rest.faces()) {
+    const auto t = rest.vertices(face);
+    for (std::size_t k = 0; k < 3; ++k) EXPECT_EQ(vertex_of[s.triangles[f][k]], t[k]);
+    ++f;
+  }
+
+  // The eyes: triangles over the mesh's vertices only, counter-clockwise in (u,v) like the
+  // mesh's, covering each eye's hole exactly (their (u,v) areas add up to the hole's).
+  double eye_area = 0;
+  for (std::size_t k = s.mesh_triangles; k < s.mesh_triangles + s.eye_triangles; ++k) {
+    const auto& t = s.triangles[k];
+    for (std::uint32_t i : t) ASSERT_LT(i, s.mesh_vertices);
+    const double a2 = detail::cross2(s.uv[t[1]] - s.uv[t[0]], s.uv[t[2]] - s.uv[t[0]]);
+    EXPECT_GT(a2, -1e-15) << "eye triangle " << k;  // slivers along the rim's straight runs: about 0
+    eye_area += a2 / 2;
+  }
+  EXPECT_NEAR(eye_area, uv_area(openings.right_eye) + uv_area(openings.left_eye), 1e-9);
+  // With them the face has no eye holes: the silhouette and the mouth are its boundary.
+  EXPECT_EQ(welded(s, s.mesh_triangles + s.eye_triangles).n_boundary_loops(), 2u);
+  // The cavity hangs from the mouth's rim: with it the shown face is a disk bounded by the
+  // silhouette alone, manifold and consistently oriented.
+  const Mesh whole = welded(s, s.triangles.size());
+  EXPECT_EQ(whole.n_boundary_loops(), 1u);
+  EXPECT_EQ(whole.euler_characteristic(), 1);
+  // Behind the lips, inside the opening seen from the front, dark; its first ring is the rim.
+  Eigen::AlignedBox3d rim;
+  for (const auto& loop : rest.boundary_loops()) {
+    Eigen::AlignedBox3d b;
+    bool mouth = true;
+    for (Halfedge h : loop) {
+      b.extend(rest.point(rest.from_vertex(h)));
+      mouth = mouth && (uv[rest.from_vertex(h)] - Vec2(0.5, 0.306)).norm() < 0.1;
+    }
+    if (mouth) rim = b;
+  }
+  ASSERT_FALSE(rim.isEmpty());
+  double deepest = 1e300;
+  for (std::size_t i = s.mesh_vertices; i < s.positions.size(); ++i) {
+    const Vec3& p = s.positions[i];
+    EXPECT_GE(p.x(), rim.min().x() - 1e-9);
+    EXPECT_LE(p.x(), rim.max().x() + 1e-9);
+    EXPECT_GE(p.y(), rim.min().y() - 1e-9);
+    EXPECT_LE(p.y(), rim.max().y() + 1e-9);
+    EXPECT_LE(p.z(), rim.max().z() + 1e-9);
+    EXPECT_LT(s.colours[i].maxCoeff(), 0.75) << "cavity vertex " << i;
+    deepest = std::min(deepest, p.z());
+  }
+  EXPECT_LT(deepest, rim.min().z() - 0.5);  // a pocket, not a film across the opening
+
+  // The same mesh posed with the jaw open: the same lists, the cavity moved with the lips.
+  Mesh open = rest;
+  const std::vector<double> q1 = q_with(m, {{"jaw_open", 1}});
+  for (Vertex v : open.vertices()) open.point(v) = m.eval(q1, uv[v]);
+  const FaceSurface o = face_surface(open, openings);
+  ASSERT_EQ(o.positions.size(), s.positions.size());
+  EXPECT_EQ(o.triangles, s.triangles);
+  EXPECT_EQ(o.colours, s.colours);
+  EXPECT_EQ(welded(o, o.triangles.size()).n_boundary_loops(), 1u);
+  // The jaw carries the cavity: its lowest point follows the lower lip down.
+  double low_rest = 1e300, low_open = 1e300;
+  for (std::size_t i = s.mesh_vertices; i < s.positions.size(); ++i) {
+    low_rest = std::min(low_rest, s.positions[i].y());
+    low_open = std::min(low_open, o.positions[i].y());
+  }
+  EXPECT_LT(low_open, low_rest - 1.0);
+
+  // Options: the bare mesh; errors.
+  const FaceSurface bare = face_surface(rest, openings, {.close_eyes = false, .mouth_cavity = false});
+  EXPECT_EQ(bare.positions.size(), rest.n_vertices());
+  EXPECT_EQ(bare.triangles.size(), rest.n_faces());
+  EXPECT_THROW((void)face_surface(rest, openings, {.cavity_rings = 0}), InvalidInput);
+  EXPECT_THROW((void)face_surface(rest, openings, {.cavity_colour = Vec3(0, 2, 0)}), InvalidInput);
+  FaceOpenings elsewhere = openings;
+  for (Vec2& p : elsewhere.mouth) p.y() += 0.1;
+  EXPECT_THROW((void)face_surface(rest, elsewhere), InvalidInput);
+  EXPECT_NO_THROW((void)face_surface(rest, elsewhere, {.mouth_cavity = false}));
 }
 
 TEST(FaceRetargeting, TheSameParametersMoveEveryPersonByTheSameFieldValue) {
