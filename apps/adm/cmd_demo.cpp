@@ -1,13 +1,15 @@
 // adm demo [--out DIR]: the face case study end to end [GVV §3.4, §5.1, §6], reproducing and
 // extending the paper's Figures 2 and 3 from the shipped data (data/face/):
-//   report.html       Figure 2 (base, RBMT, uniform, normals, contour: counts, times, and the
-//                     mesh in (u,v), the polygonal mesh and the textured face for each row),
-//                     Figure 3 (every person under the same expressions), the animation strip
+//   report.html       Figure 2 (base, RBMT, uniform, normals, contour: counts, cold and warm
+//                     times, and the mesh in (u,v), the polygonal mesh and the textured face for
+//                     each row), Figure 3 (every person under the same expressions), the
+//                     animation strip
 //   report.json       every number of the report
-//   images/*.png      the renders
+//   images/*.png      the renders (Figures 2 and 3 at --size, 768 px; the frames a third), of
+//                     the face as shown: its eyes closed, its mouth's dark cavity (face_surface.h)
 //   meshes/*.obj      the adapted meshes, and the RBMT base (the --base of `adm refine`)
 //   model/face.json   the model of the Figure 2 person (loadable by `adm refine`)
-//   face.glb          the adapted face with its texture and one morph target per muscle
+//   face.glb          the adapted face as shown with its texture and one morph target per muscle
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -18,8 +20,10 @@
 #include <unistd.h>
 
 #include "adm/adapt/criteria.h"
+#include "adm/core/check.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
+#include "adm/face/face_surface.h"
 #include "adm/io/atomic_file.h"
 #include "adm/io/gltf.h"
 #include "adm/io/model_io.h"
@@ -34,7 +38,7 @@ namespace {
 struct DemoCmd {
   std::string out = "demo";
   std::string data;
-  int size = 384;
+  int size = 768;  // Figure 2 and Figure 3; the animation frames a third of it
   int frames = 24;
   double angle = 25;         // normals: degrees
   double avg_error = 1e-3;   // contour: fraction of the diagonal
@@ -60,20 +64,26 @@ class Progress {
   Clock::time_point t0_;
 };
 
-render::TriangleMesh to_render(const Mesh& mesh) {
+render::TriangleMesh to_render(const face::FaceSurface& s) {
   render::TriangleMesh out;
-  std::vector<std::uint32_t> index(mesh.vertices_size(), Vertex::kInvalidIndex);
-  const auto uv = mesh.find_attribute<Vertex, Vec2>("v:uv");
-  for (Vertex v : mesh.vertices()) {
-    index[v.idx()] = static_cast<std::uint32_t>(out.positions.size());
-    out.positions.push_back(mesh.point(v).cast<float>());
-    if (uv) out.uv.push_back((*uv)[v].cast<float>());
-  }
-  for (Face f : mesh.faces()) {
-    const auto t = mesh.vertices(f);
-    out.triangles.push_back({index[t[0].idx()], index[t[1].idx()], index[t[2].idx()]});
-  }
+  for (const Vec3& p : s.positions) out.positions.push_back(p.cast<float>());
+  for (const Vec2& t : s.uv) out.uv.push_back(t.cast<float>());
+  for (const Vec3& c : s.colours) out.colors.push_back(c.cast<float>());
+  out.triangles = s.triangles;
   return out;
+}
+
+// A posed face mesh as it is shown: the eyes closed, the mouth's cavity behind the lips
+// (face_surface.h); `bare` leaves the mesh as it is (its (u,v) domain, with the holes).
+struct Shown {
+  render::TriangleMesh mesh;
+  std::size_t mesh_triangles = 0;  // the mesh's own: the wireframe draws these
+};
+Shown shown(const Mesh& mesh, const face::FaceOpenings& openings, bool bare = false) {
+  const face::FaceSurface s =
+      face::face_surface(mesh, openings, bare ? face::FaceSurfaceOptions{.close_eyes = false, .mouth_cavity = false}
+                                              : face::FaceSurfaceOptions{});
+  return {to_render(s), s.mesh_triangles};
 }
 
 // A copy of `mesh` with every vertex at the model's position for q.
@@ -117,18 +127,20 @@ class Renderer {
   Renderer(std::filesystem::path dir, int size, Eigen::AlignedBox3f box)
       : dir_(std::move(dir)), size_(size), box_(box) {}
 
-  std::string draw(const render::TriangleMesh& mesh, const std::string& name, render::Style style,
+  std::string draw(const Shown& mesh, const std::string& name, render::Style style,
                    render::View view = render::kFrontView, const render::Image* texture = nullptr, int size = 0) {
     render::RenderOptions o;
     o.width = o.height = size ? size : size_;
     o.style = style;
     o.view = view;
     o.texture = texture;
-    o.fit_box = box_;
-    o.line_width = 1;
+    o.fit_box = box_;  // the margins and the box: the same framing at any size
+    // Edges as wide, relative to the picture, as 1 px at 384 px (at least 1 px).
+    o.line_width = std::max(1.0f, float(o.width) / 384);
+    o.wire_triangles = mesh.mesh_triangles;
     o.surface = {0.85f, 0.78f, 0.70f, 1};
     if (style == render::Style::kUV) o.surface = {0.93f, 0.93f, 0.96f, 1};
-    last_ = render::render(mesh, o);
+    last_ = render::render(mesh.mesh, o);
     const std::string file = name + ".png";
     render::write_png(dir_ / file, last_);
     ++count_;
@@ -183,11 +195,17 @@ std::string fixed(double x, int digits) {
 struct Row {
   std::string name, what;
   std::size_t vertices = 0, faces = 0;
-  double seconds = 0;
+  double cold_seconds = 0;  // the run's first adapt() of this strategy
+  double warm_seconds = 0;  // the median of kWarmRuns more, each on a fresh model
   std::size_t field_evaluations = 0;
   int max_level = 0;
   std::vector<std::string> images;  // uv, mesh, textured, three-quarter
 };
+
+// Warm adapt() runs per strategy, after the cold one (their median is reported).
+constexpr int kWarmRuns = 5;
+// The width at which report.html shows a render (each links to its full size).
+constexpr int kCellPixels = 300;
 
 int max_level_of(const AdaptiveModel& am) {
   int level = 0;
@@ -195,25 +213,26 @@ int max_level_of(const AdaptiveModel& am) {
   return level;
 }
 
-// Per-vertex positions and one morph target per muscle (the displacement at parameter 1;
-// the jaw's rotation linearised there), for the glTF file.
+// The adapted face as shown (its eyes closed, its mouth's cavity), per-vertex positions and
+// colours, and one morph target per muscle (the displacement at parameter 1; the jaw's
+// rotation linearised there), for the glTF file.
 io::GltfMesh gltf_of(const Mesh& mesh, const Model& model, const std::vector<std::string>& muscles,
-                     const std::filesystem::path& texture) {
-  const render::TriangleMesh base = to_render(mesh);
+                     const face::FaceOpenings& openings, const std::filesystem::path& texture) {
+  const std::vector<double> q0 = model.defaults();
+  const render::TriangleMesh base = shown(posed(mesh, model, q0), openings).mesh;
   io::GltfMesh g;
   g.name = "adm face";
   g.positions = base.positions;
   g.uv = base.uv;
+  g.colors = base.colors;
   g.triangles = base.triangles;
   g.normals = render::vertex_normals(base);
-  const auto uv = *mesh.find_attribute<Vertex, Vec2>("v:uv");
-  const std::vector<double> q0 = model.defaults();
   for (const std::string& name : muscles) {
     std::vector<double> q = q0;
     q[model.parameter(name)] = 1;
-    render::TriangleMesh moved = base;
-    std::size_t i = 0;
-    for (Vertex v : mesh.vertices()) moved.positions[i++] = model.eval(q, uv[v]).cast<float>();
+    // The same connectivity and (u,v): the same vertices and triangles, moved.
+    const render::TriangleMesh moved = shown(posed(mesh, model, q), openings).mesh;
+    ADM_ASSERT(moved.positions.size() == base.positions.size() && moved.triangles == base.triangles);
     const auto normals = render::vertex_normals(moved);
     io::GltfMorphTarget t{name, {}, {}};
     for (std::size_t k = 0; k < moved.positions.size(); ++k) {
@@ -246,6 +265,7 @@ int run_demo(const DemoCmd& o) {
 
   progress.step("building the models: rest geometry images, muscles, PCA face");
   const face::FaceModels models = face::build_face_models(data);
+  const face::FaceOpenings openings = face::face_openings(data);
   const std::vector<std::string> muscles = face::muscle_parameters(models.muscles);
   const face::FaceVariant& star = models.variant("hopper");  // the person of Figure 2
   const Model& model = *star.model;
@@ -265,25 +285,27 @@ int run_demo(const DemoCmd& o) {
   box.extend(box.min() - Eigen::Vector3f(0.5f, 2.5f, 0.5f));
   box.extend(box.max() + Eigen::Vector3f(0.5f, 0.5f, 0.5f));
   Renderer renderer(images, o.size, box);
+  const int figure3_size = o.size, frame_size = std::max(1, o.size / 3);
+  report["render_sizes"] = {{"figure2", o.size}, {"figure3", figure3_size}, {"animation", frame_size}};
   const render::Image hopper_texture = render::read_png(star.texture);
   const render::Image astronaut_texture = render::read_png(models.variant("astronaut").texture);
 
   progress.step("figure 2: uniform, normals-based and contour-error refinement");
   std::vector<Row> rows;
   const auto row_images = [&](Row& r, const Mesh& m) {
-    const render::TriangleMesh rm = to_render(m);
+    const Shown rm = shown(m, openings);
     const std::string n = "fig2-" + r.name;
-    r.images = {renderer.draw(rm, n + "-uv", render::Style::kUV),
+    r.images = {renderer.draw(shown(m, openings, /*bare=*/true), n + "-uv", render::Style::kUV),
                 renderer.draw(rm, n + "-mesh", render::Style::kShadedWireframe),
                 renderer.draw(rm, n + "-textured", render::Style::kTextured, render::kFrontView, &hopper_texture),
                 renderer.draw(rm, n + "-textured-34", render::Style::kTextured, render::kThreeQuarterView,
                               &hopper_texture)};
   };
   rows.push_back({"base", "constrained Delaunay triangulation in (u,v)", base_mesh.n_vertices(),
-                  base_mesh.n_faces(), 0, 0, 0, {}});
+                  base_mesh.n_faces(), 0, 0, 0, 0, {}});
   row_images(rows.back(), base_mesh);
   rows.push_back({"rbmt", "RBMT form (greedy conversion, as the paper's library)", rbmt_mesh.n_vertices(),
-                  rbmt_mesh.n_faces(), 0, 0, 0, {}});
+                  rbmt_mesh.n_faces(), 0, 0, 0, 0, {}});
   row_images(rows.back(), rbmt_mesh);
   struct Strategy {
     std::string name, what;
@@ -302,9 +324,15 @@ int run_demo(const DemoCmd& o) {
   std::unique_ptr<AdaptiveModel> contour_model;
   for (const Strategy& s : strategies) {
     auto am = std::make_unique<AdaptiveModel>(star.model, base.rbmt, s.criterion(), adapt_options);
-    const AdaptiveStats st = am->adapt();
-    Row r{s.name, s.what, am->mesh().n_vertices(), am->mesh().n_faces(), st.seconds, st.field_evaluations,
-          max_level_of(*am), {}};
+    const AdaptiveStats st = am->adapt();  // cold: the run's first adapt() with this criterion
+    // Warm: the same adapt() again, each on a fresh model from the same base (built outside
+    // the timing, as the benchmark does), with the process's caches, allocator and code warm.
+    std::vector<double> warm;
+    for (int k = 0; k < kWarmRuns; ++k)
+      warm.push_back(AdaptiveModel(star.model, base.rbmt, s.criterion(), adapt_options).adapt().seconds);
+    std::sort(warm.begin(), warm.end());
+    Row r{s.name, s.what, am->mesh().n_vertices(), am->mesh().n_faces(), st.seconds, warm[warm.size() / 2],
+          st.field_evaluations, max_level_of(*am), {}};
     io::write_mesh(am->mesh(), meshes / (s.name + ".obj"));
     row_images(r, am->mesh());
     rows.push_back(std::move(r));
@@ -313,8 +341,8 @@ int run_demo(const DemoCmd& o) {
   nlohmann::json fig2 = nlohmann::json::array();
   for (const Row& r : rows)
     fig2.push_back({{"row", r.name}, {"description", r.what}, {"vertices", r.vertices}, {"triangles", r.faces},
-                    {"seconds", r.seconds}, {"field_evaluations", r.field_evaluations}, {"max_level", r.max_level},
-                    {"images", r.images}});
+                    {"cold_seconds", r.cold_seconds}, {"warm_seconds", r.warm_seconds}, {"warm_runs", kWarmRuns},
+                    {"field_evaluations", r.field_evaluations}, {"max_level", r.max_level}, {"images", r.images}});
   report["figure2"] = fig2;
   report["base_mesh"] = {{"feature_points", base.report.feature_points},
                          {"fill_points", base.report.fill_points},
@@ -333,9 +361,9 @@ int run_demo(const DemoCmd& o) {
     nlohmann::json cells = nlohmann::json::array();
     for (const Expression& e : expressions()) {
       const AdaptiveStats st = am.set_parameters(expression_q(*v.model, e));
-      const std::string file = renderer.draw(to_render(am.mesh()), "fig3-" + v.name + "-" + slug(e.name),
+      const std::string file = renderer.draw(shown(am.mesh(), openings), "fig3-" + v.name + "-" + slug(e.name),
                                              texture ? render::Style::kTextured : render::Style::kShaded,
-                                             render::kThreeQuarterView, texture, o.size * 2 / 3);
+                                             render::kThreeQuarterView, texture, figure3_size);
       cells.push_back({{"expression", e.name}, {"image", file}, {"triangles", am.mesh().n_faces()},
                        {"seconds", st.seconds}});
     }
@@ -366,9 +394,9 @@ int run_demo(const DemoCmd& o) {
       std::vector<double> q = model.defaults();
       for (const auto& [name, value] : phases[p]) q[model.parameter(name)] = value * s * s;
       const AdaptiveStats st = am.set_parameters(q);
-      const std::string file = renderer.draw(to_render(am.mesh()), detail::concat("anim-", f),
+      const std::string file = renderer.draw(shown(am.mesh(), openings), detail::concat("anim-", f),
                                              render::Style::kTexturedWireframe, render::kFrontView,
-                                             &hopper_texture, o.size / 2);
+                                             &hopper_texture, frame_size);
       strip_images.push_back(renderer.last());
       nlohmann::json qj;
       for (std::size_t k = 0; k < q.size(); ++k)
@@ -391,10 +419,18 @@ int run_demo(const DemoCmd& o) {
 
   progress.step("glTF 2.0: the adapted face, its texture and a morph target per muscle");
   contour_model->set_parameters(model.defaults());
-  io::write_gltf(out / "face.glb", gltf_of(contour_model->mesh(), model, muscles, star.texture));
-  report["gltf"] = {{"file", "face.glb"}, {"morph_targets", muscles},
-                    {"vertices", contour_model->mesh().n_vertices()},
-                    {"triangles", contour_model->mesh().n_faces()}};
+  io::write_gltf(out / "face.glb", gltf_of(contour_model->mesh(), model, muscles, openings, star.texture));
+  {
+    const face::FaceSurface s = face::face_surface(contour_model->mesh(), openings);
+    report["gltf"] = {{"file", "face.glb"},
+                      {"morph_targets", muscles},
+                      {"vertices", s.positions.size()},
+                      {"triangles", s.triangles.size()},
+                      {"mesh_vertices", s.mesh_vertices},
+                      {"mesh_triangles", s.mesh_triangles},
+                      {"eye_triangles", s.eye_triangles},
+                      {"cavity_triangles", s.cavity_triangles}};
+  }
 
   progress.step("the report");
   report["renders"] = renderer.count();
@@ -421,15 +457,23 @@ int run_demo(const DemoCmd& o) {
     << " holes (mouth, eyes). RBMT conversion (greedy): k = " << base.report.rbmt.interior_splits
     << " interior, b = " << base.report.rbmt.boundary_splits << " boundary, u = " << base.report.rbmt.face_splits
     << " face splits; by matching: " << matched.vertices_out << " V / "
-    << matched.faces_out << " T. Times are one adapt() from the RBMT base.</p>\n"
+    << matched.faces_out << " T. Times are of one adapt() from the RBMT base: <b>cold</b> is the run's first "
+    << "(caches, allocator and code cold, the criterion's first use), <b>warm</b> the median of " << kWarmRuns
+    << " more, each on a fresh model from the same base, timed the same way (the benchmark's measure). The renders "
+       "close the eyes and line the mouth with a dark cavity; the mesh in (u,v) is the domain, with its holes; "
+       "click a render for its full size.</p>\n"
     << "<table><tr><th>row</th><th>vertices</th><th>triangles</th><th>max level</th><th>field evaluations</th>"
-       "<th>time (ms)</th><th>mesh in (u,v)</th><th>polygonal mesh</th><th>textured face</th><th>three-quarter</th></tr>\n";
+       "<th>time, cold: first run (ms)</th><th>time, warm: median of "
+    << kWarmRuns
+    << " (ms)</th><th>mesh in (u,v)</th><th>polygonal mesh</th><th>textured face</th><th>three-quarter</th></tr>\n";
   for (const Row& r : rows) {
     h << "<tr><td class=l><b>" << r.name << "</b><br>" << html_escape(r.what) << "</td><td>" << r.vertices
       << "</td><td>" << r.faces << "</td><td>" << r.max_level << "</td><td>" << r.field_evaluations << "</td><td>"
-      << (r.seconds > 0 ? fixed(1e3 * r.seconds, 2) : "") << "</td>";
+      << (r.cold_seconds > 0 ? fixed(1e3 * r.cold_seconds, 2) : "") << "</td><td>"
+      << (r.warm_seconds > 0 ? fixed(1e3 * r.warm_seconds, 2) : "") << "</td>";
     for (const std::string& img : r.images)
-      h << "<td><img src=\"images/" << img << "\" width=\"" << o.size / 2 << "\" alt=\"" << img << "\"></td>";
+      h << "<td><a href=\"images/" << img << "\"><img src=\"images/" << img << "\" width=\"" << kCellPixels
+        << "\" alt=\"" << img << "\"></a></td>";
     h << "</tr>\n";
   }
   h << "</table>\n<p>The paper: 113 V / 195 T → 233 / 414 → uniform 3416 / 6624 → normals 1917 / 3674 → "
@@ -441,9 +485,9 @@ int run_demo(const DemoCmd& o) {
     h << "<tr><td class=l><b>" << v["variant"].get<std::string>() << "</b><br>"
       << html_escape(v["description"].get<std::string>()) << "</td>";
     for (const auto& c : v["cells"])
-      h << "<td><img src=\"images/" << c["image"].get<std::string>() << "\" width=\"" << o.size / 2
-        << "\" alt=\"" << c["expression"].get<std::string>() << "\">" << c["triangles"].get<std::size_t>()
-        << " T</td>";
+      h << "<td><a href=\"images/" << c["image"].get<std::string>() << "\"><img src=\"images/"
+        << c["image"].get<std::string>() << "\" width=\"" << kCellPixels << "\" alt=\""
+        << c["expression"].get<std::string>() << "\"></a>" << c["triangles"].get<std::size_t>() << " T</td>";
     h << "</tr>\n";
   }
   h << "</table>\n<h2>Animation: the muscles sweep their ranges, the mesh re-adapts every frame</h2>\n"
@@ -473,10 +517,14 @@ int run_demo(const DemoCmd& o) {
   } else {
     std::cout << "adm demo: wrote " << (out / "report.html").string() << " (" << renderer.count() << " renders, "
               << fixed(progress.seconds(), 1) << " s)\n";
-    for (const Row& r : rows)
+    for (const Row& r : rows) {
       std::cout << "  " << std::left << std::setw(8) << r.name << std::right << std::setw(7) << r.vertices << " V "
-                << std::setw(7) << r.faces << " T" << (r.seconds > 0 ? "  " + fixed(1e3 * r.seconds, 2) + " ms" : "")
-                << "\n";
+                << std::setw(7) << r.faces << " T";
+      if (r.cold_seconds > 0)
+        std::cout << "  " << fixed(1e3 * r.cold_seconds, 2) << " ms cold (first run), " << fixed(1e3 * r.warm_seconds, 2)
+                  << " ms warm (median of " << kWarmRuns << ")";
+      std::cout << "\n";
+    }
   }
   return kSuccess;
 }
@@ -494,7 +542,9 @@ Command add_demo(CLI::App& app) {
       "  adm demo\n  adm demo --out /tmp/face --size 512 --frames 32");
   sub->add_option("--out,-o", o->out, "Output directory (created)")->default_val("demo");
   sub->add_option("--data", o->data, "Face data directory (default: $ADM_FACE_DATA, else the installed or source data/face/)");
-  sub->add_option("--size", o->size, "Render size in pixels (Figure 2 rows)")->check(CLI::Range(64, 2048))->default_val(384);
+  sub->add_option("--size", o->size, "Render size in pixels: Figures 2 and 3 (the animation frames a third of it)")
+      ->check(CLI::Range(64, 2048))
+      ->default_val(768);
   sub->add_option("--frames", o->frames, "Animation frames")->check(CLI::Range(1, 1000))->default_val(24);
   sub->add_option("--angle", o->angle, "normals strategy: angle, degrees")->check(CLI::Range(0.1, 90.0))->default_val(25);
   sub->add_option("--avg-error", o->avg_error, "contour strategy: average error, fraction of the diagonal")

@@ -5,15 +5,19 @@
 
 #include <array>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <set>
 #include <string>
 
 #include "adm/io/gltf.h"
 #include "adm/io/mesh_io.h"
 #include "adm/io/model_io.h"
+#include "adm/mesh/build.h"
 #include "adm/render/image.h"
 #include "support/run_command.h"
 
@@ -44,6 +48,43 @@ class Demo : public ::testing::Test {
 };
 std::filesystem::path Demo::dir_;
 Result Demo::result_;
+
+// Background pixels (the corner pixel's colour) that the background around the picture does
+// not reach (4-connected): what shows through holes in the surface.
+std::size_t see_through(const adm::render::Image& img) {
+  const auto bg = img.pixel(0, 0);
+  const auto w = static_cast<std::size_t>(img.width), h = static_cast<std::size_t>(img.height);
+  std::vector<char> reached(w * h, 0);
+  std::deque<std::pair<int, int>> queue;
+  const auto visit = [&](int x, int y) {
+    if (x < 0 || y < 0 || x >= img.width || y >= img.height) return;
+    char& r = reached[static_cast<std::size_t>(y) * w + static_cast<std::size_t>(x)];
+    if (r || img.pixel(x, y) != bg) return;
+    r = 1;
+    queue.emplace_back(x, y);
+  };
+  for (int x = 0; x < img.width; ++x) {
+    visit(x, 0);
+    visit(x, img.height - 1);
+  }
+  for (int y = 0; y < img.height; ++y) {
+    visit(0, y);
+    visit(img.width - 1, y);
+  }
+  while (!queue.empty()) {
+    const auto [x, y] = queue.front();
+    queue.pop_front();
+    visit(x + 1, y);
+    visit(x - 1, y);
+    visit(x, y + 1);
+    visit(x, y - 1);
+  }
+  std::size_t n = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      n += img.pixel(x, y) == bg && !reached[static_cast<std::size_t>(y) * w + static_cast<std::size_t>(x)];
+  return n;
+}
 
 // Fraction of pixels that differ from the corner pixel (the background).
 double coverage(const adm::render::Image& img) {
@@ -95,7 +136,17 @@ TEST_F(Demo, Figure2CountsFollowFromTheConstruction) {
   // Adaptive strategies need fewer faces than uniform on this face, contour fewest.
   EXPECT_LT(by["normals"]["triangles"].get<std::size_t>(), by["uniform"]["triangles"].get<std::size_t>());
   EXPECT_LT(by["contour"]["triangles"].get<std::size_t>(), by["normals"]["triangles"].get<std::size_t>());
-  for (const char* r : {"uniform", "normals", "contour"}) EXPECT_GT(by[r]["seconds"].get<double>(), 0) << r;
+  // Each strategy's adapt() timed cold (the run's first) and warm (more runs, their median).
+  for (const char* r : {"uniform", "normals", "contour"}) {
+    EXPECT_GT(by[r]["cold_seconds"].get<double>(), 0) << r;
+    EXPECT_GT(by[r]["warm_seconds"].get<double>(), 0) << r;
+    EXPECT_GE(by[r]["warm_runs"].get<int>(), 3) << r;
+  }
+  // The table says which is which.
+  std::ifstream html(dir_ / "report.html");
+  const std::string page((std::istreambuf_iterator<char>(html)), {});
+  EXPECT_NE(page.find("<th>time, cold: first run (ms)</th>"), std::string::npos);
+  EXPECT_NE(page.find("<th>time, warm: median of "), std::string::npos);
   // The OBJ files hold the meshes the table counts.
   const adm::Mesh contour = adm::io::read_mesh(dir_ / "meshes/contour.obj");
   EXPECT_EQ(contour.n_faces(), by["contour"]["triangles"].get<std::size_t>());
@@ -109,6 +160,7 @@ TEST_F(Demo, ImagesAreRealRendersOfTheFace) {
     for (const auto& i : row["images"]) {
       const auto img = adm::render::read_png(dir_ / "images" / i.get<std::string>());
       EXPECT_EQ(img.width, 160);
+      EXPECT_EQ(img.height, 160);
       const double c = coverage(img);
       // The face covers a good part of the frame, and not all of it.
       EXPECT_GT(c, 0.2) << i;
@@ -145,6 +197,96 @@ TEST_F(Demo, ImagesAreRealRendersOfTheFace) {
     }
   EXPECT_GT(bottom, 100u);
   EXPECT_LT(top, bottom / 20 + 5);
+}
+
+TEST_F(Demo, RendersAreTheSizeAskedForWithLargeDefaults) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  // --size 160: Figure 2 and Figure 3 at 160, the animation frames at a third.
+  const auto j = report();
+  EXPECT_EQ(j["render_sizes"]["figure2"], 160);
+  EXPECT_EQ(j["render_sizes"]["figure3"], 160);
+  EXPECT_EQ(j["render_sizes"]["animation"], 160 / 3);
+  for (const auto& v : j["figure3"])
+    for (const auto& c : v["cells"]) {
+      const auto img = adm::render::read_png(dir_ / "images" / c["image"].get<std::string>());
+      EXPECT_EQ(img.width, 160) << c["image"];
+      EXPECT_EQ(img.height, 160) << c["image"];
+    }
+  for (const auto& f : j["animation"]) {
+    const auto img = adm::render::read_png(dir_ / "images" / f["image"].get<std::string>());
+    EXPECT_EQ(img.width, 160 / 3) << f["image"];
+  }
+  // The default: every figure at least 768 px, so the frames at least 256.
+  const Result help = run("demo --help");
+  ASSERT_EQ(help.code, 0) << help.out;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(help.out, m, std::regex(R"(--size INT[^\n]*=([0-9]+))"))) << help.out;
+  EXPECT_GE(std::stoi(m[1]), 768);
+  EXPECT_GE(std::stoi(m[1]) / 3, 256);
+}
+
+TEST_F(Demo, TheFaceHasNoSeeThroughHolesItsEyesClosedItsOpenMouthDark) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  // Every render of the surface (not the (u,v) domain, which has the holes): the background
+  // shows only around the face, never through its eyes or its mouth.
+  const auto j = report();
+  std::vector<std::string> surfaces;
+  for (const auto& row : j["figure2"])
+    for (const auto& i : row["images"])
+      if (i.get<std::string>().find("-uv") == std::string::npos) surfaces.push_back(i);
+  for (const auto& v : j["figure3"])
+    for (const auto& c : v["cells"]) surfaces.push_back(c["image"]);
+  for (const auto& f : j["animation"]) surfaces.push_back(f["image"]);
+  for (const std::string& i : surfaces)
+    EXPECT_EQ(see_through(adm::render::read_png(dir_ / "images" / i)), 0u) << i;
+  // The open jaw shows a dark mouth: many more near-black pixels than the closed one.
+  const auto dark = [&](const std::string& file) {
+    const auto img = adm::render::read_png(dir_ / "images" / file);
+    std::size_t n = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        const auto p = img.pixel(x, y);
+        n += p[0] < 40 && p[1] < 40 && p[2] < 40;
+      }
+    return n;
+  };
+  EXPECT_GT(dark("fig3-canonical-jaw-open.png"), dark("fig3-canonical-neutral.png") + 100);
+}
+
+TEST_F(Demo, GltfIsTheShownFaceItsEyesClosedItsMouthACavityTheJawCarries) {
+  ASSERT_EQ(result_.code, 0) << result_.out;
+  const adm::io::GltfMesh g = adm::io::read_gltf(dir_ / "face.glb");
+  ASSERT_EQ(g.colors.size(), g.positions.size());
+  const auto gj = report()["gltf"];
+  EXPECT_EQ(g.triangles.size(), gj["triangles"].get<std::size_t>());
+  EXPECT_GT(gj["eye_triangles"].get<std::size_t>(), 0u);
+  EXPECT_GT(gj["cavity_triangles"].get<std::size_t>(), 0u);
+  // Its vertices at the same place made one, the face is a disk bounded by its silhouette: no
+  // hole at the eyes or the mouth.
+  std::map<std::array<float, 3>, std::uint32_t> at;
+  std::vector<std::uint32_t> id;
+  std::vector<adm::Vec3> points;
+  for (const auto& p : g.positions) {
+    const auto [it, added] = at.try_emplace({p.x(), p.y(), p.z()}, static_cast<std::uint32_t>(points.size()));
+    if (added) points.push_back(p.cast<double>());
+    id.push_back(it->second);
+  }
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+  for (const auto& t : g.triangles) triangles.push_back({id[t[0]], id[t[1]], id[t[2]]});
+  const adm::Mesh welded = adm::build_mesh(points, triangles);
+  EXPECT_EQ(welded.n_boundary_loops(), 1u);
+  // The mouth's cavity: dark vertices, which the jaw's morph target moves.
+  const auto jaw = std::find_if(g.morph_targets.begin(), g.morph_targets.end(),
+                                [](const auto& t) { return t.name == "jaw_open"; });
+  ASSERT_NE(jaw, g.morph_targets.end());
+  std::size_t dark = 0, moved = 0;
+  for (std::size_t v = 0; v < g.positions.size(); ++v)
+    if (g.colors[v].maxCoeff() < 0.5f) {
+      ++dark;
+      moved += jaw->position_deltas[v].norm() > 0.5f;
+    }
+  EXPECT_GT(dark, 20u);
+  EXPECT_GT(moved, dark / 4);
 }
 
 TEST_F(Demo, GltfLoadsBackWithAMorphTargetPerMuscle) {
