@@ -23,6 +23,14 @@ const viewer = {
   model: null,           // GET /api/model
   renders: 0,
   fit: null,             // the "Fit a photo" panel's state (fit.js)
+  mesh: null,            // the last mesh decoded: {stats, positions, normals, uv, colors, indices, uvPositions}
+  // The canvas pixel (x right, y down, in the canvas's own pixels) where the camera shows the
+  // model point (x, y, z), as drawn in the last frame.
+  project: (x, y, z) => {
+    const p = new THREE.Vector3(x, y, z).project(camera);
+    const c = renderer.domElement;
+    return [(p.x + 1) / 2 * c.width, (1 - p.y) / 2 * c.height];
+  },
 };
 window.admViewer = viewer;
 
@@ -41,16 +49,20 @@ key.position.set(0.6, 0.8, 1.0);
 camera.add(key);
 scene.add(camera);
 
+// Vertex colours multiply the colour or the texture: white on the mesh, dark in a face's mouth.
 const shaded = new THREE.MeshStandardMaterial({ color: 0xc9b7a4, roughness: 0.75, metalness: 0, side: THREE.DoubleSide,
+                                                vertexColors: true,
                                                 polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1 });
 const flat = new THREE.MeshBasicMaterial({ color: 0xe8e2da, side: THREE.DoubleSide,
                                            polygonOffset: true, polygonOffsetFactor: 1, polygonOffsetUnits: 1 });
 const wire = new THREE.MeshBasicMaterial({ color: 0x1f2a38, wireframe: true, transparent: true, opacity: 0.35 });
 const surface = new THREE.Mesh(new THREE.BufferGeometry(), shaded);
-const wireframe = new THREE.Mesh(surface.geometry, wire);
+// The wireframe and the (u,v) view show the mesh's own triangles (the first stats.faces), not
+// those that close a face's eyes and line its mouth.
+const wireframe = new THREE.Mesh(new THREE.BufferGeometry(), wire);
 scene.add(surface, wireframe);
 
-let mesh = null;       // {positions, normals, uv, uvPositions, indices}
+let mesh = null;       // {positions, normals, uv, colors, uvPositions, indices, stats}
 let texture = null;    // the variant's THREE.Texture
 const orbit = { target: new THREE.Vector3(), radius: 1, azimuth: 0, elevation: 0.35 };
 let framedFor = null;  // what the camera was framed on: 'variant:...'/'uv'
@@ -139,15 +151,16 @@ function decodeMesh(buffer) {
   const magic = String.fromCharCode(...new Uint8Array(buffer, 0, 4));
   if (magic !== 'ADMM') throw new Error(`not an adm mesh (magic '${magic}')`);
   const version = view.getUint32(4, true);
-  if (version !== 1) throw new Error(`mesh format version ${version}, this page reads 1`);
+  if (version !== 2) throw new Error(`mesh format version ${version}, this page reads 2`);
   const nv = view.getUint32(8, true), nf = view.getUint32(12, true), statsBytes = view.getUint32(16, true);
   const stats = JSON.parse(new TextDecoder().decode(new Uint8Array(buffer, 20, statsBytes)));
   let offset = 20 + statsBytes;
   const take = (Type, n) => { const a = new Type(buffer, offset, n); offset += 4 * n; return a; };
   const positions = take(Float32Array, 3 * nv), normals = take(Float32Array, 3 * nv), uv = take(Float32Array, 2 * nv);
+  const colors = take(Float32Array, 3 * nv);
   const indices = take(Uint32Array, 3 * nf);
   if (offset !== buffer.byteLength) throw new Error(`mesh of ${buffer.byteLength} bytes, expected ${offset}`);
-  return { stats, positions, normals, uv, indices };
+  return { stats, positions, normals, uv, colors, indices };
 }
 
 function checksum(floats) {
@@ -167,20 +180,27 @@ function showMesh(m) {
     uvPositions[3 * i + 1] = m.uv[2 * i + 1];
   }
   mesh = { ...m, uvPositions };
-  const old = surface.geometry;
+  const old = [surface.geometry, wireframe.geometry];
   const g = new THREE.BufferGeometry();
   g.setAttribute('position', new THREE.BufferAttribute($('uvview').checked ? uvPositions : m.positions, 3));
   g.setAttribute('normal', new THREE.BufferAttribute(m.normals, 3));
   g.setAttribute('uv', new THREE.BufferAttribute(m.uv, 2));
+  g.setAttribute('color', new THREE.BufferAttribute(m.colors, 3));
   g.setIndex(new THREE.BufferAttribute(m.indices, 1));
+  const w = new THREE.BufferGeometry();  // the same arrays, the mesh's own triangles
+  for (const name of ['position', 'normal', 'uv']) w.setAttribute(name, g.getAttribute(name));
+  w.setIndex(g.getIndex());
+  w.setDrawRange(0, 3 * m.stats.faces);
   surface.geometry = g;
-  wireframe.geometry = g;
-  old.dispose();
+  wireframe.geometry = w;
+  setSurfaceRange();
+  for (const o of old) o.dispose();
   const want = $('uvview').checked ? 'uv' : `variant:${viewer.variant}`;
   if (framedFor !== want) {
     frame(g, $('uvview').checked ? 0 : 0.35);
     framedFor = want;
   }
+  viewer.mesh = mesh;
   viewer.lastStats = m.stats;
   viewer.positionsChecksum = checksum(m.positions);
   viewer.meshVersion++;
@@ -194,6 +214,11 @@ function showMesh(m) {
   render();
 }
 
+// The (u,v) view draws the mesh's own triangles; the 3D view the whole surface.
+function setSurfaceRange() {
+  surface.geometry.setDrawRange(0, $('uvview').checked && mesh ? 3 * mesh.stats.faces : Infinity);
+}
+
 function applyView() {
   const uvView = $('uvview').checked;
   const textured = $('texture').checked && texture !== null;
@@ -205,7 +230,10 @@ function applyView() {
   surface.material = uvView ? flat : shaded;
   wireframe.visible = $('wireframe').checked;
   if (mesh) {
-    surface.geometry.setAttribute('position', new THREE.BufferAttribute(uvView ? mesh.uvPositions : mesh.positions, 3));
+    const position = new THREE.BufferAttribute(uvView ? mesh.uvPositions : mesh.positions, 3);
+    surface.geometry.setAttribute('position', position);
+    wireframe.geometry.setAttribute('position', position);
+    setSurfaceRange();
     const want = uvView ? 'uv' : `variant:${viewer.variant}`;
     if (framedFor !== want) {
       frame(surface.geometry, uvView ? 0 : 0.35);

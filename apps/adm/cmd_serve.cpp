@@ -3,7 +3,8 @@
 //   the interactive browser viewer (docs/viewer.md): an HTTP server adapting the model on
 //   request and serving the page. Without MODEL, the face (adm::face): the canonical face,
 //   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh, each
-//   with its landmarks (adm::vision) for POST /api/fit, and the face data's photos.
+//   with its landmarks (adm::vision) for POST /api/fit and its openings (the eyes closed and
+//   the mouth's cavity in every mesh sent), and the face data's photos.
 #include <pthread.h>
 #include <unistd.h>
 
@@ -16,6 +17,7 @@
 
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
+#include "adm/face/face_surface.h"
 #include "adm/io/model_io.h"
 #include "adm/vision/fit.h"
 #include "commands.h"
@@ -59,6 +61,7 @@ std::vector<serve::Variant> face_variants() {
   const face::FaceData data = face::load_face_data(face_data_dir());
   const face::FaceModels models = face::build_face_models(data);
   const Mesh base = face::face_base_mesh(data).rbmt;
+  const auto openings = std::make_shared<const face::FaceOpenings>(face::face_openings(data));
   std::vector<serve::Variant> out;
   for (const face::FaceVariant& f : models.variants) {
     serve::Variant v;
@@ -70,6 +73,7 @@ std::vector<serve::Variant> face_variants() {
     fit->landmarks = std::make_shared<const vision::LandmarkModel>(f.model, data);
     fit->triangles = data.open_triangles;
     v.fit = std::move(fit);
+    v.openings = openings;  // the eyes closed, the mouth's cavity
     out.push_back(std::move(v));
   }
   // Hopper first: the page opens on a real, textured, neutral face.

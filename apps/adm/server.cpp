@@ -19,6 +19,7 @@
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
 #include "adm/core/check.h"
+#include "adm/face/face_surface.h"
 #include "adm/vision/fit.h"
 #include "adm/vision/fit_io.h"
 #include "adm/vision/landmarks.h"
@@ -137,34 +138,33 @@ Json parameters_json(const Model& model, std::span<const double> q) {
 
 // ---- the mesh -------------------------------------------------------------------------------
 
-std::string encode_mesh(const Mesh& mesh, Json stats) {
-  const auto uv = mesh.find_attribute<Vertex, Vec2>("v:uv");
-  ADM_CHECK(uv.has_value(), "encode_mesh: the mesh has no (u,v) ('v:uv')");
-  ADM_CHECK(mesh.n_vertices() < std::numeric_limits<std::uint32_t>::max() &&
-                mesh.n_faces() < std::numeric_limits<std::uint32_t>::max() / 3,
+std::string encode_mesh(const Mesh& mesh, Json stats, const face::FaceOpenings* openings) {
+  const bool has_uv = mesh.find_attribute<Vertex, Vec2>("v:uv").has_value();
+  ADM_CHECK(has_uv, "encode_mesh: the mesh has no (u,v) ('v:uv')");
+  const face::FaceSurface surface =
+      openings ? face::face_surface(mesh, *openings)
+               : face::face_surface(mesh, {}, face::FaceSurfaceOptions{.close_eyes = false, .mouth_cavity = false});
+  ADM_CHECK(surface.positions.size() < std::numeric_limits<std::uint32_t>::max() &&
+                surface.triangles.size() < std::numeric_limits<std::uint32_t>::max() / 3,
             "encode_mesh: the mesh is too large for 32-bit indices");
-  const std::size_t nv = mesh.n_vertices(), nf = mesh.n_faces();
-  std::vector<std::uint32_t> remap(mesh.vertices_size(), std::numeric_limits<std::uint32_t>::max());
-  std::vector<float> positions(3 * nv), normals(3 * nv), uvs(2 * nv);
+  const std::size_t nv = surface.positions.size(), nf = surface.triangles.size();
+  std::vector<float> positions(3 * nv), normals(3 * nv), uvs(2 * nv), colours(3 * nv);
   std::vector<Vec3> normal_sum(nv, Vec3::Zero());
   std::vector<std::uint32_t> indices(3 * nf);
-  std::uint32_t n = 0;
-  for (Vertex v : mesh.vertices()) {
-    remap[v.idx()] = n;
-    const Vec3& p = mesh.point(v);
-    const Vec2& t = (*uv)[v];
-    for (int c = 0; c < 3; ++c) positions[3 * n + std::size_t(c)] = static_cast<float>(p[c]);
-    uvs[2 * n] = static_cast<float>(t[0]);
-    uvs[2 * n + 1] = static_cast<float>(t[1]);
-    ++n;
+  for (std::size_t k = 0; k < nv; ++k) {
+    for (std::size_t c = 0; c < 3; ++c) {
+      positions[3 * k + c] = static_cast<float>(surface.positions[k][Eigen::Index(c)]);
+      colours[3 * k + c] = static_cast<float>(surface.colours[k][Eigen::Index(c)]);
+    }
+    uvs[2 * k] = static_cast<float>(surface.uv[k].x());
+    uvs[2 * k + 1] = static_cast<float>(surface.uv[k].y());
   }
   std::size_t i = 0;
-  for (Face f : mesh.faces()) {
-    const auto vs = mesh.vertices(f);
+  for (const auto& t : surface.triangles) {
+    const Vec3 &a = surface.positions[t[0]], &b = surface.positions[t[1]], &c = surface.positions[t[2]];
     // The cross product's length is twice the area: an area-weighted vertex normal.
-    const Vec3 fn = (mesh.point(vs[1]) - mesh.point(vs[0])).cross(mesh.point(vs[2]) - mesh.point(vs[0]));
-    for (Vertex v : vs) {
-      const std::uint32_t k = remap[v.idx()];
+    const Vec3 fn = (b - a).cross(c - a);
+    for (std::uint32_t k : t) {
       normal_sum[k] += fn;
       indices[i++] = k;
     }
@@ -175,12 +175,17 @@ std::string encode_mesh(const Mesh& mesh, Json stats) {
     for (int c = 0; c < 3; ++c) normals[3 * k + std::size_t(c)] = static_cast<float>(u[c]);
   }
 
+  stats["surface_vertices"] = nv;
+  stats["surface_faces"] = nf;
+  stats["eye_triangles"] = surface.eye_triangles;
+  stats["cavity_triangles"] = surface.cavity_triangles;
   std::string text = stats.dump();
   text.append((4 - text.size() % 4) % 4, ' ');  // keep the arrays 4-byte aligned
   const auto u32 = [](std::size_t x) { return static_cast<std::uint32_t>(x); };
   const std::array<std::uint32_t, 4> header{kMeshFormatVersion, u32(nv), u32(nf), u32(text.size())};
   std::string out;
-  out.reserve(kMeshHeaderBytes + text.size() + 4 * (positions.size() + normals.size() + uvs.size() + indices.size()));
+  out.reserve(kMeshHeaderBytes + text.size() +
+              4 * (positions.size() + normals.size() + uvs.size() + colours.size() + indices.size()));
   out.append("ADMM", 4);
   const auto append = [&out](const void* data, std::size_t bytes) {
     out.append(static_cast<const char*>(data), bytes);
@@ -190,6 +195,7 @@ std::string encode_mesh(const Mesh& mesh, Json stats) {
   append(positions.data(), positions.size() * sizeof(float));
   append(normals.data(), normals.size() * sizeof(float));
   append(uvs.data(), uvs.size() * sizeof(float));
+  append(colours.data(), colours.size() * sizeof(float));
   append(indices.data(), indices.size() * sizeof(std::uint32_t));
   return out;
 }
@@ -435,7 +441,7 @@ std::string Viewer::adapt(std::string_view body) {
              {"incremental", incremental},
              {"caps", {{"max_faces", r.max_faces}, {"max_level", r.max_level}}}};
   stats["server_seconds"] = seconds_since(t0);  // up to the encoding
-  return encode_mesh(am.mesh(), std::move(stats));
+  return encode_mesh(am.mesh(), std::move(stats), variant.openings.get());
 }
 
 // ---- fitting --------------------------------------------------------------------------------

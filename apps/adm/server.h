@@ -45,6 +45,9 @@ class AdaptiveModel;
 namespace adm::vision {
 class LandmarkModel;
 }
+namespace adm::face {
+struct FaceOpenings;
+}
 
 namespace adm::serve {
 
@@ -67,6 +70,9 @@ struct Variant {
   /// For POST /api/fit: the face's landmarks on this variant's model; null for a model that is
   /// not a face (the endpoint then answers 409).
   std::shared_ptr<const FitTarget> fit;
+  /// A face's openings in (u,v): when set, the surface sent closes the eyes and lines the mouth
+  /// with its cavity (adm/face/face_surface.h); null: the mesh as it is.
+  std::shared_ptr<const face::FaceOpenings> openings;
 };
 
 struct ViewerLimits {
@@ -90,17 +96,22 @@ class RequestError : public InvalidInput {
 
 /// The body of POST /api/adapt's answer (docs/viewer.md, "The mesh"): all little-endian,
 ///   0  char[4]  magic "ADMM"
-///   4  uint32   version (1)
+///   4  uint32   version (2)
 ///   8  uint32   vertex count V
 ///  12  uint32   triangle count F
 ///  16  uint32   stats length S in bytes (the JSON padded with spaces to a multiple of 4)
 ///  20  char[S]  stats JSON (UTF-8)
-///      float32  positions [3V], normals [3V] (unit, area-weighted), uv [2V]
-///      uint32   indices [3F] (counter-clockwise in (u,v)), into the V vertices
-/// Vertices are the mesh's live ones in index order.
-inline constexpr std::uint32_t kMeshFormatVersion = 1;
+///      float32  positions [3V], normals [3V] (unit, area-weighted), uv [2V], colours [3V]
+///               (linear RGB in [0, 1], multiplying the material's colour or texture)
+///      uint32   indices [3F] into the V vertices
+/// The surface is face::face_surface()'s: first the mesh's live vertices in index order and
+/// its faces (counter-clockwise in (u,v)), then, with `openings`, the eyes' triangles and the
+/// mouth's cavity (its own vertices). The stats gain "surface_vertices" (V), "surface_faces"
+/// (F), "eye_triangles" and "cavity_triangles"; their "vertices" and "faces" stay the mesh's.
+inline constexpr std::uint32_t kMeshFormatVersion = 2;
 inline constexpr std::size_t kMeshHeaderBytes = 20;
-[[nodiscard]] std::string encode_mesh(const Mesh& mesh, nlohmann::json stats);
+[[nodiscard]] std::string encode_mesh(const Mesh& mesh, nlohmann::json stats,
+                                      const face::FaceOpenings* openings = nullptr);
 
 class Viewer {
  public:

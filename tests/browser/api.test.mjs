@@ -72,9 +72,10 @@ describe('POST /api/adapt', () => {
     assert.equal(r.status, 200, String(r.data));
     assert.equal(r.headers['content-type'], 'application/octet-stream');
     const m = decodeMesh(r.data);
-    assert.equal(m.version, 1);
+    assert.equal(m.version, 2);
     assert.equal(m.stats.faces, m.nf);
     assert.equal(m.stats.vertices, m.nv);
+    assert.ok(m.colors.every((c) => c === 1), 'not a face: no tint');
     assert.equal(m.stats.parameters.bump, 1);
     assert.ok(m.indices.every((i) => i < m.nv));
     for (let k = 0; k < m.nv; ++k) {

@@ -84,13 +84,13 @@ export function decodeMesh(buf) {
   const version = buf.readUInt32LE(4), nv = buf.readUInt32LE(8), nf = buf.readUInt32LE(12), s = buf.readUInt32LE(16);
   if (s % 4 !== 0) throw new Error(`stats length ${s} is not a multiple of 4`);
   const stats = JSON.parse(buf.toString('utf8', 20, 20 + s));
-  const expected = 20 + s + 4 * (3 * nv + 3 * nv + 2 * nv + 3 * nf);
+  const expected = 20 + s + 4 * (3 * nv + 3 * nv + 2 * nv + 3 * nv + 3 * nf);
   if (buf.length !== expected) throw new Error(`${buf.length} bytes, expected ${expected}`);
   const ab = buf.buffer.slice(buf.byteOffset, buf.byteOffset + buf.length);
   let off = 20 + s;
   const take = (Type, n) => { const a = new Type(ab, off, n); off += 4 * n; return a; };
   return { version, nv, nf, stats, positions: take(Float32Array, 3 * nv), normals: take(Float32Array, 3 * nv),
-           uv: take(Float32Array, 2 * nv), indices: take(Uint32Array, 3 * nf) };
+           uv: take(Float32Array, 2 * nv), colors: take(Float32Array, 3 * nv), indices: take(Uint32Array, 3 * nf) };
 }
 
 /// playwright-core's chromium, from web/node_modules (installed by scripts/setup).

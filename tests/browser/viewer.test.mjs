@@ -37,6 +37,35 @@ const drawnFraction = (page) => page.evaluate(() => new Promise((resolve) => req
   resolve(n / (copy.width * copy.height));
 })));
 
+// The canvas pixel showing the mean position of the mesh's boundary vertices whose (u,v) is in
+// the box [u0, u1] x [v0, v1] (the rim of the mouth, or of an eye), after the next frame.
+const rimPixel = (page, box) => page.evaluate((b) => new Promise((resolve) => requestAnimationFrame(() => {
+  const v = window.admViewer, m = v.mesh, nf = m.stats.faces;
+  const directed = new Set();
+  for (let f = 0; f < nf; ++f)
+    for (let c = 0; c < 3; ++c) directed.add(`${m.indices[3 * f + c]},${m.indices[3 * f + (c + 1) % 3]}`);
+  const boundary = new Set();
+  for (const e of directed) {
+    const [a, b2] = e.split(',');
+    if (!directed.has(`${b2},${a}`)) boundary.add(Number(a));
+  }
+  let n = 0, x = 0, y = 0, z = 0;
+  for (const i of boundary) {
+    const u = m.uv[2 * i], w = m.uv[2 * i + 1];
+    if (u < b[0] || u > b[1] || w < b[2] || w > b[3]) continue;
+    ++n;
+    x += m.positions[3 * i]; y += m.positions[3 * i + 1]; z += m.positions[3 * i + 2];
+  }
+  const [px, py] = v.project(x / n, y / n, z / n);
+  const c = document.querySelector('#view canvas');
+  const copy = document.createElement('canvas');
+  copy.width = c.width;
+  copy.height = c.height;
+  const g = copy.getContext('2d');
+  g.drawImage(c, 0, 0);
+  resolve({ rim: n, rgb: Array.from(g.getImageData(Math.round(px), Math.round(py), 1, 1).data.slice(0, 3)) });
+})), box);
+
 test('the viewer draws the model, re-adapts on a slider, switches strategy', { timeout: 60000 }, async () => {
   const server = await startServer();
   let browser;
@@ -103,6 +132,17 @@ test('the viewer draws the model, re-adapts on a slider, switches strategy', { t
     assert.equal(moved.maxInFlight, 1, 'at most one request in flight');
     assert.equal(moved.responseCount, moved.requestCount);
     assert.equal(await page.textContent('#stat-faces'), moved.lastStats.faces.toLocaleString('en'));
+    // The face reads as a face: through its open mouth a dark cavity, not the white page; its
+    // eyes closed (the photo's eyes), not see-through.
+    const mouth = await rimPixel(page, [0.40, 0.60, 0.303, 0.309]);
+    assert.ok(mouth.rim > 10, `${mouth.rim} vertices on the mouth's rim`);
+    assert.ok(Math.max(...mouth.rgb) < 90, `the open mouth shows ${mouth.rgb}`);
+    for (const eye of [[0.27, 0.43, 0.59, 0.655], [0.57, 0.73, 0.59, 0.655]]) {
+      const e = await rimPixel(page, eye);
+      assert.ok(e.rim > 10, `${e.rim} vertices on an eye's rim`);
+      assert.ok(Math.min(...e.rgb) < 235, `an eye shows ${e.rgb}: see-through`);
+    }
+    await page.screenshot({ path: path.join(outputDir(), 'viewer-jaw-open.png') });
     console.log(`# ${name}: ${first.params[name]} -> ${moved.params[name]}; ${moved.requestCount - first.requestCount} ` +
                 `requests for ${moves} slider moves; ${moved.lastStats.faces} faces, round trip ` +
                 `${moved.lastRoundTripMs.toFixed(1)} ms (server ${(moved.lastStats.server_seconds * 1e3).toFixed(1)} ms)`);

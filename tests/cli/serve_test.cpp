@@ -15,8 +15,10 @@
 #include <set>
 #include <thread>
 
+#include "adm/face/base_mesh.h"
 #include "adm/face/face_data.h"
 #include "adm/face/face_model.h"
+#include "adm/face/face_surface.h"
 #include "adm/io/model_io.h"
 #include "adm/mesh/build.h"
 #include "adm/vision/fit.h"
@@ -63,7 +65,7 @@ std::vector<Variant> bumps(const std::string& texture = "") {
 struct Decoded {
   std::uint32_t version = 0, nv = 0, nf = 0;
   json stats;
-  std::vector<float> positions, normals, uv;
+  std::vector<float> positions, normals, uv, colours;
   std::vector<std::uint32_t> indices;
 };
 
@@ -78,7 +80,7 @@ Decoded decode(const std::string& bytes) {
   const std::size_t s = header[3];
   EXPECT_EQ(s % 4, 0u);
   d.stats = json::parse(bytes.substr(adm::serve::kMeshHeaderBytes, s));
-  EXPECT_EQ(bytes.size(), adm::serve::kMeshHeaderBytes + s + 4 * (8 * std::size_t{d.nv} + 3 * std::size_t{d.nf}));
+  EXPECT_EQ(bytes.size(), adm::serve::kMeshHeaderBytes + s + 4 * (11 * std::size_t{d.nv} + 3 * std::size_t{d.nf}));
   const char* at = bytes.data() + adm::serve::kMeshHeaderBytes + s;
   auto take = [&at](auto& out, std::size_t n) {
     out.resize(n);
@@ -88,6 +90,7 @@ Decoded decode(const std::string& bytes) {
   take(d.positions, 3 * std::size_t{d.nv});
   take(d.normals, 3 * std::size_t{d.nv});
   take(d.uv, 2 * std::size_t{d.nv});
+  take(d.colours, 3 * std::size_t{d.nv});
   take(d.indices, 3 * std::size_t{d.nf});
   return d;
 }
@@ -143,9 +146,15 @@ TEST(Serve, RefusedRequestsNameTheirField) {
 TEST(Serve, TheMeshFormatHoldsTheAdaptedMesh) {
   Viewer viewer(bumps());
   const Decoded a = decode(viewer.adapt(R"({"strategy": "uniform", "thresholds": {"depth": 2}})"));
+  EXPECT_EQ(a.version, 2u);
   EXPECT_EQ(a.version, adm::serve::kMeshFormatVersion);
   EXPECT_EQ(a.stats["faces"], a.nf);
   EXPECT_EQ(a.stats["vertices"], a.nv);
+  // Not a face: the mesh alone, untinted.
+  EXPECT_EQ(a.stats["surface_faces"], a.nf);
+  EXPECT_EQ(a.stats["eye_triangles"], 0);
+  EXPECT_EQ(a.stats["cavity_triangles"], 0);
+  for (float c : a.colours) ASSERT_EQ(c, 1.0f);
   EXPECT_EQ(a.stats["incremental"], false);
   for (std::uint32_t i : a.indices) ASSERT_LT(i, a.nv);
   for (std::size_t k = 0; k < a.nv; ++k) {
@@ -290,6 +299,51 @@ struct FaceViewer {
     return f;
   }
 };
+
+TEST(ServeFace, TheFaceIsSentWithItsEyesClosedAndItsMouthLinedWithADarkCavity) {
+  // Hopper over the face's base, as adm serve has it, and the same without the openings.
+  const FaceViewer& fv = FaceViewer::get();
+  Variant shown;
+  shown.name = "hopper";
+  shown.model = fv.models.variant("hopper").model;
+  shown.base = adm::face::face_base_mesh(fv.data).rbmt;
+  shown.openings = std::make_shared<const adm::face::FaceOpenings>(adm::face::face_openings(fv.data));
+  Variant bare = shown;
+  bare.name = "bare";
+  bare.openings = nullptr;
+  std::vector<Variant> variants;
+  variants.push_back(std::move(shown));
+  variants.push_back(std::move(bare));
+  Viewer viewer(std::move(variants));
+  const std::string request = R"("strategy": "uniform", "thresholds": {"depth": 1}, "params": {"jaw_open": 0.8}})";
+  const Decoded a = decode(viewer.adapt(R"({"variant": "hopper", )" + request));
+  const Decoded b = decode(viewer.adapt(R"({"variant": "bare", )" + request));
+  // The same mesh first (stats count it), then the eyes' triangles over its vertices and the
+  // cavity's own vertices and triangles.
+  ASSERT_EQ(a.stats["vertices"], b.nv);
+  ASSERT_EQ(a.stats["faces"], b.nf);
+  EXPECT_EQ(a.stats["surface_vertices"], a.nv);
+  EXPECT_EQ(a.stats["surface_faces"], a.nf);
+  const std::size_t eyes = a.stats["eye_triangles"], cavity = a.stats["cavity_triangles"];
+  EXPECT_GT(eyes, 10u);
+  EXPECT_GT(cavity, 10u);
+  EXPECT_EQ(std::size_t{a.nf}, b.nf + eyes + cavity);
+  EXPECT_GT(a.nv, b.nv);
+  EXPECT_TRUE(std::equal(b.positions.begin(), b.positions.end(), a.positions.begin()));
+  EXPECT_TRUE(std::equal(b.uv.begin(), b.uv.end(), a.uv.begin()));
+  EXPECT_TRUE(std::equal(b.indices.begin(), b.indices.end(), a.indices.begin()));
+  for (std::size_t f = b.nf; f < b.nf + eyes; ++f)
+    for (int c = 0; c < 3; ++c) EXPECT_LT(a.indices[3 * f + std::size_t(c)], b.nv) << "eye triangle " << f;
+  for (std::size_t k = 0; k < 3 * std::size_t{a.nv}; ++k) {
+    if (k < 3 * std::size_t{b.nv}) {
+      ASSERT_EQ(a.colours[k], 1.0f) << k;
+    } else {
+      ASSERT_LT(a.colours[k], 0.75f) << k;  // the cavity: dark
+    }
+  }
+  for (std::size_t k = 0; k < a.nv; ++k)
+    EXPECT_NEAR(std::hypot(a.normals[3 * k], a.normals[3 * k + 1], a.normals[3 * k + 2]), 1.0f, 1e-5f);
+}
 
 /// A synthetic case on the canonical face: known pose and expression, no noise.
 adm::vision::SyntheticCase synthetic_case(std::uint64_t seed) {
