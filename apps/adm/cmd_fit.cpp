@@ -10,7 +10,8 @@
 //   mesh.obj        the model adaptively refined (contour error) at the fitted parameters,
 //                   posed as in the photo: camera coordinates in cm (x right, y up, the camera
 //                   at the origin looking down -z), with the model's (u,v)
-//   face.glb        the same mesh as glTF 2.0, with the person's texture when the model has one
+//   face.glb        the same mesh as glTF 2.0, as shown (its eyes closed, its mouth's dark cavity:
+//                   face_surface.h), with the person's texture when the model has one
 // With --new-person NAME, the photo also becomes a new individual (retargeting from one photo):
 //   NAME.json, NAME.field*.exr   a face model: the person's rest field, made from the detected 3D
 //                   landmarks with the fitted expression taken out, followed by the face's muscles
@@ -29,6 +30,7 @@
 #include "adm/core/check.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
+#include "adm/face/face_surface.h"
 #include "adm/io/atomic_file.h"
 #include "adm/io/gltf.h"
 #include "adm/io/mesh_io.h"
@@ -353,19 +355,17 @@ int run(const Options& o) {
   io::write_mesh(posed, out / "mesh.obj");
   if (!o.new_person.empty()) write_new_person(o.new_person, out, data, lm, landmarks, r, *photo);
   {
+    // The face as shown (face_surface.h: the eyes closed, the mouth's dark cavity), made in the
+    // model's frame, where the cavity goes back along -z, then posed as in the photo.
+    const face::FaceSurface shown = face::face_surface(am.mesh(), face::face_openings(data));
     io::GltfMesh g;
     g.name = "adm fit";
-    std::vector<std::uint32_t> index(posed.vertices_size());
-    const auto uv = *posed.find_attribute<Vertex, Vec2>("v:uv");
-    for (Vertex v : posed.vertices()) {
-      index[v.idx()] = static_cast<std::uint32_t>(g.positions.size());
-      g.positions.push_back(posed.point(v).cast<float>());
-      g.uv.push_back(uv[v].cast<float>());
+    for (std::size_t k = 0; k < shown.positions.size(); ++k) {
+      g.positions.push_back((r.scale * (r.pose.rotation * shown.positions[k]) + r.pose.translation).cast<float>());
+      g.uv.push_back(shown.uv[k].cast<float>());
+      g.colors.push_back(shown.colours[k].cast<float>());
     }
-    for (Face f : posed.faces()) {
-      const auto t = posed.vertices(f);
-      g.triangles.push_back({index[t[0].idx()], index[t[1].idx()], index[t[2].idx()]});
-    }
+    g.triangles = shown.triangles;
     render::TriangleMesh tm;
     tm.positions = g.positions;
     tm.triangles = g.triangles;

@@ -9,6 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "adm/io/gltf.h"
+#include "adm/io/mesh_io.h"
 #include "adm/io/model_io.h"
 #include "adm/render/image.h"
 #include "adm/vision/landmarks.h"
@@ -80,7 +82,13 @@ TEST(CliFit, FitsAPhotoAndWritesEveryOutput) {
   EXPECT_NE(overlay.rgba, photo.rgba);  // something was drawn
   EXPECT_EQ(adm::vision::read_landmarks(dir / "landmarks.json").n_present(), 468u);
   EXPECT_GT(std::filesystem::file_size(dir / "mesh.obj"), 10000u);
-  EXPECT_GT(std::filesystem::file_size(dir / "face.glb"), 10000u);
+  // face.glb: the fitted mesh as shown, with the mouth's dark cavity (and the eyes closed).
+  const adm::io::GltfMesh glb = adm::io::read_gltf(dir / "face.glb");
+  ASSERT_EQ(glb.colors.size(), glb.positions.size());
+  std::size_t dark = 0;
+  for (const auto& c : glb.colors) dark += c.maxCoeff() < 0.5f;
+  EXPECT_GT(dark, 20u);
+  EXPECT_GT(glb.positions.size(), adm::io::read_mesh(dir / "mesh.obj").n_vertices());
 }
 
 // The landmarks file adm fit wrote, fitted again with Hopper's own model and her identity held:
