@@ -395,6 +395,21 @@ class Reader {
     return values;
   }
 
+  // Component c of the element at p: a FLOAT, or a normalized UNSIGNED_BYTE / SHORT in [0, 1].
+  [[nodiscard]] static float component(const View& view, const unsigned char* p, int c) {
+    float t = 0;
+    if (view.component_type == TINYGLTF_COMPONENT_TYPE_FLOAT) {
+      std::memcpy(&t, p + 4 * c, 4);
+    } else if (view.component_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) {
+      t = static_cast<float>(p[c]) / 255.0f;
+    } else {
+      std::uint16_t s = 0;
+      std::memcpy(&s, p + 2 * c, 2);
+      t = static_cast<float>(s) / 65535.0f;
+    }
+    return t;
+  }
+
   [[nodiscard]] std::vector<Eigen::Vector2f> read_texcoords(int index) const {
     const View view = locate(
         index, "TEXCOORD_0", TINYGLTF_TYPE_VEC2,
@@ -405,16 +420,7 @@ class Reader {
     for (std::size_t i = 0; i < view.count; ++i) {
       const unsigned char* p = view.base + i * view.stride;
       for (int c = 0; c < 2; ++c) {
-        float t = 0;
-        if (view.component_type == TINYGLTF_COMPONENT_TYPE_FLOAT) {
-          std::memcpy(&t, p + 4 * c, 4);
-        } else if (view.component_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) {
-          t = static_cast<float>(p[c]) / 255.0f;
-        } else {
-          std::uint16_t s = 0;
-          std::memcpy(&s, p + 2 * c, 2);
-          t = static_cast<float>(s) / 65535.0f;
-        }
+        const float t = component(view, p, c);
         uv[i][c] = c == 0 ? t : 1.0f - t;
       }
     }
@@ -434,16 +440,7 @@ class Reader {
     for (std::size_t i = 0; i < view.count; ++i) {
       const unsigned char* p = view.base + i * view.stride;
       for (int c = 0; c < 3; ++c) {
-        float t = 0;
-        if (view.component_type == TINYGLTF_COMPONENT_TYPE_FLOAT) {
-          std::memcpy(&t, p + 4 * c, 4);
-        } else if (view.component_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) {
-          t = static_cast<float>(p[c]) / 255.0f;
-        } else {
-          std::uint16_t s = 0;
-          std::memcpy(&s, p + 2 * c, 2);
-          t = static_cast<float>(s) / 65535.0f;
-        }
+        const float t = component(view, p, c);
         colors[i][c] = t;
       }
     }
