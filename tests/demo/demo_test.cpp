@@ -10,7 +10,6 @@
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <set>
 #include <string>
 
@@ -219,10 +218,14 @@ TEST_F(Demo, RendersAreTheSizeAskedForWithLargeDefaults) {
   // The default: every figure at least 768 px, so the frames at least 256.
   const Result help = run("demo --help");
   ASSERT_EQ(help.code, 0) << help.out;
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(help.out, m, std::regex(R"(--size INT[^\n]*=([0-9]+))"))) << help.out;
-  EXPECT_GE(std::stoi(m[1]), 768);
-  EXPECT_GE(std::stoi(m[1]) / 3, 256);
+  // The help's line "--size INT:INT in [64 - 2048]=768": the number after the '=' on it.
+  const std::size_t at = help.out.find("--size INT");
+  ASSERT_NE(at, std::string::npos) << help.out;
+  const std::size_t eq = help.out.find('=', at), eol = help.out.find('\n', at);
+  ASSERT_TRUE(eq != std::string::npos && eq < eol) << help.out;
+  const int size = std::stoi(help.out.substr(eq + 1));
+  EXPECT_GE(size, 768);
+  EXPECT_GE(size / 3, 256);
 }
 
 TEST_F(Demo, TheFaceHasNoSeeThroughHolesItsEyesClosedItsOpenMouthDark) {
