@@ -87,8 +87,9 @@ class LandmarkModel {
 enum class RobustLoss { kNone, kHuber, kCauchy };
 
 /// The nonlinear least-squares solver (docs/vision.md, "The solvers"). Both minimise the same
-/// objective with the same tolerances, and their solutions agree to a few hundredths of a
-/// standard deviation. kCeres: Ceres Solver's trust region (Levenberg-Marquardt, dense normal
+/// objective with the same tolerances; with the minimum inside the bounds their solutions
+/// agree to a few hundredths of a standard deviation, at a bound the dense solver's cost is
+/// no higher. kCeres: Ceres Solver's trust region (Levenberg-Marquardt, dense normal
 /// Cholesky, bounds by projection). kDense: adm's own Levenberg-Marquardt on dense matrices
 /// with the same residuals and Jacobians, without Ceres's per-step bookkeeping, and with the
 /// loss applied per landmark (Newton's curvature near the solution: fewer steps); made for
