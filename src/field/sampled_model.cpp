@@ -342,7 +342,8 @@ SampledModel::Prepared SampledModel::prepare(std::span<const double> q) const {
 }
 
 // The steps after the lead, in double, with the same expressions as Model::eval.
-void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Jacobian* J) const {
+void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p,
+                          Eigen::Map<Jacobian>* J) const {
   const float* lane = samples_.data() + s / kL * block_floats() + s % kL;
   const auto term = [&](std::size_t t) {
     const float* v = lane + (t + 1) * kColumn;
@@ -403,17 +404,22 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
 
 // One slot through the scalar form of combine(): the same float operations in the same
 // order, so the result is bit-identical to eval()'s.
-Vec3 SampledModel::point(const Prepared& pre, std::span<const double> q, Slot s, Jacobian* J) const {
+Vec3 SampledModel::point(const Prepared& pre, std::span<const double> q, Slot s, Eigen::Map<Jacobian>* J) const {
   ADM_CHECK(is_live(s), "sampled model: slot ", s, " is not live");
   const float* lane = samples_.data() + s / kL * block_floats() + s % kL;
   float x = lane[0], y = lane[kL], z = lane[2 * kL];
-  if (J) *J = Jacobian::Zero(3, static_cast<Eigen::Index>(q.size()));
+  if (J) J->setZero();
   for (std::size_t j = 0; j < lead_; ++j) {
     const float* v = lane + (j + 1) * kColumn;
     x += pre.c[j] * v[0];
     y += pre.c[j] * v[kL];
     z += pre.c[j] * v[2 * kL];
-    if (J) J->col(static_cast<Eigen::Index>(term_k_[j])) += Vec3(v[0], v[kL], v[2 * kL]);
+    if (J) {
+      double* col = J->data() + 3 * term_k_[j];
+      col[0] += v[0];
+      col[1] += v[kL];
+      col[2] += v[2 * kL];
+    }
   }
   Vec3 p(x, y, z);
   finish(pre, q, s, p, J);
@@ -423,7 +429,11 @@ Vec3 SampledModel::point(const Prepared& pre, std::span<const double> q, Slot s,
 Vec3 SampledModel::eval(std::span<const double> q, Slot s) const { return point(prepare(q), q, s, nullptr); }
 
 Vec3 SampledModel::eval(std::span<const double> q, Slot s, Jacobian& jacobian) const {
-  return point(prepare(q), q, s, &jacobian);
+  const Prepared pre = prepare(q);
+  ADM_CHECK(is_live(s), "sampled model: slot ", s, " is not live");  // before jacobian changes
+  jacobian.resize(3, static_cast<Eigen::Index>(q.size()));
+  Eigen::Map<Jacobian> J(jacobian.data(), 3, jacobian.cols());
+  return point(pre, q, s, &J);
 }
 
 void SampledModel::eval(std::span<const double> q, std::span<Vec3> out, std::span<double> jacobians) const {
@@ -432,11 +442,10 @@ void SampledModel::eval(std::span<const double> q, std::span<Vec3> out, std::spa
   ADM_CHECK(out.size() >= slot_count_ && jacobians.size() >= n * slot_count_, "sampled model: room for ", out.size(),
             " points and ", jacobians.size(), " Jacobian entries; ", slot_count_, " slots need ", slot_count_, " and ",
             n * slot_count_);
-  Jacobian J(3, static_cast<Eigen::Index>(q.size()));
   for (Slot s = 0; s < slot_count_; ++s) {
     if (!is_live(s)) continue;
+    Eigen::Map<Jacobian> J(jacobians.data() + n * s, 3, static_cast<Eigen::Index>(q.size()));
     out[s] = point(pre, q, s, &J);
-    std::copy(J.data(), J.data() + n, jacobians.data() + n * s);
   }
 }
 

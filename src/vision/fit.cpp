@@ -352,37 +352,66 @@ class LandmarksCost final : public ceres::CostFunction {
   /// whole): for the dense solver, which applies the loss per landmark.
   bool evaluate_tangent(double const* const* x, double* r, double* A, const Tangent& T) const {
     const auto n = static_cast<std::size_t>(T.n);
-    return landmarks(x, A != nullptr && T.q >= 0, [&](const Row& L, std::size_t row, int m, const double* res,
-                                                     const Landmark& d) {
-      std::copy(res, res + m, r + row);
-      if (A == nullptr) return;
-      // The tangent's blocks are contiguous, so every entry of the row is written.
+    std::vector<double> J(A != nullptr ? 3 * n : 0);
+    return tangent_rows(x, T, A != nullptr ? J.data() : nullptr,
+                        [&](std::size_t row, int m, const double* res, const double* rows) {
+                          std::copy(res, res + m, r + row);
+                          if (A != nullptr && rows != nullptr)
+                            std::copy(rows, rows + static_cast<std::size_t>(m) * n, A + row * n);
+                        });
+  }
+
+  /// Calls visit(first row, rows m, residual (m, without the loss), J) for each landmark at x,
+  /// with J its rows' Jacobian in the tangent space T (m x T.n, row-major), written into the
+  /// caller's scratch J (3 T.n; the visitor may overwrite it), or nullptr where J is. False
+  /// where a landmark is behind the camera.
+  template <class Visit>
+  [[gnu::always_inline]] bool tangent_rows(double const* const* x, const Tangent& T, double* J, Visit&& visit) const {
+    const auto n = static_cast<std::size_t>(T.n);
+    const bool jacobian = J != nullptr;
+    // The model's columns in tangent order: all of them, in order, when every one is free.
+    bool all_q = T.q >= 0 && T.free_q.size() == cache_->n_parameters();
+    for (std::size_t c = 0; all_q && c < T.free_q.size(); ++c) all_q = T.free_q[c] == c;
+    return landmarks(x, jacobian && T.q >= 0,
+                     [&](const Row& L, std::size_t row, int m, const double* res, const Landmark& d)
+                         __attribute__((always_inline)) {
+      if (!jacobian) {
+        visit(row, m, res, static_cast<const double*>(nullptr));
+        return;
+      }
+      // The tangent's blocks are contiguous, so every entry of the rows is written.
       const Vec3& Rp = d.Rp;
-      const double* Jp = T.q >= 0 ? cache_->jacobian(L.i) : nullptr;
+      const double* Jp = T.q >= 0 ? cache_->jacobian(L.i) : nullptr;  // 3 x P, column-major
       for (int a = 0; a < m; ++a) {
-        double* Aa = A + (row + static_cast<std::size_t>(a)) * n;
+        double* Ja = J + static_cast<std::size_t>(a) * n;
         if (T.rotation >= 0) {
           // The rotation's tangent delta turns R p by 2 delta x R p: the row dX_a (-2 [R p]x),
           // which is -2 dX_a x R p.
           const double x0 = d.dX(a, 0), x1 = d.dX(a, 1), x2 = d.dX(a, 2);
-          Aa[T.rotation + 0] = -2 * (x1 * Rp.z() - x2 * Rp.y());
-          Aa[T.rotation + 1] = -2 * (x2 * Rp.x() - x0 * Rp.z());
-          Aa[T.rotation + 2] = -2 * (x0 * Rp.y() - x1 * Rp.x());
+          Ja[T.rotation + 0] = -2 * (x1 * Rp.z() - x2 * Rp.y());
+          Ja[T.rotation + 1] = -2 * (x2 * Rp.x() - x0 * Rp.z());
+          Ja[T.rotation + 2] = -2 * (x0 * Rp.y() - x1 * Rp.x());
         }
         if (T.translation >= 0)
-          for (int c = 0; c < 3; ++c) Aa[T.translation + c] = d.dt(a, c);
-        if (T.scale >= 0) Aa[T.scale] = d.dlog[a];
+          for (int c = 0; c < 3; ++c) Ja[T.translation + c] = d.dt(a, c);
+        if (T.scale >= 0) Ja[T.scale] = d.dlog[a];
         if (Jp != nullptr) {
           const double a0 = d.dp(a, 0), a1 = d.dp(a, 1), a2 = d.dp(a, 2);
-          double* Aq = Aa + T.q;
-          for (std::size_t c = 0; c < T.free_q.size(); ++c) {
-            const std::size_t k = T.free_q[c];
-            Aq[c] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
+          double* Jq = Ja + T.q;
+          if (all_q) {
+            for (std::size_t k = 0; k < T.free_q.size(); ++k)
+              Jq[k] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
+          } else {
+            for (std::size_t c = 0; c < T.free_q.size(); ++c) {
+              const std::size_t k = T.free_q[c];
+              Jq[c] = a0 * Jp[3 * k] + a1 * Jp[3 * k + 1] + a2 * Jp[3 * k + 2];
+            }
           }
         }
         if (T.depth >= 0)
-          for (int c = 0; c < 2; ++c) Aa[T.depth + c] = a == 2 ? d.ddepth[c] : 0.0;
+          for (int c = 0; c < 2; ++c) Ja[T.depth + c] = a == 2 ? d.ddepth[c] : 0.0;
       }
+      visit(row, m, res, J);
     });
   }
 
@@ -401,7 +430,7 @@ class LandmarksCost final : public ceres::CostFunction {
   // Calls write(row, first row, rows, residual, derivatives) for each landmark at x; false
   // where a landmark is behind the camera.
   template <class Write>
-  bool landmarks(double const* const* x, bool want_q, Write&& write) const {
+  [[gnu::always_inline]] bool landmarks(double const* const* x, bool want_q, Write&& write) const {
     cache_->update(layout_.has_q ? x[layout_.q] : nullptr, want_q);  // a model without parameters: its points once
     const Eigen::Map<const Eigen::Quaterniond> Q(x[0]);
     const Eigen::Matrix3d R = Q.toRotationMatrix();
@@ -523,6 +552,72 @@ struct State {
 // The gradient is the exact rho' J^T e in every case.
 enum class Curvature { kMajorizer, kNewton };
 
+// The Gram kernel: gram += B^T B on and below the diagonal (rounded up to whole vectors of 4
+// on the right), for rows <= kGramRows rows of B, each of n entries padded with zeros to ld,
+// gram ld x ld, both row-major. The rows of a few landmarks at a time, so each entry of gram is
+// loaded and stored once per block, not once per row.
+constexpr std::size_t kGramRows = 8;
+
+template <std::size_t R>
+[[gnu::always_inline]] inline void gram_rows(double* __restrict gram, const double* __restrict B, std::size_t n,
+                                             std::size_t ld) {
+  for (std::size_t i = 0; i < n; ++i) {
+    double b[R];
+    for (std::size_t r = 0; r < R; ++r) b[r] = B[r * ld + i];
+    double* __restrict row = gram + i * ld;
+    const std::size_t end = std::min(ld, (i + 4) / 4 * 4);
+    for (std::size_t j = 0; j < end; ++j) {
+      double v = row[j];
+      for (std::size_t r = 0; r < R; ++r) v += b[r] * B[r * ld + j];
+      row[j] = v;
+    }
+  }
+}
+
+[[gnu::always_inline]] inline void add_gram(double* gram, const double* B, std::size_t rows, std::size_t n,
+                                            std::size_t ld) {
+  switch (rows) {
+    case 8: gram_rows<8>(gram, B, n, ld); break;
+    case 7: gram_rows<7>(gram, B, n, ld); break;
+    case 6: gram_rows<6>(gram, B, n, ld); break;
+    case 5: gram_rows<5>(gram, B, n, ld); break;
+    case 4: gram_rows<4>(gram, B, n, ld); break;
+    case 3: gram_rows<3>(gram, B, n, ld); break;
+    case 2: gram_rows<2>(gram, B, n, ld); break;
+    case 1: gram_rows<1>(gram, B, n, ld); break;
+    default: break;
+  }
+}
+
+// One landmark's M rows J (M x n, row-major) with the loss's weights (see Curvature): its part of
+// the gradient, grad += rho' J^T e (eJ = e^T J), and its curvature's rows B = alpha J +
+// beta e (e^T J) (M x n, stride ld).
+template <int M>
+[[gnu::always_inline]] inline void weigh_rows(const double* __restrict e, const double* __restrict J, std::size_t n,
+                                              double rho1, double alpha, double beta, double* __restrict eJ,
+                                              double* __restrict grad, double* __restrict B, std::size_t ld) {
+  for (std::size_t c = 0; c < n; ++c) {
+    double v = 0;
+    for (int a = 0; a < M; ++a) v += e[a] * J[static_cast<std::size_t>(a) * n + c];
+    eJ[c] = v;
+    grad[c] += rho1 * v;
+  }
+  for (int a = 0; a < M; ++a) {
+    const double* __restrict Ja = J + static_cast<std::size_t>(a) * n;
+    double* __restrict Ba = B + static_cast<std::size_t>(a) * ld;
+    const double b = beta * e[a];
+    for (std::size_t c = 0; c < n; ++c) Ba[c] = alpha * Ja[c] + b * eJ[c];
+  }
+}
+
+// The x86-64 build's linearization and covariance also in an AVX2 + FMA version, chosen when
+// the library loads (the two agree to rounding: the FMA version contracts a * b + c).
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+#define ADM_FIT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define ADM_FIT_CLONES
+#endif
+
 // The dense solver's work space: the landmarks' residual without the loss (the loss is applied
 // per landmark), the blocks' Jacobians, the rows in the tangent space.
 struct Linearization {
@@ -530,12 +625,14 @@ struct Linearization {
   BlockLayout layout;
   Tangent tangent;
   Robust robust;
-  std::vector<double> r;
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> A;  // rows x tangent
+  std::vector<double> J;      // one landmark's rows in the tangent space (3 x tangent)
+  std::size_t ld = 0;         // the tangent's size rounded up to whole vectors of 4
+  std::vector<double> block;  // kGramRows x ld: loss-weighted rows waiting for add_gram()
+  std::vector<double> gram;   // ld x ld: the curvature's lower triangle (and some of the upper)
   Eigen::VectorXd g;
   Eigen::RowVectorXd eJ;
-  bool scores = false;  // fill G (in a Newton linearization)
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> G;  // landmarks x tangent: rho' J^T e
+  bool scores = false;    // fill G (in a Newton linearization)
+  std::vector<double> G;  // landmarks x ld, row-major: rho' J^T e (the padding 0)
 };
 
 double median(std::vector<double> v) {
@@ -584,9 +681,9 @@ class Fitter {
   // The objective at `x` (half the sum of rho over the landmarks plus the priors' squares); with
   // H and g, also its curvature and gradient in the tangent space. False where a landmark is
   // behind the camera.
-  bool linearize(Linearization& lin, const State& x, Curvature curvature, double& value, Eigen::MatrixXd* H,
-                 Eigen::VectorXd* g) const;
-  void covariance(FitResult& out, double sigma);
+  ADM_FIT_CLONES bool linearize(Linearization& lin, const State& x, Curvature curvature, double& value,
+                                Eigen::MatrixXd* H, Eigen::VectorXd* g) const;
+  ADM_FIT_CLONES void covariance(FitResult& out, double sigma);
   Vec2 project_point(const Vec3& p) const;
 
   const LandmarkModel& lm_;
@@ -605,7 +702,8 @@ class Fitter {
   // The dense solve's Newton curvature H and scores G at its solution (covariance()'s).
   struct Final {
     double sigma;
-    Eigen::MatrixXd H, G;
+    Eigen::MatrixXd H;
+    std::vector<double> G;  // as Linearization::G
   };
   std::optional<Final> final_;
   int iterations_ = 0;
@@ -985,52 +1083,58 @@ bool Fitter::linearize(Linearization& lin, const State& x, Curvature curvature, 
   const Tangent& T = lin.tangent;
   const auto blocks = parameter_blocks(x, lin.layout);
   const bool jacobian = H != nullptr;
-  if (!lin.cost->evaluate_tangent(blocks.data(), lin.r.data(), jacobian ? lin.A.data() : nullptr, T)) return false;
-  if (jacobian) lin.g.setZero(T.n);
-  if (lin.scores) lin.G.resize(static_cast<Eigen::Index>(lin.cost->rows().size()), T.n);
-  value = 0;
-  std::size_t row = 0, landmark = 0;
-  for (const LandmarksCost::Row& R : lin.cost->rows()) {
-    const int m = lin.cost->height(R);
-    const double* e = lin.r.data() + row;
-    double sq = 0;
-    for (int a = 0; a < m; ++a) sq += e[a] * e[a];
-    double rho = 0, rho1 = 0, radial = 0;
-    lin.robust.rho(sq, rho, rho1, radial);
-    value += 0.5 * rho;
-    if (jacobian) {
-      // The loss on this landmark's rows J (m x n, row-major) and its part of the gradient,
-      // rho' J^T e; then the rows become B = alpha J + beta e (e^T J), whose B^T B is the
-      // curvature.
-      const auto n = static_cast<std::size_t>(T.n);
-      double* J = lin.A.data() + row * n;
-      double* eJ = lin.eJ.data();
-      double* grad = lin.g.data();
-      for (std::size_t c = 0; c < n; ++c) {
-        double v = 0;
-        for (int a = 0; a < m; ++a) v += e[a] * J[static_cast<std::size_t>(a) * n + c];
-        eJ[c] = v;
-        grad[c] += rho1 * v;
-      }
-      if (lin.scores && curvature == Curvature::kNewton)
-        for (std::size_t c = 0; c < n; ++c) lin.G(static_cast<Eigen::Index>(landmark), static_cast<Eigen::Index>(c)) = rho1 * eJ[c];
-      // W^(1/2) J.
-      const double alpha = std::sqrt(rho1);
-      const double beta =
-          curvature == Curvature::kNewton && radial != rho1 && sq > 0 ? -(alpha - std::sqrt(radial)) / sq : 0.0;
-      for (int a = 0; a < m; ++a) {
-        double* Ja = J + static_cast<std::size_t>(a) * n;
-        const double b = beta * e[a];
-        for (std::size_t c = 0; c < n; ++c) Ja[c] = alpha * Ja[c] + b * eJ[c];
-      }
-    }
-    row += static_cast<std::size_t>(m);
-    ++landmark;
-  }
+  const auto n = static_cast<std::size_t>(T.n);
+  const std::size_t ld = lin.ld;
   if (jacobian) {
-    H->setZero(T.n, T.n);
-    H->selfadjointView<Eigen::Lower>().rankUpdate(lin.A.transpose());
-    *H = H->selfadjointView<Eigen::Lower>();
+    lin.g.setZero(T.n);
+    std::fill(lin.gram.begin(), lin.gram.end(), 0.0);
+  }
+  // The scores' rows are written whole (the padding stays 0) in a Newton linearization.
+  if (lin.scores && lin.G.size() != lin.cost->rows().size() * ld) lin.G.assign(lin.cost->rows().size() * ld, 0.0);
+  value = 0;
+  std::size_t landmark = 0, held = 0;  // held: rows in lin.block
+  double* const eJ = lin.eJ.data();
+  double* const grad = lin.g.data();
+  const bool ok = lin.cost->tangent_rows(
+      blocks.data(), T, jacobian ? lin.J.data() : nullptr,
+      [&](std::size_t, int m, const double* e, const double* J) __attribute__((always_inline)) {
+        double sq = 0;
+        for (int a = 0; a < m; ++a) sq += e[a] * e[a];
+        double rho = 0, rho1 = 0, radial = 0;
+        lin.robust.rho(sq, rho, rho1, radial);
+        value += 0.5 * rho;
+        if (J != nullptr) {
+          // The loss on this landmark's rows J (m x n) and its part of the gradient, rho' J^T e;
+          // then the rows B = alpha J + beta e (e^T J), whose B^T B is the curvature, go into
+          // the block that the Gram kernel adds to the curvature a few landmarks at a time.
+          const double alpha = std::sqrt(rho1);
+          const double beta =
+              curvature == Curvature::kNewton && radial != rho1 && sq > 0 ? -(alpha - std::sqrt(radial)) / sq : 0.0;
+          if (held + static_cast<std::size_t>(m) > kGramRows) {
+            add_gram(lin.gram.data(), lin.block.data(), held, n, ld);
+            held = 0;
+          }
+          double* B = lin.block.data() + held * ld;
+          if (m == 2)
+            weigh_rows<2>(e, J, n, rho1, alpha, beta, eJ, grad, B, ld);
+          else
+            weigh_rows<3>(e, J, n, rho1, alpha, beta, eJ, grad, B, ld);
+          held += static_cast<std::size_t>(m);
+          if (lin.scores && curvature == Curvature::kNewton)
+            for (std::size_t c = 0; c < n; ++c) lin.G[landmark * ld + c] = rho1 * eJ[c];
+        }
+        ++landmark;
+      });
+  if (!ok) return false;
+  if (jacobian) {
+    if (held > 0) add_gram(lin.gram.data(), lin.block.data(), held, n, ld);
+    H->resize(T.n, T.n);
+    for (std::size_t i = 0; i < n; ++i)
+      for (std::size_t j = 0; j <= i; ++j) {
+        const double v = lin.gram[i * ld + j];
+        (*H)(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = v;
+        (*H)(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = v;
+      }
     *g = lin.g;
   }
   // The priors.
@@ -1074,10 +1178,12 @@ Linearization Fitter::linearization(double sigma) const {
   lin.tangent = tangent();
   lin.robust = robust();
   lin.cost = landmarks_cost(sigma, lin.layout, Robust{});  // the loss is applied per landmark
-  const auto m = static_cast<std::size_t>(lin.cost->num_residuals());
-  lin.r.resize(m);
+  const auto n = static_cast<std::size_t>(lin.tangent.n);
+  lin.ld = (n + 3) / 4 * 4;
+  lin.J.resize(3 * n);
+  lin.block.assign(kGramRows * lin.ld, 0.0);  // the padding columns stay 0
+  lin.gram.resize(lin.ld * lin.ld);
   lin.eJ.resize(lin.tangent.n);
-  lin.A.resize(static_cast<Eigen::Index>(m), lin.tangent.n);
   return lin;
 }
 
@@ -1110,7 +1216,7 @@ void Fitter::solve_dense(double sigma, bool loose) {
   final_.reset();
   Curvature curvature = Curvature::kMajorizer, x_curvature = curvature;
   lin.scores = o_.covariance;  // keep the scores of the solution's linearization for covariance()
-  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> x_scores;
+  std::vector<double> x_scores;
   if (!linearize(lin, x, curvature, cost, &H, &g)) {
     termination_ = "FAILURE: dense LM: the start puts a landmark behind the camera";
     return;
@@ -1226,44 +1332,63 @@ void Fitter::solve_dense(double sigma, bool loose) {
   }
   cost_ = cost;
   if (o_.covariance && x_curvature == Curvature::kNewton && n > 0)
-    final_ = Final{sigma, std::move(H), Eigen::MatrixXd(x_scores)};
+    final_ = Final{sigma, std::move(H), std::move(x_scores)};
   s_ = std::move(x);
   s_.rotation.normalize();
 }
 
-// The covariance of the estimate: (J^T J)^-1 of the normalised residuals' Jacobian at the
-// solution, in the tangent space of the free parameters (Ceres's Problem::Evaluate applies the
-// manifolds and the held coordinates drop out), inverted through its eigen-decomposition so a
-// direction the data does not determine (eigenvalue below 1e-12 of the largest) gets no
-// variance instead of an infinite one. Residuals are already divided by sigma, so this is in
-// the parameters' own units. (Ceres's Covariance computes the same; this is a third of its
-// time at this size.)
+// The covariance of the estimate, the sandwich H^-1 V H^-1 (Huber's robust form): H the
+// objective's Newton curvature at the solution (see Curvature), V = sum_i g_i g_i^T the spread
+// of the landmarks' scores g_i = rho'_i J_i^T e_i, both in the tangent space of the free
+// parameters. H is inverted through its eigen-decomposition, so a direction the data does not
+// determine (eigenvalue below 1e-12 of the largest) gets no variance instead of an infinite one.
+// Residuals are already divided by sigma, so this is in the parameters' own units.
 void Fitter::covariance(FitResult& out, double sigma) {
-  Linearization lin = linearization(sigma);
-  const Tangent& T = lin.tangent;
+  const Tangent T = tangent();
   const int n = T.n;
   if (n == 0) return;
-  double value = 0;
+  const auto un = static_cast<std::size_t>(n), ld = (un + 3) / 4 * 4;
   // The dense solve's last linearization when it is Newton's at the solution and this sigma.
   Eigen::MatrixXd H;
-  Eigen::MatrixXd V;
+  std::vector<double> scores;
   if (final_ && final_->sigma == sigma) {
     H = std::move(final_->H);
-    V = final_->G.transpose() * final_->G;
+    scores = std::move(final_->G);
   } else {
+    Linearization lin = linearization(sigma);
     Eigen::VectorXd g;
+    double value = 0;
     lin.scores = true;
     if (!linearize(lin, s_, Curvature::kNewton, value, &H, &g)) return;
-    V = lin.G.transpose() * lin.G;
+    scores = std::move(lin.G);
   }
+  // V = G^T G, the scores' spread, by the Gram kernel.
+  std::vector<double> gram(ld * ld, 0.0);
+  const std::size_t rows = scores.size() / ld;
+  for (std::size_t i = 0; i < rows; i += kGramRows)
+    add_gram(gram.data(), scores.data() + i * ld, std::min(kGramRows, rows - i), un, ld);
+  Eigen::MatrixXd V(n, n);
+  for (std::size_t i = 0; i < un; ++i)
+    for (std::size_t j = 0; j <= i; ++j)
+      V(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) =
+          V(static_cast<Eigen::Index>(j), static_cast<Eigen::Index>(i)) = gram[i * ld + j];
   final_.reset();
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
-  if (eig.info() != Eigen::Success) return;
-  const Eigen::VectorXd& ev = eig.eigenvalues();
-  const double cut = 1e-12 * std::max(ev.maxCoeff(), 0.0);
-  Eigen::VectorXd inv(n);
-  for (int i = 0; i < n; ++i) inv(i) = ev(i) > cut ? 1.0 / ev(i) : 0.0;
-  const Eigen::MatrixXd Hinv = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  // H^-1 by Cholesky where H is safely positive definite (an estimated reciprocal condition
+  // number above 1e-9, so every eigenvalue is far above the cut below), else through the
+  // eigen-decomposition (several times the cost), with the cut.
+  Eigen::MatrixXd Hinv;
+  const Eigen::LLT<Eigen::MatrixXd> llt(H);
+  if (llt.info() == Eigen::Success && llt.rcond() > 1e-9) {
+    Hinv = llt.solve(Eigen::MatrixXd::Identity(n, n));
+  } else {
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
+    if (eig.info() != Eigen::Success) return;
+    const Eigen::VectorXd& ev = eig.eigenvalues();
+    const double cut = 1e-12 * std::max(ev.maxCoeff(), 0.0);
+    Eigen::VectorXd inv(n);
+    for (int i = 0; i < n; ++i) inv(i) = ev(i) > cut ? 1.0 / ev(i) : 0.0;
+    Hinv = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  }
   const Eigen::MatrixXd C = Hinv * V * Hinv;
   const auto var = [&](int i) { return std::max(C(i, i), 0.0); };
   if (T.rotation >= 0) {
@@ -1469,7 +1594,7 @@ detail::JacobianCheck Fitter::check(const FitResult& at, double h, double h_mode
   const double sigma = std::max(at.sigma, o_.sigma_floor);
   Linearization lin = f.linearization(sigma);
   const Tangent& T = lin.tangent;
-  const std::size_t rows = lin.r.size(), n = static_cast<std::size_t>(T.n);
+  const std::size_t rows = static_cast<std::size_t>(lin.cost->num_residuals()), n = static_cast<std::size_t>(T.n);
   const auto is_model = [&](std::size_t c) {
     return T.q >= 0 && c >= static_cast<std::size_t>(T.q) && c < static_cast<std::size_t>(T.q) + T.free_q.size();
   };
@@ -1522,6 +1647,36 @@ detail::JacobianCheck Fitter::check(const FitResult& at, double h, double h_mode
     gsize = std::max(gsize, std::abs(grad(static_cast<Eigen::Index>(c))));
   }
   out.gradient = gdiff / std::max(gsize, 1e-300);
+  // The curvature at `away` (linearize()'s H, Newton's, by the Gram kernel) against J^T W J
+  // summed landmark by landmark from the tangent rows, W = rho' (I - u u^T) + max(rho' +
+  // 2 s rho'', 0) u u^T with u = e / |e|, plus the priors' 1 / sd^2 on the diagonal.
+  {
+    std::vector<double> r(rows), J(rows * n);
+    ADM_CHECK(lin.cost->evaluate_tangent(parameter_blocks(away, lin.layout).data(), r.data(), J.data(), T),
+              "check_fit_jacobians: a residual failed to evaluate");
+    using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+    Eigen::MatrixXd want = Eigen::MatrixXd::Zero(T.n, T.n);
+    std::size_t row = 0;
+    for (const LandmarksCost::Row& L : lin.cost->rows()) {
+      const int m = lin.cost->height(L);
+      const Eigen::Map<const Eigen::VectorXd> e(r.data() + row, m);
+      const Eigen::Map<const RowMajor> Ji(J.data() + row * n, m, T.n);
+      double rho = 0, rho1 = 0, radial = 0;
+      lin.robust.rho(e.squaredNorm(), rho, rho1, radial);
+      Eigen::MatrixXd W = rho1 * Eigen::MatrixXd::Identity(m, m);
+      if (e.squaredNorm() > 0) W += (radial - rho1) * e.normalized() * e.normalized().transpose();
+      want += Ji.transpose() * W * Ji;
+      row += static_cast<std::size_t>(m);
+    }
+    if (T.q >= 0 && o_.free_identity)
+      for (std::size_t c = 0; c < T.free_q.size(); ++c)
+        if (lm_.model().parameters()[T.free_q[c]].name.rfind("pca_", 0) == 0)
+          want(T.q + static_cast<int>(c), T.q + static_cast<int>(c)) += 1 / (o_.identity_prior_sd * o_.identity_prior_sd);
+    if (f.pixels_ && f.focal_free_) want(T.scale, T.scale) += 1 / (o_.focal_prior_sd * o_.focal_prior_sd);
+    Eigen::MatrixXd got;
+    ADM_CHECK(f.linearize(lin, away, Curvature::kNewton, value, &got, &grad), "check_fit_jacobians: failed to evaluate");
+    out.curvature = (got - want).cwiseAbs().maxCoeff() / std::max(want.cwiseAbs().maxCoeff(), 1e-300);
+  }
   return out;
 }
 

@@ -242,6 +242,7 @@ TEST(Fit, JacobiansMatchCentralDifferences) {
   EXPECT_LT(j.tangent_pose_camera, 1e-5);
   EXPECT_LT(j.tangent_model, 1e-2);
   EXPECT_LT(j.gradient, 1e-3);
+  EXPECT_LT(j.curvature, 1e-10);
   // 3D points (cm): the similarity's blocks.
   Landmarks cm = c.landmarks;
   cm.units = LandmarkUnits::kCentimetres;
@@ -258,6 +259,7 @@ TEST(Fit, JacobiansMatchCentralDifferences) {
   EXPECT_LT(j3.tangent_pose_camera, 1e-5);
   EXPECT_LT(j3.tangent_model, 1e-2);
   EXPECT_LT(j3.gradient, 1e-3);
+  EXPECT_LT(j3.curvature, 1e-10);
 }
 
 // Both solvers minimise the same objective. At the same sigma and from the same start, where

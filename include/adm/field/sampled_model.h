@@ -155,8 +155,9 @@ class SampledModel {
   void resize_slots(std::size_t slots);
   void sample(Slot s, const Vec2& uv);
   void clear(Slot s);
-  [[nodiscard]] Vec3 point(const Prepared& pre, std::span<const double> q, Slot s, Jacobian* jacobian) const;
-  void finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Jacobian* jacobian) const;
+  // jacobian: nullptr, or 3 x P storage (column-major) that point() overwrites.
+  [[nodiscard]] Vec3 point(const Prepared& pre, std::span<const double> q, Slot s, Eigen::Map<Jacobian>* jacobian) const;
+  void finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Eigen::Map<Jacobian>* jacobian) const;
   template <class Out>
   void eval_all(std::span<const double> q, std::span<Out> out) const;
 

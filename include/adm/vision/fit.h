@@ -214,6 +214,10 @@ struct JacobianCheck {
   double tangent_pose_camera = 0;
   double tangent_model = 0;
   double gradient = 0;
+  /// The dense solver's curvature of the robust objective (the Newton form; docs/vision.md)
+  /// at that state against the same sum formed landmark by landmark from its residuals' rows
+  /// (max |difference| / max |entry|): rounding only.
+  double curvature = 0;
 };
 [[nodiscard]] JacobianCheck check_fit_jacobians(const LandmarkModel& model, const Landmarks& landmarks,
                                                 const FitOptions& options, const FitResult& at, double h = 1e-6,
