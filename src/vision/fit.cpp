@@ -139,8 +139,10 @@ namespace {
 // the landmarks' residual blocks (which Ceres evaluates one after another at the same q).
 class PointCache {
  public:
+  // The storage is left uninitialised: update() writes every entry before it is read.
   explicit PointCache(const LandmarkModel& lm)
-      : lm_(lm), P_(lm.model().parameters().size()), pts_(lm.size()), jac_(3 * P_ * lm.size()) {}
+      : lm_(lm), P_(lm.model().parameters().size()), pts_(lm.size()),
+        jac_(std::make_unique_for_overwrite<double[]>(3 * P_ * lm.size())), jac_size_(3 * P_ * lm.size()) {}
 
   std::size_t n_parameters() const { return P_; }
   void update(const double* q, bool need_jacobian) {
@@ -149,7 +151,7 @@ class PointCache {
     if (need_jacobian ? (pts_ok && jac_ok) : pts_ok) return;
     const std::span<const double> qs(q, P_);
     if (need_jacobian) {
-      lm_.sampled().eval(qs, std::span<Vec3>(pts_), std::span<double>(jac_));
+      lm_.sampled().eval(qs, std::span<Vec3>(pts_), std::span<double>(jac_.get(), jac_size_));
       q_jac_.assign(q, q + P_);
       have_jac_ = true;
     } else {
@@ -160,7 +162,7 @@ class PointCache {
   }
   const Vec3& point(std::size_t i) const { return pts_[i]; }
   /// 3 x P, column-major.
-  const double* jacobian(std::size_t i) const { return jac_.data() + 3 * P_ * i; }
+  const double* jacobian(std::size_t i) const { return jac_.get() + 3 * P_ * i; }
 
  private:
   bool same(const double* q, const std::vector<double>& r) const {
@@ -169,7 +171,8 @@ class PointCache {
   const LandmarkModel& lm_;
   std::size_t P_;
   std::vector<Vec3> pts_;
-  std::vector<double> jac_;
+  std::unique_ptr<double[]> jac_;
+  std::size_t jac_size_;
   std::vector<double> q_pts_, q_jac_;
   bool have_pts_ = false, have_jac_ = false;
 };
@@ -1491,13 +1494,15 @@ FitResult Fitter::run() {
                        ? 0
                        : sigma * (o_.loss_scale > 0 ? o_.loss_scale : (o_.loss == RobustLoss::kCauchy ? 2.385 : 1.345));
 
-  const std::vector<Vec3> pts = lm_.points(s_.q);
+  // The model's points at the solution: the cache's when the solve evaluated them last there.
+  cache_->update(s_.q.data(), false);
+  const auto pts = [&](std::size_t i) -> const Vec3& { return cache_->point(i); };
   out.fitted.resize(lm_.size());
   out.fitted_3d.resize(lm_.size());
   out.residual.assign(lm_.size(), kNaN);
   double ss = 0;
   for (std::size_t i = 0; i < lm_.size(); ++i) {
-    const Vec3 X = out.scale * (out.pose.rotation * pts[i]) + out.pose.translation;
+    const Vec3 X = out.scale * (out.pose.rotation * pts(i)) + out.pose.translation;
     out.fitted_3d[i] = X;
     out.fitted[i] = pixels_ ? project(out.camera, X) : X.head<2>();
     if (!obs_.points[i].present) continue;
