@@ -1081,8 +1081,8 @@ std::array<const double*, 5> parameter_blocks(const State& x, const BlockLayout&
   return b;
 }
 
-bool Fitter::linearize(Linearization& lin, const State& x, Curvature curvature, double& value, Eigen::MatrixXd* H,
-                       Eigen::VectorXd* g) const {
+ADM_FIT_CLONES bool Fitter::linearize(Linearization& lin, const State& x, Curvature curvature, double& value,
+                                      Eigen::MatrixXd* H, Eigen::VectorXd* g) const {
   const Tangent& T = lin.tangent;
   const auto blocks = parameter_blocks(x, lin.layout);
   const bool jacobian = H != nullptr;
@@ -1346,7 +1346,7 @@ void Fitter::solve_dense(double sigma, bool loose) {
 // parameters. H is inverted through its eigen-decomposition, so a direction the data does not
 // determine (eigenvalue below 1e-12 of the largest) gets no variance instead of an infinite one.
 // Residuals are already divided by sigma, so this is in the parameters' own units.
-void Fitter::covariance(FitResult& out, double sigma) {
+ADM_FIT_CLONES void Fitter::covariance(FitResult& out, double sigma) {
   const Tangent T = tangent();
   const int n = T.n;
   if (n == 0) return;
