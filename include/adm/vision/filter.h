@@ -1,0 +1,85 @@
+// Temporal filters for tracking (docs/vision.md, "Filters"): a parameter measured once per frame
+// (a muscle, an angle, a coordinate of the translation) is smoothed over time by one of
+//   - KalmanFilter: a constant-velocity Kalman filter whose measurement variance is the fit's
+//     reported variance (FitResult's standard deviations squared), so a frame the landmarks
+//     determine poorly moves the estimate little; the motion model is the discrete white-noise
+//     acceleration model (the acceleration constant over each frame interval, N(0, s_a^2)):
+//       x_{k+1} = F x_k + G a_k,  F = [1 dt; 0 1],  G = [dt^2 / 2; dt],  Q = s_a^2 G G^T.
+//     With a constant dt and measurement variance r its gain tends to the alpha-beta filter's of
+//     Kalata's tracking index lambda = s_a dt^2 / sqrt(r) (Bar-Shalom, Li & Kirubarajan 2001,
+//     §6.5), and its updated position variance to alpha r.
+//   - OneEuroFilter: Casiez, Roussel & Vogel's 1-euro filter (CHI 2012), an exponential
+//     smoother whose cut-off frequency rises with the signal's speed,
+//       f_c = min_cutoff + beta |dx/dt|,  a = 1 / (1 + tau / dt),  tau = 1 / (2 pi f_c),
+//     for inputs that come without a variance.
+// Both take the time step of each sample (frames may be dropped). A sample may be missing
+// (NaN): the Kalman filter then only predicts, the 1-euro filter holds its value.
+#pragma once
+
+#include <cstddef>
+
+namespace adm::vision {
+
+class KalmanFilter {
+ public:
+  /// acceleration: s_a, the motion model's acceleration standard deviation (units per s^2).
+  /// \throws InvalidInput unless acceleration is finite and >= 0.
+  explicit KalmanFilter(double acceleration);
+
+  /// Predicts dt seconds ahead, then, where z is finite, updates with the measurement z of
+  /// variance `variance`. The first measurement sets the position (variance `variance`), the
+  /// second, dt > 0 later, the velocity by two-point differencing (Bar-Shalom §5.5.3): from
+  /// then on it is the Kalman filter above. Before the second, a missing sample holds the
+  /// position. Returns the filtered position.
+  /// \throws InvalidInput for a non-finite or negative dt, or a finite z with a variance that
+  ///   is not finite and > 0; then nothing changed.
+  double update(double z, double variance, double dt);
+
+  /// Whether a measurement has been taken (the position is defined).
+  [[nodiscard]] bool initialised() const noexcept { return stage_ > 0; }
+  [[nodiscard]] double position() const noexcept { return x_[0]; }
+  [[nodiscard]] double velocity() const noexcept { return x_[1]; }
+  /// The state's covariance, P = [[p00, p01], [p01, p11]].
+  [[nodiscard]] double p00() const noexcept { return p_[0]; }
+  [[nodiscard]] double p01() const noexcept { return p_[1]; }
+  [[nodiscard]] double p11() const noexcept { return p_[2]; }
+  /// The gain of the last update (position, velocity); 0 after a missing sample.
+  [[nodiscard]] double gain_position() const noexcept { return k_[0]; }
+  [[nodiscard]] double gain_velocity() const noexcept { return k_[1]; }
+  /// Forgets the state (the next measurement initialises it again).
+  void reset() noexcept;
+
+ private:
+  double acceleration_;
+  int stage_ = 0;  // 0: empty, 1: a position, 2: position and velocity
+  double x_[2] = {0, 0};
+  double p_[3] = {0, 0, 0};
+  double k_[2] = {0, 0};
+};
+
+class OneEuroFilter {
+ public:
+  /// min_cutoff (Hz, > 0), beta (>= 0, per unit of speed), derivative_cutoff (Hz, > 0): the
+  /// paper's f_cmin, beta and d_cutoff. \throws InvalidInput otherwise.
+  OneEuroFilter(double min_cutoff, double beta, double derivative_cutoff = 1.0);
+
+  /// Filters the sample x taken dt seconds after the previous one (dt > 0 after the first);
+  /// a NaN x holds the previous output. Returns the filtered value.
+  /// \throws InvalidInput for a non-finite or non-positive dt after the first sample.
+  double update(double x, double dt);
+
+  [[nodiscard]] bool initialised() const noexcept { return initialised_; }
+  [[nodiscard]] double value() const noexcept { return x_; }
+  void reset() noexcept;
+
+  /// The smoothing factor of an exponential filter with cut-off frequency `cutoff` (Hz) at time
+  /// step dt: 1 / (1 + 1 / (2 pi cutoff dt)).
+  [[nodiscard]] static double smoothing(double cutoff, double dt) noexcept;
+
+ private:
+  double min_cutoff_, beta_, derivative_cutoff_;
+  bool initialised_ = false;
+  double x_ = 0, dx_ = 0;
+};
+
+}  // namespace adm::vision
