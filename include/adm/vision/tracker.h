@@ -1,0 +1,98 @@
+// Model-based tracking of a face through a sequence of landmark frames (docs/vision.md,
+// "Tracking"): per frame, a fit warm-started from the previous frame's, then a temporal filter
+// of every estimated parameter and of the pose.
+//
+//   - The filter (TrackerOptions::filter): a constant-velocity Kalman filter per parameter
+//     whose measurement variance is the fit's own (its standard deviation squared), which is
+//     the temporal prior: the filtered estimate is the Gaussian prediction from the previous
+//     frames combined with this frame's fit by their information; or a 1-euro filter; or none.
+//   - Identity is pooled: over the first identity_frames tracked frames the identity
+//     coefficients are estimated per frame and combined by their information (inverse
+//     variance); from then on they are held at the pooled value, so the expressions of later
+//     frames cannot leak into the identity.
+//   - Loss of track is reported per frame: no landmarks (nullptr, or fewer than half present),
+//     a fit that did not converge, or a residual RMS above lost_factor times the median of the
+//     tracked frames so far (and above lost_floor_px). The filters predict through a loss;
+//     after reset_seconds of loss they restart, and the next frame with landmarks is fitted
+//     from the closed-form start (a new detection).
+#pragma once
+
+#include <optional>
+#include <vector>
+
+#include "adm/vision/filter.h"
+#include "adm/vision/fit.h"
+
+namespace adm::vision {
+
+enum class TrackFilter { kKalman, kOneEuro, kNone };
+
+struct TrackerOptions {
+  FitOptions fit;  ///< the per-frame fit's options (warm_start is the tracker's)
+  TrackFilter filter = TrackFilter::kKalman;
+  /// Kalman: the motion model's acceleration s.d. per group: expression parameters (their
+  /// units per s^2; at 10, one s.d. of acceleration takes a muscle across its range 0..1 in
+  /// about 0.45 s), angles (degrees per s^2), translation (cm per s^2). Identity is held, not
+  /// filtered, once pooled. Lower values smooth more and lag more: at 30 fps and a fit s.d. of
+  /// 0.03 these give Kalata's index lambda ~ 0.4 and a steady-state gain alpha ~ 0.6 for the
+  /// muscles. (Tuned against the tracking targets in issue 14's measurements.)
+  double expression_acceleration = 10;
+  double angle_acceleration = 100;
+  double translation_acceleration = 20;
+  /// 1-euro: min cut-off (Hz), beta (per unit of speed), derivative cut-off (Hz).
+  double min_cutoff = 1.5, beta = 0.05, derivative_cutoff = 1.0;
+  int identity_frames = 30;  ///< tracked frames pooled for the identity (0: never held)
+  double lost_factor = 4;    ///< residual RMS over the running median that loses track
+  double lost_floor_px = 3;  ///< ... and at least this many pixels (cm for 3D points)
+  double reset_seconds = 0.5;
+};
+
+struct TrackedFrame {
+  double time = 0;
+  bool tracked = false;     ///< the fit was accepted
+  std::string status;       ///< "tracked", or why the frame was lost
+  FitResult fit;            ///< this frame's raw fit (empty where there was none)
+  bool has_fit = false;
+  /// The filtered estimate (defined once the track has started; predicted through a loss):
+  std::vector<double> q;    ///< model parameters, clamped to their ranges
+  std::vector<double> q_std;  ///< their standard deviations (Kalman), else the fit's
+  YawPitchRoll angles;
+  Pose pose;
+  bool identity_held = false;  ///< the identity was pooled and held for this frame's fit
+};
+
+class Tracker {
+ public:
+  /// \throws InvalidInput for options out of range (named).
+  Tracker(const LandmarkModel& model, TrackerOptions options = {});
+
+  /// The frame at `time` (seconds, increasing): its landmarks, or nullptr where the detector
+  /// found no face. \throws InvalidInput for a time before the previous frame's or malformed
+  /// landmarks (as fit()).
+  TrackedFrame track(const Landmarks* landmarks, double time);
+
+  /// The pooled identity (per identity parameter of the model, model order), once held.
+  [[nodiscard]] const std::optional<std::vector<double>>& identity() const noexcept { return identity_; }
+
+ private:
+  struct Channel {  // one filtered scalar
+    KalmanFilter kalman{0};
+    OneEuroFilter euro{1, 0};
+  };
+  double filter(Channel& c, double z, double sd, double dt, double* sd_out) const;
+  void reset_filters();
+
+  const LandmarkModel& lm_;
+  TrackerOptions o_;
+  std::vector<Channel> q_ch_;
+  Channel angle_ch_[3], t_ch_[3];
+  std::optional<FitResult> last_;  // the last accepted fit (the warm start)
+  std::optional<double> last_time_, lost_since_;
+  std::vector<double> rms_;        // residual RMS of the accepted frames
+  std::vector<double> info_, info_sum_;  // identity pooling: sum of 1 / var and of q / var
+  int pooled_ = 0;
+  std::optional<std::vector<double>> identity_;
+  bool started_ = false;
+};
+
+}  // namespace adm::vision

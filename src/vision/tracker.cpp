@@ -1,0 +1,184 @@
+#include "adm/vision/tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "adm/core/check.h"
+
+namespace adm::vision {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double median(std::vector<double> v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model), o_(std::move(options)) {
+  const auto positive = [](double v) { return std::isfinite(v) && v >= 0; };
+  ADM_CHECK(positive(o_.expression_acceleration) && positive(o_.angle_acceleration) &&
+                positive(o_.translation_acceleration),
+            "tracker: the accelerations must be finite and >= 0");
+  ADM_CHECK(o_.identity_frames >= 0, "tracker: identity_frames ", o_.identity_frames, " is negative");
+  ADM_CHECK(std::isfinite(o_.lost_factor) && o_.lost_factor >= 1, "tracker: lost_factor ", o_.lost_factor,
+            " is not finite and >= 1");
+  ADM_CHECK(positive(o_.lost_floor_px) && positive(o_.reset_seconds), "tracker: lost_floor_px and reset_seconds",
+            " must be finite and >= 0");
+  ADM_CHECK(o_.filter != TrackFilter::kKalman || o_.fit.covariance,
+            "tracker: the Kalman filter needs the fit's covariance (FitOptions::covariance)");
+  ADM_CHECK(o_.fit.warm_start == nullptr, "tracker: FitOptions::warm_start is the tracker's own");
+  const std::size_t P = lm_.model().parameters().size();
+  std::vector<bool> identity(P, false);
+  for (std::size_t k : lm_.identity_parameters()) identity[k] = true;
+  q_ch_.resize(P);
+  for (std::size_t k = 0; k < P; ++k) {
+    // Identity does not move: its filter (before it is held) is the running weighted mean.
+    q_ch_[k].kalman = KalmanFilter(identity[k] ? 0.0 : o_.expression_acceleration);
+    q_ch_[k].euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
+  }
+  for (Channel& c : angle_ch_) {
+    c.kalman = KalmanFilter(o_.angle_acceleration);
+    c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
+  }
+  for (Channel& c : t_ch_) {
+    c.kalman = KalmanFilter(o_.translation_acceleration);
+    c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
+  }
+  info_.assign(P, 0);
+  info_sum_.assign(P, 0);
+}
+
+void Tracker::reset_filters() {
+  for (Channel& c : q_ch_) c.kalman.reset(), c.euro.reset();
+  for (Channel& c : angle_ch_) c.kalman.reset(), c.euro.reset();
+  for (Channel& c : t_ch_) c.kalman.reset(), c.euro.reset();
+  started_ = false;
+}
+
+// One channel: z (NaN where this frame has no accepted fit) with the fit's s.d. sd.
+double Tracker::filter(Channel& c, double z, double sd, double dt, double* sd_out) const {
+  switch (o_.filter) {
+    case TrackFilter::kKalman: {
+      const bool measured = std::isfinite(z) && std::isfinite(sd) && sd > 0;
+      const double v = c.kalman.update(measured ? z : kNaN, measured ? sd * sd : 0, dt);
+      *sd_out = c.kalman.initialised() ? std::sqrt(c.kalman.p00()) : kNaN;
+      return v;
+    }
+    case TrackFilter::kOneEuro: {
+      const double v = c.euro.update(z, dt > 0 ? dt : 1.0);
+      *sd_out = sd;
+      return v;
+    }
+    case TrackFilter::kNone: break;
+  }
+  *sd_out = sd;
+  return z;
+}
+
+TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
+  ADM_CHECK(std::isfinite(time), "tracker: the frame's time ", time, " is not finite");
+  ADM_CHECK(!last_time_ || time > *last_time_, "tracker: the frame's time ", time, " s is not after the previous ",
+            last_time_.value_or(0), " s");
+  const double dt = last_time_ ? time - *last_time_ : 0;
+  TrackedFrame out;
+  out.time = time;
+  const Model& model = lm_.model();
+  const std::size_t P = model.parameters().size();
+
+  std::size_t present = 0;
+  if (landmarks)
+    for (const Landmark& l : landmarks->points) present += l.present ? 1 : 0;
+  if (landmarks == nullptr || 2 * present < lm_.size()) {
+    out.status = "lost: no face";
+  } else {
+    FitOptions f = o_.fit;
+    f.warm_start = last_ ? &*last_ : nullptr;
+    if (identity_) {
+      out.identity_held = true;
+      for (std::size_t j = 0; j < lm_.identity_parameters().size(); ++j) {
+        const std::size_t k = lm_.identity_parameters()[j];
+        const auto& p = model.parameters()[k];
+        f.fixed[p.name] = std::clamp((*identity_)[j], p.min, p.max);
+      }
+    }
+    out.fit = fit(lm_, *landmarks, f);
+    out.has_fit = true;
+    const double bound =
+        rms_.empty() ? std::numeric_limits<double>::infinity() : std::max(o_.lost_factor * median(rms_), o_.lost_floor_px);
+    if (!out.fit.converged) {
+      out.status = "lost: the fit did not converge (" + out.fit.termination + ")";
+    } else if (!(out.fit.rms <= bound)) {
+      out.status = "lost: residual RMS " + std::to_string(out.fit.rms) + " above " + std::to_string(bound);
+    } else {
+      out.tracked = true;
+      out.status = "tracked";
+    }
+  }
+
+  if (out.tracked) {
+    last_ = out.fit;
+    lost_since_.reset();
+    rms_.push_back(out.fit.rms);
+    if (!identity_ && o_.identity_frames > 0) {
+      for (std::size_t k : lm_.identity_parameters()) {
+        const double sd = out.fit.q_std[k];
+        if (!(std::isfinite(sd) && sd > 0)) continue;
+        info_[k] += 1 / (sd * sd);
+        info_sum_[k] += out.fit.q[k] / (sd * sd);
+      }
+      if (++pooled_ >= o_.identity_frames) {
+        std::vector<double> id;
+        for (std::size_t k : lm_.identity_parameters()) id.push_back(info_[k] > 0 ? info_sum_[k] / info_[k] : out.fit.q[k]);
+        identity_ = std::move(id);
+      }
+    }
+    started_ = true;
+  } else {
+    if (!lost_since_) lost_since_ = time;
+    if (time - *lost_since_ >= o_.reset_seconds) {
+      reset_filters();
+      last_.reset();  // the next face is a new detection: a fit from the closed-form start
+    }
+  }
+  last_time_ = time;
+  if (!started_) return out;
+
+  // The filtered estimate: measured where this frame was tracked, predicted otherwise.
+  const FitResult* m = out.tracked ? &out.fit : nullptr;
+  out.q.resize(P);
+  out.q_std.resize(P);
+  std::vector<std::size_t> id_index(P, P);
+  for (std::size_t j = 0; j < lm_.identity_parameters().size(); ++j) id_index[lm_.identity_parameters()[j]] = j;
+  for (std::size_t k = 0; k < P; ++k) {
+    const auto& p = model.parameters()[k];
+    if (identity_ && id_index[k] < P) {
+      out.q[k] = std::clamp((*identity_)[id_index[k]], p.min, p.max);
+      out.q_std[k] = info_[k] > 0 ? 1 / std::sqrt(info_[k]) : kNaN;
+      continue;
+    }
+    const bool free = m && m->q_free[k];
+    double sd = kNaN;
+    const double v = filter(q_ch_[k], free ? m->q[k] : kNaN, free ? m->q_std[k] : kNaN, dt, &sd);
+    // A held parameter keeps the fit's value (or, lost, the last filtered one).
+    out.q[k] = std::clamp(m && !m->q_free[k] ? m->q[k] : v, p.min, p.max);
+    out.q_std[k] = m && !m->q_free[k] ? kNaN : sd;
+  }
+  const double za[3] = {m ? m->angles.yaw : kNaN, m ? m->angles.pitch : kNaN, m ? m->angles.roll : kNaN};
+  const double sa[3] = {m ? m->angles_std.yaw : kNaN, m ? m->angles_std.pitch : kNaN, m ? m->angles_std.roll : kNaN};
+  double a[3], sd = 0;
+  for (int i = 0; i < 3; ++i) a[i] = filter(angle_ch_[i], za[i], sa[i], dt, &sd);
+  out.angles = {a[0], a[1], a[2]};
+  out.pose.rotation = rotation_from_angles(out.angles);
+  for (int i = 0; i < 3; ++i)
+    out.pose.translation(i) = filter(t_ch_[i], m ? m->pose.translation(i) : kNaN, m ? m->translation_std(i) : kNaN,
+                                     dt, &sd);
+  return out;
+}
+
+}  // namespace adm::vision
