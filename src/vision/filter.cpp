@@ -1,5 +1,6 @@
 #include "adm/vision/filter.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -77,6 +78,120 @@ double KalmanFilter::update(double z, double variance, double dt) {
   p_[2] -= k_[1] * p01;
   p_[1] = p01 * (1 - k_[0]);
   p_[0] *= 1 - k_[0];
+  return x_[0];
+}
+
+ImmFilter::ImmFilter(double still, double moving, double switching) : q_{still * still, moving * moving},
+                                                                       switching_(switching) {
+  ADM_CHECK(std::isfinite(still) && std::isfinite(moving) && still >= 0 && still <= moving,
+            "IMM filter: the accelerations ", still, " and ", moving, " are not finite with 0 <= still <= moving");
+  ADM_CHECK(std::isfinite(switching) && switching > 0, "IMM filter: the switching rate ", switching,
+            " is not finite and > 0");
+}
+
+void ImmFilter::reset() noexcept {
+  stage_ = 0;
+  mu_[0] = mu_[1] = 0.5;
+  for (int j = 0; j < 2; ++j) {
+    xm_[j][0] = xm_[j][1] = 0;
+    pm_[j][0] = pm_[j][1] = pm_[j][2] = 0;
+  }
+  x_[0] = x_[1] = 0;
+  p_[0] = p_[1] = p_[2] = 0;
+}
+
+double ImmFilter::update(double z, double variance, double dt) {
+  ADM_CHECK(std::isfinite(dt) && dt >= 0, "IMM filter: the time step ", dt, " is not finite and >= 0");
+  const bool measured = std::isfinite(z);
+  ADM_CHECK(!measured || (std::isfinite(variance) && variance > 0), "IMM filter: the measurement variance ",
+            variance, " is not finite and > 0");
+  if (stage_ < 2) {
+    // The start as KalmanFilter's: a position, then two-point differencing; both models alike.
+    if (!measured) return x_[0];
+    if (stage_ == 0 || dt == 0) {
+      if (stage_ == 0) {
+        x_[0] = z;
+        p_[0] = variance;
+        stage_ = 1;
+      } else {
+        const double w = p_[0] / (p_[0] + variance);
+        x_[0] += w * (z - x_[0]);
+        p_[0] = w * variance;
+      }
+    } else {
+      const double r0 = p_[0];
+      x_[1] = (z - x_[0]) / dt;
+      x_[0] = z;
+      p_[0] = variance;
+      p_[1] = variance / dt;
+      p_[2] = (variance + r0) / (dt * dt);
+      stage_ = 2;
+      for (int j = 0; j < 2; ++j) {
+        std::copy(x_, x_ + 2, xm_[j]);
+        std::copy(p_, p_ + 3, pm_[j]);
+      }
+    }
+    return x_[0];
+  }
+  // Mixing: c_j = sum_i pi_ij mu_i, mu_{i|j} = pi_ij mu_i / c_j, with pi_ij the probability of
+  // going from model i to j in dt (leaving at rate `switching`).
+  const double leave = dt > 0 ? 1 - std::exp(-switching_ * dt) : 0.0;
+  const double pi[2][2] = {{1 - leave, leave}, {leave, 1 - leave}};
+  double c[2], x0[2][2], p0[2][3];
+  for (int j = 0; j < 2; ++j) {
+    c[j] = pi[0][j] * mu_[0] + pi[1][j] * mu_[1];
+    double w[2];
+    for (int i = 0; i < 2; ++i) w[i] = c[j] > 0 ? pi[i][j] * mu_[i] / c[j] : 0.5;
+    for (int a = 0; a < 2; ++a) x0[j][a] = w[0] * xm_[0][a] + w[1] * xm_[1][a];
+    for (int a = 0; a < 3; ++a) p0[j][a] = 0;
+    for (int i = 0; i < 2; ++i) {
+      const double d0 = xm_[i][0] - x0[j][0], d1 = xm_[i][1] - x0[j][1];
+      p0[j][0] += w[i] * (pm_[i][0] + d0 * d0);
+      p0[j][1] += w[i] * (pm_[i][1] + d0 * d1);
+      p0[j][2] += w[i] * (pm_[i][2] + d1 * d1);
+    }
+  }
+  // Each model's prediction and update; its likelihood of the innovation.
+  double like[2] = {1, 1};
+  const double dt2 = dt * dt;
+  for (int j = 0; j < 2; ++j) {
+    double* x = xm_[j];
+    double* p = pm_[j];
+    x[0] = x0[j][0] + dt * x0[j][1];
+    x[1] = x0[j][1];
+    const double a = p0[j][0], b = p0[j][1], cc = p0[j][2], q = q_[j];
+    p[0] = a + 2 * dt * b + dt2 * cc + q * dt2 * dt2 / 4;
+    p[1] = b + dt * cc + q * dt2 * dt / 2;
+    p[2] = cc + q * dt2;
+    if (!measured) continue;
+    const double s = p[0] + variance, nu = z - x[0];
+    like[j] = std::exp(-0.5 * nu * nu / s) / std::sqrt(2 * std::numbers::pi * s);
+    const double k0 = p[0] / s, k1 = p[1] / s;
+    x[0] += k0 * nu;
+    x[1] += k1 * nu;
+    const double p01 = p[1];
+    p[2] -= k1 * p01;
+    p[1] = p01 * (1 - k0);
+    p[0] *= 1 - k0;
+  }
+  // The models' probabilities (unchanged by a missing sample but for the switching), where
+  // both likelihoods underflow (a far outlier) the mixing's alone.
+  double total = like[0] * c[0] + like[1] * c[1];
+  if (!(total > 0)) {
+    like[0] = like[1] = 1;
+    total = c[0] + c[1];
+  }
+  for (int j = 0; j < 2; ++j) mu_[j] = like[j] * c[j] / total;
+  // The combination.
+  x_[0] = mu_[0] * xm_[0][0] + mu_[1] * xm_[1][0];
+  x_[1] = mu_[0] * xm_[0][1] + mu_[1] * xm_[1][1];
+  p_[0] = p_[1] = p_[2] = 0;
+  for (int j = 0; j < 2; ++j) {
+    const double d0 = xm_[j][0] - x_[0], d1 = xm_[j][1] - x_[1];
+    p_[0] += mu_[j] * (pm_[j][0] + d0 * d0);
+    p_[1] += mu_[j] * (pm_[j][1] + d0 * d1);
+    p_[2] += mu_[j] * (pm_[j][2] + d1 * d1);
+  }
   return x_[0];
 }
 

@@ -30,8 +30,12 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
             " is not finite and >= 1");
   ADM_CHECK(positive(o_.lost_floor_px) && positive(o_.reset_seconds), "tracker: lost_floor_px and reset_seconds",
             " must be finite and >= 0");
-  ADM_CHECK(o_.filter != TrackFilter::kKalman || o_.fit.covariance,
-            "tracker: the Kalman filter needs the fit's covariance (FitOptions::covariance)");
+  ADM_CHECK((o_.filter != TrackFilter::kKalman && o_.filter != TrackFilter::kImm) || o_.fit.covariance,
+            "tracker: the Kalman and IMM filters need the fit's covariance (FitOptions::covariance)");
+  ADM_CHECK(std::isfinite(o_.still_ratio) && o_.still_ratio >= 0 && o_.still_ratio <= 1,
+            "tracker: still_ratio ", o_.still_ratio, " is not in [0, 1]");
+  ADM_CHECK(std::isfinite(o_.switching) && o_.switching > 0, "tracker: switching ", o_.switching,
+            " is not finite and > 0");
   ADM_CHECK(o_.fit.warm_start == nullptr, "tracker: FitOptions::warm_start is the tracker's own");
   const std::size_t P = lm_.model().parameters().size();
   std::vector<bool> identity(P, false);
@@ -39,31 +43,41 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
   q_ch_.resize(P);
   for (std::size_t k = 0; k < P; ++k) {
     // Identity does not move: its filter (before it is held) is the running weighted mean.
-    q_ch_[k].kalman = KalmanFilter(identity[k] ? 0.0 : o_.expression_acceleration);
-    q_ch_[k].euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
+    set_channel(q_ch_[k], identity[k] ? 0.0 : o_.expression_acceleration);
   }
-  for (Channel& c : angle_ch_) {
-    c.kalman = KalmanFilter(o_.angle_acceleration);
-    c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
-  }
-  for (Channel& c : t_ch_) {
-    c.kalman = KalmanFilter(o_.translation_acceleration);
-    c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
-  }
+  for (Channel& c : angle_ch_) set_channel(c, o_.angle_acceleration);
+  for (Channel& c : t_ch_) set_channel(c, o_.translation_acceleration);
   info_.assign(P, 0);
   info_sum_.assign(P, 0);
 }
 
+void Tracker::set_channel(Channel& c, double acceleration) const {
+  c.kalman = KalmanFilter(acceleration);
+  c.imm = ImmFilter(o_.still_ratio * acceleration, acceleration, o_.switching);
+  c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
+}
+
 void Tracker::reset_filters() {
-  for (Channel& c : q_ch_) c.kalman.reset(), c.euro.reset();
-  for (Channel& c : angle_ch_) c.kalman.reset(), c.euro.reset();
-  for (Channel& c : t_ch_) c.kalman.reset(), c.euro.reset();
+  const auto reset = [](Channel& c) {
+    c.kalman.reset();
+    c.imm.reset();
+    c.euro.reset();
+  };
+  for (Channel& c : q_ch_) reset(c);
+  for (Channel& c : angle_ch_) reset(c);
+  for (Channel& c : t_ch_) reset(c);
   started_ = false;
 }
 
 // One channel: z (NaN where this frame has no accepted fit) with the fit's s.d. sd.
 double Tracker::filter(Channel& c, double z, double sd, double dt, double* sd_out) const {
   switch (o_.filter) {
+    case TrackFilter::kImm: {
+      const bool measured = std::isfinite(z) && std::isfinite(sd) && sd > 0;
+      const double v = c.imm.update(measured ? z : kNaN, measured ? sd * sd : 0, dt);
+      *sd_out = c.imm.initialised() ? std::sqrt(c.imm.p00()) : kNaN;
+      return v;
+    }
     case TrackFilter::kKalman: {
       const bool measured = std::isfinite(z) && std::isfinite(sd) && sd > 0;
       const double v = c.kalman.update(measured ? z : kNaN, measured ? sd * sd : 0, dt);

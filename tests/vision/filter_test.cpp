@@ -162,3 +162,73 @@ TEST(OneEuroFilter, HoldsThroughMissingSamplesAndRefusesBadInput) {
 }
 
 }  // namespace
+
+namespace {
+
+using adm::vision::ImmFilter;
+
+TEST(ImmFilter, OfTwoEqualModelsIsTheKalmanFilter) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n01(0, 1);
+  ImmFilter imm(2, 2);
+  KalmanFilter kf(2);
+  double x = 0;
+  for (int k = 0; k < 500; ++k) {
+    x += 0.01 * n01(rng);
+    const double z = k % 17 == 5 ? kNaN : x + 0.03 * n01(rng);  // with gaps
+    const double dt = k % 5 == 0 ? 1.0 / 15 : 1.0 / 30;
+    const double a = imm.update(z, 0.03 * 0.03, dt), b = kf.update(z, 0.03 * 0.03, dt);
+    ASSERT_NEAR(a, b, 1e-12) << k;
+    ASSERT_NEAR(imm.p00(), kf.p00(), 1e-12 * kf.p00()) << k;
+  }
+}
+
+// A still signal, then a ramp: the IMM filter smooths the still part as its still model does,
+// and follows the ramp as its moving model does.
+TEST(ImmFilter, SmoothsWhenStillAndFollowsWhenMoving) {
+  const double sv = 0.03, dt = 1.0 / 30, still = 0.2, moving = 20;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> n01(0, 1);
+  ImmFilter imm(still, moving);
+  KalmanFilter slow(still), fast(moving);
+  double es_imm = 0, es_fast = 0, er_imm = 0, er_slow = 0;
+  int ns = 0, nr = 0;
+  double moving_probability_still = 0;
+  for (int k = 0; k < 600; ++k) {
+    const double t = k * dt;
+    const double truth = t < 10 ? 0.5 : 0.5 + 0.8 * (t - 10);  // a ramp of 0.8 per second from 10 s
+    if (truth > 1.3) break;
+    const double z = truth + sv * n01(rng);
+    const double a = imm.update(z, sv * sv, dt), s = slow.update(z, sv * sv, dt), f = fast.update(z, sv * sv, dt);
+    if (t >= 2 && t < 10) {
+      es_imm += (a - truth) * (a - truth);
+      es_fast += (f - truth) * (f - truth);
+      moving_probability_still += imm.moving_probability();
+      ++ns;
+    }
+    if (t >= 10.2) {
+      er_imm += (a - truth) * (a - truth);
+      er_slow += (s - truth) * (s - truth);
+      ++nr;
+    }
+  }
+  ASSERT_GT(ns, 0);
+  ASSERT_GT(nr, 0);
+  // Still: the moving model is improbable and the error far below the fast filter's.
+  EXPECT_LT(moving_probability_still / ns, 0.2);
+  EXPECT_LT(std::sqrt(es_imm / ns), 0.5 * std::sqrt(es_fast / ns));
+  // Moving: far below the slow filter's lag.
+  EXPECT_LT(std::sqrt(er_imm / nr), 0.5 * std::sqrt(er_slow / nr));
+}
+
+TEST(ImmFilter, RefusesBadInput) {
+  EXPECT_THROW((ImmFilter{2, 1}), adm::InvalidInput);
+  EXPECT_THROW((ImmFilter{-1, 1}), adm::InvalidInput);
+  EXPECT_THROW((ImmFilter{1, 2, 0}), adm::InvalidInput);
+  ImmFilter f(1, 2);
+  EXPECT_THROW(f.update(1, 0, 0.1), adm::InvalidInput);
+  EXPECT_THROW(f.update(1, 1, -1), adm::InvalidInput);
+  EXPECT_FALSE(f.initialised());
+}
+
+}  // namespace

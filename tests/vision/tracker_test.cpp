@@ -64,7 +64,7 @@ double sd(const std::vector<double>& v) {
   return std::sqrt(s / static_cast<double>(v.size() - 1));
 }
 
-TEST(Tracker, StillHeadJitterIsBelowFittingEachFrameAlone) {
+TEST(Tracker, StillHeadJitterIsAThirdOfFittingEachFrameAlone) {
   std::mt19937_64 rng(11);
   const SyntheticCase truth = start(rng);
   Tracker tracker(pca());
@@ -81,10 +81,10 @@ TEST(Tracker, StillHeadJitterIsBelowFittingEachFrameAlone) {
     yaw_raw.push_back(alone.angles.yaw);
     yaw_filtered.push_back(t.angles.yaw);
   }
-  // The filter's steady-state gain alpha < 1 weighs each frame's fit against the prediction
-  // from the previous ones, so on a still head its output moves less than the fits do.
-  EXPECT_LT(sd(filtered), 0.9 * sd(raw)) << sd(filtered) << " vs " << sd(raw);
-  EXPECT_LT(sd(yaw_filtered), 0.9 * sd(yaw_raw)) << sd(yaw_filtered) << " vs " << sd(yaw_raw);
+  // The IMM filter's still model dominates on a still head: at least 3x less jitter than
+  // fitting each frame alone (the tracking issue's target).
+  EXPECT_LT(sd(filtered), sd(raw) / 3) << sd(filtered) << " vs " << sd(raw);
+  EXPECT_LT(sd(yaw_filtered), sd(yaw_raw) / 3) << sd(yaw_filtered) << " vs " << sd(yaw_raw);
 }
 
 TEST(Tracker, FollowsAMovingExpressionAndPoolsTheIdentity) {

@@ -8,6 +8,9 @@
 //     With a constant dt and measurement variance r its gain tends to the alpha-beta filter's of
 //     Kalata's tracking index lambda = s_a dt^2 / sqrt(r) (Bar-Shalom, Li & Kirubarajan 2001,
 //     §6.5), and its updated position variance to alpha r.
+//   - ImmFilter: two such Kalman filters, a still and a moving one, combined by the
+//     interacting multiple model algorithm, smoothing like the first at rest and following
+//     like the second in motion.
 //   - OneEuroFilter: Casiez, Roussel & Vogel's 1-euro filter (CHI 2012), an exponential
 //     smoother whose cut-off frequency rises with the signal's speed,
 //       f_c = min_cutoff + beta |dx/dt|,  a = 1 / (1 + tau / dt),  tau = 1 / (2 pi f_c),
@@ -55,6 +58,41 @@ class KalmanFilter {
   double x_[2] = {0, 0};
   double p_[3] = {0, 0, 0};
   double k_[2] = {0, 0};
+};
+
+/// A two-model interacting multiple model (IMM) filter (Blom & Bar-Shalom 1988; Bar-Shalom,
+/// Li & Kirubarajan §11.6): two constant-velocity Kalman filters as above, one for a still
+/// signal (acceleration s.d. `still`) and one for a moving one (`moving`), with Markov
+/// switching between them (`switching`: the probability per second of leaving a model). Each
+/// step mixes the two estimates by the model probabilities, runs both filters, re-weighs the
+/// models by how well each predicted the measurement (its Gaussian likelihood), and returns
+/// their probability-weighted combination. On a still signal the still model dominates and the
+/// output is smoothed as by its filter; a motion raises the moving model's probability within a
+/// frame or two, so the lag stays that of the moving filter.
+class ImmFilter {
+ public:
+  /// \throws InvalidInput unless 0 <= still <= moving, both finite, and 0 < switching.
+  /// The default switching rate, 0.1 per second, keeps the still model's smoothing on a
+  /// still signal (tests/vision/filter_test.cpp: within 10 % of it, 2.5x below the moving
+  /// model's error) and switches within a few frames of a motion.
+  ImmFilter(double still, double moving, double switching = 0.1);
+  /// As KalmanFilter::update (the same initialisation and missing samples).
+  double update(double z, double variance, double dt);
+  [[nodiscard]] bool initialised() const noexcept { return stage_ > 0; }
+  [[nodiscard]] double position() const noexcept { return x_[0]; }
+  [[nodiscard]] double velocity() const noexcept { return x_[1]; }
+  /// The combined covariance's position entry.
+  [[nodiscard]] double p00() const noexcept { return p_[0]; }
+  /// The moving model's probability.
+  [[nodiscard]] double moving_probability() const noexcept { return mu_[1]; }
+  void reset() noexcept;
+
+ private:
+  double q_[2], switching_;
+  int stage_ = 0;
+  double mu_[2] = {0.5, 0.5};
+  double xm_[2][2] = {}, pm_[2][3] = {};  // per model: state, covariance (p00, p01, p11)
+  double x_[2] = {0, 0}, p_[3] = {0, 0, 0};  // the combination
 };
 
 class OneEuroFilter {

@@ -2,10 +2,11 @@
 // "Tracking"): per frame, a fit warm-started from the previous frame's, then a temporal filter
 // of every estimated parameter and of the pose.
 //
-//   - The filter (TrackerOptions::filter): a constant-velocity Kalman filter per parameter
-//     whose measurement variance is the fit's own (its standard deviation squared), which is
-//     the temporal prior: the filtered estimate is the Gaussian prediction from the previous
-//     frames combined with this frame's fit by their information; or a 1-euro filter; or none.
+//   - The filter (TrackerOptions::filter): per parameter, a two-model IMM filter (a still and a
+//     moving constant-velocity Kalman filter) or a single Kalman filter, whose measurement
+//     variance is the fit's own (its standard deviation squared), which is the temporal prior:
+//     the filtered estimate is the Gaussian prediction from the previous frames combined with
+//     this frame's fit by their information; or a 1-euro filter; or none.
 //   - Identity is pooled: over the first identity_frames tracked frames the identity
 //     coefficients are estimated per frame and combined by their information (inverse
 //     variance); from then on they are held at the pooled value, so the expressions of later
@@ -25,20 +26,21 @@
 
 namespace adm::vision {
 
-enum class TrackFilter { kKalman, kOneEuro, kNone };
+enum class TrackFilter { kImm, kKalman, kOneEuro, kNone };
 
 struct TrackerOptions {
   FitOptions fit;  ///< the per-frame fit's options (warm_start is the tracker's)
-  TrackFilter filter = TrackFilter::kKalman;
-  /// Kalman: the motion model's acceleration s.d. per group: expression parameters (their
-  /// units per s^2; at 10, one s.d. of acceleration takes a muscle across its range 0..1 in
-  /// about 0.45 s), angles (degrees per s^2), translation (cm per s^2). Identity is held, not
-  /// filtered, once pooled. Lower values smooth more and lag more: at 30 fps and a fit s.d. of
-  /// 0.03 these give Kalata's index lambda ~ 0.4 and a steady-state gain alpha ~ 0.6 for the
-  /// muscles. (Tuned against the tracking targets in issue 14's measurements.)
-  double expression_acceleration = 10;
-  double angle_acceleration = 100;
-  double translation_acceleration = 20;
+  TrackFilter filter = TrackFilter::kImm;
+  /// The motion model's acceleration s.d. per group: expression parameters (their units per
+  /// s^2: at 20, one s.d. of acceleration takes a muscle across its range 0..1 in about
+  /// 0.3 s), angles (degrees per s^2), translation (cm per s^2). kKalman uses these; kImm uses
+  /// them for its moving model and still_ratio times them for its still model, switching at
+  /// `switching` per second. Identity is held, not filtered, once pooled.
+  double expression_acceleration = 20;
+  double angle_acceleration = 200;
+  double translation_acceleration = 50;
+  double still_ratio = 0.01;
+  double switching = 0.1;
   /// 1-euro: min cut-off (Hz), beta (per unit of speed), derivative cut-off (Hz).
   double min_cutoff = 1.5, beta = 0.05, derivative_cutoff = 1.0;
   int identity_frames = 30;  ///< tracked frames pooled for the identity (0: never held)
@@ -77,9 +79,11 @@ class Tracker {
  private:
   struct Channel {  // one filtered scalar
     KalmanFilter kalman{0};
+    ImmFilter imm{0, 0};
     OneEuroFilter euro{1, 0};
   };
   double filter(Channel& c, double z, double sd, double dt, double* sd_out) const;
+  void set_channel(Channel& c, double acceleration) const;
   void reset_filters();
 
   const LandmarkModel& lm_;
