@@ -13,6 +13,13 @@ option(ADM_BUILD_BENCHMARKS "Build adm-bench with the OpenMesh and CGAL baseline
 option(ADM_WARNINGS_AS_ERRORS "Treat warnings in adm's own code as errors" ${PROJECT_IS_TOP_LEVEL})
 option(ADM_INTERNAL_CHECKS "Enable internal assertions (ADM_ASSERT)" OFF)
 option(ADM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The Python module (python/, docs/python.md): on in the release preset. Never with ADM_SANITIZE:
+# a sanitized extension module does not load into an ordinary interpreter.
+option(ADM_BUILD_PYTHON "Build the Python module adm (pybind11, NumPy) into <build>/python" OFF)
+if(ADM_BUILD_PYTHON AND ADM_SANITIZE)
+  message(FATAL_ERROR "ADM_BUILD_PYTHON and ADM_SANITIZE are exclusive: a sanitized extension module "
+                      "does not load into an ordinary Python interpreter")
+endif()
 
 if(PROJECT_IS_TOP_LEVEL)
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
@@ -99,6 +106,10 @@ set_property(SOURCE src/vision/detector.cpp APPEND PROPERTY COMPILE_DEFINITIONS
 if(ADM_BUILD_APPS)
   add_subdirectory(apps/adm)
   add_subdirectory(examples)
+endif()
+
+if(ADM_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 if(ADM_BUILD_TESTS)

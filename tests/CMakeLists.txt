@@ -109,3 +109,20 @@ set_tests_properties(consumer.build PROPERTIES FIXTURES_REQUIRED consumer_config
 set_tests_properties(consumer.run PROPERTIES FIXTURES_REQUIRED consumer_built LABELS consumer
   ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp"
   PASS_REGULAR_EXPRESSION "468 vertices, 898 faces, rendered 16 x 16")
+
+# The Python module's pytest suite (tests/python/, docs/python.md), run with the interpreter the
+# module is built for (Debian's /usr/bin/python3) from the build tree's package directory. One
+# ctest entry per file, so ctest -j2 spreads them; python.gil measures threads running in
+# parallel, so it runs alone (RUN_SERIAL) and with one OpenMP thread per adaptation.
+if(ADM_BUILD_PYTHON AND TARGET adm)
+  set(python_test_env "PYTHONPATH=${PROJECT_BINARY_DIR}/python" "ADM_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
+      "ADM_CLI=$<TARGET_FILE:adm>" "MPLBACKEND=Agg" "PYTHONDONTWRITEBYTECODE=1")
+  foreach(name mesh model adaptive vision dask examples gil)
+    add_test(NAME python.${name}
+      COMMAND ${ADM_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${name}.py
+      WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+    set_tests_properties(python.${name} PROPERTIES LABELS python TIMEOUT 300 ENVIRONMENT "${python_test_env}")
+  endforeach()
+  set_tests_properties(python.gil PROPERTIES RUN_SERIAL TRUE
+    ENVIRONMENT "${python_test_env};OMP_NUM_THREADS=1")
+endif()

@@ -1,0 +1,60 @@
+"""adm.vision.fit_many on a Dask LocalCluster of 2 worker processes over 24 inputs: one row per
+input in order, the fits those of adm.vision.fit, and failed inputs as rows with their error."""
+
+import numpy as np
+import pytest
+
+import adm
+
+distributed = pytest.importorskip("distributed")  # python3-distributed (scripts/setup): never missing in CI
+import pandas  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("landmarks")
+    paths = []
+    for seed in range(22):
+        landmarks, _ = adm.vision.synthesize("pca", seed=seed, noise=0.5)
+        p = d / f"case{seed:02d}.json"
+        landmarks.write(p)
+        paths.append(str(p))
+    bad = d / "malformed.json"
+    bad.write_text("{ not json")
+    paths.insert(5, str(bad))
+    paths.insert(11, str(d / "missing.json"))
+    return paths
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
+def test_fit_many_on_two_workers(inputs, client):
+    assert len(client.nthreads()) == 2
+    df = adm.vision.fit_many(inputs, client=client, chunk_size=3)
+    assert isinstance(df, pandas.DataFrame) and len(df) == len(inputs) == 24
+    assert list(df["path"]) == inputs  # in order
+    failed = df[df["error"].notna()]
+    assert list(failed.index) == [5, 11]
+    assert "malformed.json" in failed.loc[5, "error"] and failed.loc[5, "error"].startswith("InvalidInput")
+    assert failed.loc[11, "error"].startswith("IOError")
+    ok = df[df["error"].isna()]
+    assert ok["converged"].all() and (ok["rms"] < 2).all()
+    # The same numbers as a fit in this process.
+    r = adm.vision.fit(inputs[0])
+    assert ok.loc[0, "rms"] == pytest.approx(r.rms, rel=1e-12)
+    for name, value in r.parameters.items():
+        assert ok.loc[0, name] == pytest.approx(value, abs=1e-12)
+
+
+def test_rows_without_pandas_and_by_address(inputs, client):
+    rows = adm.vision.fit_many(inputs[:4], client=client.scheduler.address, as_dataframe=False)
+    assert [row["path"] for row in rows] == inputs[:4]
+    assert all(isinstance(row, dict) for row in rows) and rows[0]["error"] is None
+    assert np.isfinite(rows[0]["nme"])
