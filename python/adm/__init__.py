@@ -38,7 +38,22 @@ from ._adm import (  # noqa: F401  (the public names)
     scaled_field,
     sum_field,
 )
+from . import _adm
 from . import face, vision  # noqa: E402,F401
+
+
+def _public_module(names, module):
+    # help() and repr() name the package a user imports, not the extension.
+    for name in names:
+        try:
+            getattr(_adm, name).__module__ = module
+        except (AttributeError, TypeError):
+            pass
+
+
+_public_module(["AdaptiveModel", "ConstantField", "FalloffField", "GridField", "InvalidInput", "IOError", "Mesh",
+                "Model", "Parameter", "RbmtReport", "TopologyError", "VectorField", "FaceModels"], "adm")
+_public_module(["Detector", "FitResult", "LandmarkModel", "Landmarks"], "adm.vision")
 
 __version__ = "0.1.0"
 

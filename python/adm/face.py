@@ -7,7 +7,8 @@
     base = faces.base_mesh()             # the base polyhedron in (u,v), RBMT form
     am = adm.AdaptiveModel(model, base, strategy="contour", avg_error=1e-3)
 
-The data is data/face/ of the source tree the module was built from, or $ADM_FACE_DATA.
+The data is $ADM_FACE_DATA if set, else the share/adm/face/ of an installed adm beside the
+package (<prefix>/share/adm/face), else data/face/ of the source tree the module was built from.
 """
 
 from __future__ import annotations
@@ -22,6 +23,21 @@ __all__ = ["FaceModels", "load", "VARIANTS"]
 
 #: The variants adm builds: one per person of data/face/ and the PCA face.
 VARIANTS = ("canonical", "astronaut", "hopper", "pca")
+
+def _share(name: str) -> Optional[str]:
+    """<prefix>/share/adm/<name> of the tree this package is in: the build tree's
+    (<build>/python/adm -> <build>/share/adm) or an install's
+    (<prefix>/lib/python3.X/dist-packages/adm -> <prefix>/share/adm), if it exists."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    for up in (2, 4):
+        root = here
+        for _ in range(up):
+            root = os.path.dirname(root)
+        candidate = os.path.join(root, "share", "adm", name)
+        if os.path.isdir(candidate):
+            return candidate
+    return None
+
 
 _cache: Dict[Tuple[str, int], "FaceModels"] = {}
 _lock = threading.Lock()
@@ -89,9 +105,11 @@ class FaceModels:
 
 def load(directory: Optional[str] = None, geometry_image: int = 512) -> FaceModels:
     """The face models built from the face data in `directory` (default: $ADM_FACE_DATA, else
-    the source tree's data/face/), with rest geometry images of geometry_image² samples.
+    an installed share/adm/face, else the source tree's data/face/), with rest geometry images of geometry_image² samples.
     Built once per process and argument pair (a few seconds), then cached. Releases the GIL
     while building. OSError for missing data files, ValueError for inconsistent ones."""
+    if directory is None and not os.environ.get("ADM_FACE_DATA"):
+        directory = _share("face")
     key = (os.path.abspath(directory) if directory else "", int(geometry_image))
     with _lock:
         faces = _cache.get(key)

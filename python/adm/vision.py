@@ -7,7 +7,8 @@
     df = adm.vision.fit_many(paths, client=None)     # a pandas DataFrame, one row per input, on Dask
 
 The detector is the Node.js program `adm detect` runs (one child process per Python process,
-started on first use and kept). A model is a variant name of adm.face ("pca", the default,
+started on first use and kept): $ADM_DETECTOR_DIR, else the share/adm/detector/ of the build
+or install tree the package is in; Node.js is $ADM_NODE, else `node` on the PATH. A model is a variant name of adm.face ("pca", the default,
 "canonical", "astronaut", "hopper"), an adm-model JSON file, an adm.Model, or a LandmarkModel.
 """
 
@@ -45,7 +46,8 @@ def _detector_instance() -> Detector:
     global _detector
     with _lock:
         if _detector is None:
-            _detector = Detector()
+            directory = None if os.environ.get("ADM_DETECTOR_DIR") else _face._share("detector")
+            _detector = Detector(directory=directory)
         return _detector
 
 
