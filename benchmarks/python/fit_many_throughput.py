@@ -1,0 +1,68 @@
+#!/usr/bin/env python3
+"""Throughput of adm.vision.fit_many on a Dask LocalCluster of 1 and of 2 worker processes
+(one thread each) on this machine (BENCHMARKS.md, "Python bindings").
+
+N synthetic landmark files (the PCA face, random pose, identity and expression, 0.5 px noise) are
+written once. For each worker count a cluster is started and warmed up (each worker builds the
+face models once, which is not part of the throughput), then fit_many runs over the N files;
+the runs of 1 and 2 workers alternate, --repeats times, and the medians are reported.
+
+    PYTHONPATH=build/release/python /usr/bin/python3 benchmarks/python/fit_many_throughput.py -n 600 --repeats 5
+"""
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+
+import distributed
+
+import adm
+
+
+def run(paths, workers):
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    client = distributed.Client(cluster)
+    try:
+        client.wait_for_workers(workers)
+        adm.vision.fit_many(paths[: 4 * workers], client=client, chunk_size=1)  # warm every worker
+        t0 = time.perf_counter()
+        df = adm.vision.fit_many(paths, client=client)
+        seconds = time.perf_counter() - t0
+        assert df["error"].isna().all(), df[df["error"].notna()]
+        return len(paths) / seconds
+    finally:
+        client.close()
+        cluster.close()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("-n", type=int, default=600, help="landmark files")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", help="write the results here")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for seed in range(args.n):
+            landmarks, _ = adm.vision.synthesize("pca", seed=seed, noise=0.5)
+            paths.append(os.path.join(tmp, f"case{seed:04d}.json"))
+            landmarks.write(paths[-1])
+        rates = {1: [], 2: []}
+        for _ in range(args.repeats):
+            for workers in (1, 2):
+                rates[workers].append(run(paths, workers))
+                print(f"  {workers} worker(s): {rates[workers][-1]:.1f} fits/s", flush=True)
+    med = {w: statistics.median(r) for w, r in rates.items()}
+    out = {"n": args.n, "fits_per_second": rates, "median": med, "speedup": med[2] / med[1],
+           "cpus": os.cpu_count(), "load_before": os.getloadavg()}
+    print(f"{args.n} fits: median {med[1]:.1f} fits/s on 1 worker, {med[2]:.1f} on 2: {out['speedup']:.2f}x")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
