@@ -103,3 +103,16 @@ def test_face_adapts_over_its_base(faces, face_base):
     V, F, uv = am.arrays()
     np.testing.assert_allclose(V, model.eval(am.parameters, uv), atol=1e-5)
     am.validate()
+
+
+def test_an_adaptive_model_keeps_its_own_copy_of_the_model():
+    model = adm.load_model(BUMPS)
+    am = adm.AdaptiveModel(model, strategy="uniform", depth=2)
+    model.add_parameter("later")  # changes the caller's model only
+    del model
+    import gc
+
+    gc.collect()
+    am.adapt()
+    assert "later" not in am.parameters and am.model.n_parameters == 3
+    am.validate()

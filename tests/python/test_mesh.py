@@ -210,3 +210,16 @@ def test_help_reads_like_the_header():
     doc = adm.Mesh.edge_split.__doc__
     assert "Stellar edge split" in doc and "Inverse: edge_weld" in doc
     assert "half-edge" in adm.Mesh.__doc__
+
+
+@pytest.mark.parametrize("kind, python_type, adm_type", [
+    ("invalid", ValueError, adm.InvalidInput),
+    ("io", OSError, adm.IOError),
+    ("topology", RuntimeError, adm.TopologyError),
+])
+def test_cpp_exceptions_map_to_python_ones(kind, python_type, adm_type):
+    from adm import _adm
+
+    with pytest.raises(python_type, match="^the C\\+\\+ message$") as e:
+        _adm._raise(kind, "the C++ message")
+    assert type(e.value) is adm_type

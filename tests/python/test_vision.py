@@ -3,6 +3,7 @@ detector on a shipped photo, and the errors (include/adm/vision/*.h, docs/vision
 
 import gc
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -72,6 +73,11 @@ def test_same_fit_as_adm_fit(tmp_path, case):
 def test_result_views_outlive_the_result(case):
     landmarks, _ = case
     r = adm.vision.fit(landmarks)
+    refs = sys.getrefcount(r)
+    v = r.residuals
+    assert sys.getrefcount(r) == refs + 1  # the view holds its owner ...
+    del v
+    assert sys.getrefcount(r) == refs  # ... and lets it go
     res, fitted, q = r.residuals, r.fitted, r.q
     assert res.shape == (468,) and fitted.shape == (468, 2) and q.shape == (len(r.names),)
     assert not res.flags.writeable and not fitted.flags.writeable
