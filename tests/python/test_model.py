@@ -2,6 +2,7 @@
 saved (include/adm/field/*.h, include/adm/io/model_io.h)."""
 
 import gc
+import pathlib
 
 import numpy as np
 import pytest
@@ -129,3 +130,15 @@ def test_bad_model_files(tmp_path):
         adm.load_model(bad)
     with pytest.raises(ValueError):
         adm.Model().save(tmp_path / "empty.json")  # a model without nodes
+
+
+def test_every_name_of_the_extension_has_a_stub_and_a_docstring():
+    import re
+
+    from adm import _adm
+
+    stub = (pathlib.Path(adm.__file__).parent / "_adm.pyi").read_text()
+    names = [n for n in dir(_adm) if not n.startswith("__")]
+    assert [n for n in names if not re.search(rf"\b(class|def) {re.escape(n)}\b", stub)] == []
+    assert [n for n in names if not (getattr(_adm, n).__doc__ or "").strip()] == []
+    assert (pathlib.Path(adm.__file__).parent / "py.typed").exists()
