@@ -7,7 +7,7 @@ written once. For each worker count a cluster is started and warmed up (each wor
 face models once, which is not part of the throughput), then fit_many runs over the N files;
 the runs of 1 and 2 workers alternate, --repeats times, and the medians are reported.
 
-    PYTHONPATH=build/release/python /usr/bin/python3 benchmarks/python/fit_many_throughput.py -n 600 --repeats 5
+    PYTHONPATH=build/release/python /usr/bin/python3 benchmarks/python/fit_many_throughput.py -n 2400 --repeats 5
 """
 import argparse
 import json
@@ -32,7 +32,7 @@ def run(paths, workers):
         df = adm.vision.fit_many(paths, client=client)
         seconds = time.perf_counter() - t0
         assert df["error"].isna().all(), df[df["error"].notna()]
-        return len(paths) / seconds
+        return len(paths) / seconds, float(df["cpu_seconds"].median()), float(df["seconds"].median())
     finally:
         client.close()
         cluster.close()
@@ -40,7 +40,7 @@ def run(paths, workers):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("-n", type=int, default=600, help="landmark files")
+    ap.add_argument("-n", type=int, default=2400, help="landmark files")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--json", help="write the results here")
     args = ap.parse_args()
@@ -51,14 +51,26 @@ def main():
             paths.append(os.path.join(tmp, f"case{seed:04d}.json"))
             landmarks.write(paths[-1])
         rates = {1: [], 2: []}
+        cpu = {1: [], 2: []}
+        wall = {1: [], 2: []}
+        loads = []
         for _ in range(args.repeats):
             for workers in (1, 2):
-                rates[workers].append(run(paths, workers))
-                print(f"  {workers} worker(s): {rates[workers][-1]:.1f} fits/s", flush=True)
+                rate, c, w = run(paths, workers)
+                rates[workers].append(rate)
+                cpu[workers].append(c)
+                wall[workers].append(w)
+                loads.append(os.getloadavg()[0])
+                print(f"  {workers} worker(s): {rate:.1f} fits/s; per fit in a worker: {1e3 * w:.2f} ms wall, "
+                      f"{1e3 * c:.2f} ms CPU (load {loads[-1]:.1f})", flush=True)
     med = {w: statistics.median(r) for w, r in rates.items()}
     out = {"n": args.n, "fits_per_second": rates, "median": med, "speedup": med[2] / med[1],
-           "cpus": os.cpu_count(), "load_before": os.getloadavg()}
-    print(f"{args.n} fits: median {med[1]:.1f} fits/s on 1 worker, {med[2]:.1f} on 2: {out['speedup']:.2f}x")
+           "cpu_ms_per_fit": {w: 1e3 * statistics.median(c) for w, c in cpu.items()},
+           "wall_ms_per_fit_in_worker": {w: 1e3 * statistics.median(c) for w, c in wall.items()},
+           "cpus": os.cpu_count(), "load_1min": loads}
+    print(f"{args.n} fits: median {med[1]:.1f} fits/s on 1 worker, {med[2]:.1f} on 2: {out['speedup']:.2f}x; "
+          f"CPU per fit {out['cpu_ms_per_fit'][1]:.2f} ms (1 worker), {out['cpu_ms_per_fit'][2]:.2f} ms (2); "
+          f"median load {statistics.median(loads):.1f}")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=2)

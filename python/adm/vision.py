@@ -133,6 +133,7 @@ def _fit_row(path, model: str, free: str, options: Dict[str, Any]) -> Dict[str, 
     once per worker process and cached). Never raises: a failure is a row with its error."""
     row: Dict[str, Any] = {"path": os.fspath(path), "error": None}
     t0 = time.perf_counter()
+    c0 = time.thread_time()
     try:
         r = fit(path, model=model, free=free, **options)
     except Exception as e:  # noqa: BLE001 (the batch goes on; the row says what failed)
@@ -142,7 +143,8 @@ def _fit_row(path, model: str, free: str, options: Dict[str, Any]) -> Dict[str, 
     pose = r.pose
     row.update(rms=r.rms, nme=r.nme, iod=r.iod, n_used=r.n_used, converged=r.converged, iterations=r.iterations,
                solver=r.solver, yaw=pose["yaw"], pitch=pose["pitch"], roll=pose["roll"],
-               focal=r.camera["focal"], fit_seconds=r.seconds, seconds=time.perf_counter() - t0)
+               focal=r.camera["focal"], fit_seconds=r.seconds, seconds=time.perf_counter() - t0,
+               cpu_seconds=time.thread_time() - c0)
     row.update(r.parameters)
     return row
 
@@ -159,8 +161,9 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
     input, in order: a pandas DataFrame (a list of dicts when pandas is missing or
     as_dataframe=False). Columns: path, error (None, or "ExceptionType: message" for an input
     that failed, whose other columns are then missing), rms, nme, iod, n_used, converged,
-    iterations, solver, yaw, pitch, roll, focal, fit_seconds, seconds, and one column per model
-    parameter.
+    iterations, solver, yaw, pitch, roll, focal, fit_seconds (the solver's), seconds (the row's
+    wall time in its worker, reading the input included), cpu_seconds (its CPU time), and one
+    column per model parameter.
 
     client  a distributed.Client; or a scheduler address ("tcp://host:8786"), connected to for
             this call; or None: the current default client if there is one, else a temporary
@@ -168,10 +171,10 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
     model   a face variant name or a model file (.json) that every worker can read (paths are
             resolved by the workers: give absolute paths on a multi-machine cluster, and install
             adm on every machine)
-    chunk_size  inputs per Dask task (default: enough for about 4 tasks per worker thread): a fit
-            of landmarks takes milliseconds, less than the scheduler's cost of a task, so
-            inputs go to the workers in chunks; a photo's detection takes about a second, so
-            chunk_size=1 balances photos best.
+    chunk_size  inputs per Dask task (default: about 16 tasks per worker thread, so that no
+            worker waits long for the last one): a fit of landmarks takes milliseconds, less
+            than the scheduler's cost of a task, so inputs go to the workers in chunks; a
+            photo's detection takes about a second, so chunk_size=1 balances photos best.
     options as fit().
 
     Each worker builds the face models once (a few seconds) and keeps them for its next fits."""
@@ -193,7 +196,7 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
     try:
         if chunk_size is None:
             threads = sum(client.nthreads().values()) or 1
-            chunk_size = max(1, -(-len(items) // (4 * threads)))
+            chunk_size = max(1, -(-len(items) // (16 * threads)))
         if chunk_size < 1:
             raise ValueError(f"chunk_size {chunk_size}: expected at least 1")
         chunks = [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
