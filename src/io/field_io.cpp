@@ -18,11 +18,13 @@
 #include <bit>
 #include <cerrno>
 #include <charconv>
+#include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <ostream>
 #include <vector>
 
@@ -81,6 +83,73 @@ class StreamAdapter final : public Imf::OStream {
   detail::throw_invalid_input(detail::concat(file, ": ", what));
 }
 
+/// Walks the attributes of an OpenEXR file's header(s) (name, type, int32 size, value) as
+/// OpenEXR will read them, before it opens the file. OpenEXR allocates what an attribute
+/// claims before reading it (an unknown type's size, a preview's width x height), so a forged
+/// claim (found by fuzz_exr: 1.6 GB in a 400-byte file) would cost that much memory. Refused
+/// here: a size beyond the end of the file, a size other than the value OpenEXR reads for a
+/// known type (OpenEXR reads the value, not the size, for those), a header without end.
+void check_exr_attributes(const std::filesystem::path& path, const std::string& file) {
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(0, std::ios::end);
+  const auto size = static_cast<std::int64_t>(in.tellg());
+  in.seekg(0);
+  std::array<unsigned char, 8> magic{};
+  if (!in.read(reinterpret_cast<char*>(magic.data()), 8)) return;  // OpenEXR says what is wrong
+  const bool multipart = (magic[5] & 0x10) != 0;  // version flags, bit 12: several headers
+  const auto corrupt = [&](const std::string& what) { bad_file(file, "corrupt OpenEXR file: " + what); };
+  const auto read_string = [&](std::string& out) {
+    out.clear();
+    for (char c; in.get(c);) {
+      if (c == '\0') return true;
+      if (out.size() == 255) return false;
+      out += c;
+    }
+    return false;
+  };
+  const auto read_u32 = [&]() -> std::int64_t {
+    std::array<unsigned char, 4> n{};
+    if (!in.read(reinterpret_cast<char*>(n.data()), 4)) return -1;
+    return std::int64_t{n[0]} | std::int64_t{n[1]} << 8 | std::int64_t{n[2]} << 16 | std::int64_t{n[3]} << 24;
+  };
+  // The bytes OpenEXR reads for each known fixed-size type, whatever the size says.
+  static const std::map<std::string, std::int64_t> kFixed{
+      {"box2i", 16}, {"box2f", 16}, {"compression", 1}, {"lineOrder", 1}, {"envmap", 1}, {"deepImageState", 1},
+      {"int", 4}, {"float", 4}, {"double", 8}, {"v2i", 8}, {"v2f", 8}, {"v2d", 16}, {"v3i", 12}, {"v3f", 12},
+      {"v3d", 24}, {"m33f", 36}, {"m33d", 72}, {"m44f", 64}, {"m44d", 128}, {"rational", 8}, {"timecode", 8},
+      {"keycode", 28}, {"chromaticities", 32}, {"tiledesc", 9}};
+  for (;;) {  // one header (several for multi-part files, ended by an empty one)
+    std::size_t attributes = 0;
+    for (std::string name, type;;) {
+      if (!read_string(name)) corrupt("a header without end");
+      if (name.empty()) break;
+      ++attributes;
+      const std::int64_t bytes = read_string(type) ? read_u32() : -1;
+      const std::int64_t at = static_cast<std::int64_t>(in.tellg());
+      if (bytes < 0 || bytes >= (std::int64_t{1} << 31) || at < 0 || bytes > size - at)
+        corrupt(detail::concat("attribute '", name, "' claims ", bytes, " bytes beyond the end of the ", size,
+                               "-byte file"));
+      if (const auto fixed = kFixed.find(type); fixed != kFixed.end() && bytes != fixed->second)
+        corrupt(detail::concat("attribute '", name, "' of type ", type, " has ", bytes, " bytes, not ", fixed->second));
+      if (type == "chlist") {  // read to its empty name, as OpenEXR does: it must end where its size says
+        std::string channel;
+        while (read_string(channel) && !channel.empty()) in.seekg(16, std::ios::cur);
+        if (!in || static_cast<std::int64_t>(in.tellg()) != at + bytes)
+          corrupt(detail::concat("attribute '", name, "' (chlist) does not end at its ", bytes, " bytes"));
+        continue;
+      }
+      if (type == "preview") {  // width, height, then 4 width height bytes
+        const std::int64_t w = read_u32(), h = read_u32();
+        if (w < 0 || h < 0 || 8 + 4 * w * h != bytes) corrupt(detail::concat("attribute '", name, "' (preview) is inconsistent"));
+        in.seekg(at + bytes);
+        continue;
+      }
+      in.seekg(bytes, std::ios::cur);
+    }
+    if (!multipart || attributes == 0) return;
+  }
+}
+
 const std::string* string_attribute(const Imf::Header& h, const std::string& file, const char* name) {
   const auto it = h.find(name);
   if (it == h.end()) return nullptr;
@@ -103,6 +172,8 @@ void write_grid_field_exr(const GridField& g, const std::filesystem::path& path,
   const std::string file = path.string();
   ADM_CHECK(h <= kMaxGridSide && w <= kMaxGridSide, file, ": a ", h, " x ", w, " grid field exceeds the ", kMaxGridSide,
             " samples per side adm writes");
+  ADM_CHECK(std::int64_t{h} * w <= kMaxGridSamples, file, ": a ", h, " x ", w, " grid field exceeds the ",
+            kMaxGridSamples, " samples adm reads back");
   const std::size_t n = index(h, 0, w);
   std::vector<float> view(3 * n, 0.0f);
   std::vector<std::uint32_t> bits(6 * n);
@@ -157,6 +228,7 @@ std::shared_ptr<const GridField> read_grid_field_exr(const std::filesystem::path
   if (!std::ifstream(path, std::ios::binary))
     throw IOError(detail::concat("cannot read '", file, "': ", std::strerror(errno)));
   if (!Imf::isOpenExrFile(file.c_str())) bad_file(file, "not an OpenEXR file");
+  check_exr_attributes(path, file);
   try {
     Imf::InputFile exr(file.c_str());
     const Imf::Header& header = exr.header();
@@ -189,9 +261,16 @@ std::shared_ptr<const GridField> read_grid_field_exr(const std::filesystem::path
     if (w64 < 2 || h64 < 2 || w64 > kMaxGridSide || h64 > kMaxGridSide)
       bad_file(file, detail::concat("a ", h64, " x ", w64, " grid (rows x columns); adm reads 2 .. ", kMaxGridSide,
                                     " samples per side"));
+    const Imf::ChannelList& channels = header.channels();
+    std::size_t n_channels = 0;
+    for (auto it = channels.begin(); it != channels.end(); ++it) ++n_channels;
+    if (n_channels > kMaxGridChannels)
+      bad_file(file, detail::concat(n_channels, " channels; adm reads files of at most ", kMaxGridChannels));
+    if (h64 * w64 > kMaxGridSamples)
+      bad_file(file, detail::concat("a ", h64, " x ", w64, " grid has ", h64 * w64, " samples; adm reads at most ",
+                                    kMaxGridSamples));
     const int h = static_cast<int>(h64), w = static_cast<int>(w64);
 
-    const Imf::ChannelList& channels = header.channels();
     for (const char* c : kView) check_channel(channels, file, c, false);
     std::size_t n_exact = 0;
     for (const char* c : kExact) n_exact += channels.findChannel(c) ? 1u : 0u;
@@ -200,40 +279,53 @@ std::shared_ptr<const GridField> read_grid_field_exr(const std::filesystem::path
     const bool has_mask = channels.findChannel("mask") != nullptr;
     if (has_mask) check_channel(channels, file, "mask", true);
 
-    const std::size_t n = index(h, 0, w);
-    std::vector<float> view(3 * n);
-    std::vector<std::uint32_t> bits(n_exact ? 6 * n : 0);
-    std::vector<std::uint32_t> mask32(has_mask ? n : 0);
-    Imf::FrameBuffer fb;
-    for (std::size_t c = 0; c < 3; ++c)
-      fb.insert(kView[c], Imf::Slice::Make(Imf::FLOAT, view.data() + c, window, 3 * sizeof(float)));
-    if (n_exact)
-      for (std::size_t c = 0; c < 6; ++c)
-        fb.insert(kExact[c], Imf::Slice::Make(Imf::UINT, bits.data() + c, window, 6 * sizeof(std::uint32_t)));
-    if (has_mask) fb.insert("mask", Imf::Slice::Make(Imf::UINT, mask32.data(), window));
-    exr.setFrameBuffer(fb);
-    exr.readPixels(window.min.y, window.max.y);
+    // Read in strips of about 2^20 samples, the samples growing as the strips arrive: what is
+    // allocated follows what the file holds, not what its header claims (a truncated file or
+    // a forged data window fails at its first missing strip).
+    const int strip = static_cast<int>(std::clamp<std::int64_t>((std::int64_t{1} << 20) / w64, 1, h64));
+    std::vector<Vec3> samples;
+    std::vector<std::uint8_t> mask;
+    std::vector<float> view;
+    std::vector<std::uint32_t> bits, mask32;
+    for (int y0 = 0; y0 < h; y0 += strip) {
+      const int rows = std::min(strip, h - y0);
+      const std::size_t m = index(rows, 0, w);
+      view.assign(3 * m, 0.0f);
+      bits.assign(n_exact ? 6 * m : 0, 0);
+      mask32.assign(has_mask ? m : 0, 0);
+      const Imath::Box2i part(Imath::V2i(window.min.x, window.min.y + y0),
+                              Imath::V2i(window.max.x, window.min.y + y0 + rows - 1));
+      Imf::FrameBuffer fb;
+      for (std::size_t c = 0; c < 3; ++c)
+        fb.insert(kView[c], Imf::Slice::Make(Imf::FLOAT, view.data() + c, part, 3 * sizeof(float)));
+      if (n_exact)
+        for (std::size_t c = 0; c < 6; ++c)
+          fb.insert(kExact[c], Imf::Slice::Make(Imf::UINT, bits.data() + c, part, 6 * sizeof(std::uint32_t)));
+      if (has_mask) fb.insert("mask", Imf::Slice::Make(Imf::UINT, mask32.data(), part));
+      exr.setFrameBuffer(fb);
+      exr.readPixels(part.min.y, part.max.y);
 
-    std::vector<Vec3> samples(n);
-    std::vector<std::uint8_t> mask(n);
-    for (int i = 0; i < h; ++i)
-      for (int j = 0; j < w; ++j) {
-        const std::size_t k = index(i, j, w);
-        if (has_mask && mask32[k] > 255)
-          bad_file(file, detail::concat("mask value ", mask32[k], " at (row ", i, ", column ", j, ") is not a byte"));
-        mask[k] = has_mask ? static_cast<std::uint8_t>(mask32[k]) : 1;
-        for (std::size_t c = 0; c < 3; ++c) {
-          double& x = samples[k][static_cast<Eigen::Index>(c)];
-          x = n_exact ? std::bit_cast<double>(std::uint64_t{bits[6 * k + 2 * c]} << 32 | bits[6 * k + 2 * c + 1])
-                      : double{view[3 * k + c]};
-          if (mask[k] == 0) continue;
-          if (!std::isfinite(x)) bad_file(file, detail::concat("sample (row ", i, ", column ", j, ") is not finite"));
-          if (n_exact && view[3 * k + c] != view_of(x))
-            bad_file(file, detail::concat("channel ", kView[c], " at (row ", i, ", column ", j, ") is ",
-                                          view[3 * k + c], " but the f64.* channels hold ", shortest(x),
-                                          ": R,G,B were edited; delete the f64.* channels to use them"));
+      samples.resize(index(y0 + rows, 0, w));
+      mask.resize(samples.size());
+      for (int i = y0; i < y0 + rows; ++i)
+        for (int j = 0; j < w; ++j) {
+          const std::size_t k = index(i, j, w), l = index(i - y0, j, w);
+          if (has_mask && mask32[l] > 255)
+            bad_file(file, detail::concat("mask value ", mask32[l], " at (row ", i, ", column ", j, ") is not a byte"));
+          mask[k] = has_mask ? static_cast<std::uint8_t>(mask32[l]) : 1;
+          for (std::size_t c = 0; c < 3; ++c) {
+            double& x = samples[k][static_cast<Eigen::Index>(c)];
+            x = n_exact ? std::bit_cast<double>(std::uint64_t{bits[6 * l + 2 * c]} << 32 | bits[6 * l + 2 * c + 1])
+                        : double{view[3 * l + c]};
+            if (mask[k] == 0) continue;
+            if (!std::isfinite(x)) bad_file(file, detail::concat("sample (row ", i, ", column ", j, ") is not finite"));
+            if (n_exact && view[3 * l + c] != view_of(x))
+              bad_file(file, detail::concat("channel ", kView[c], " at (row ", i, ", column ", j, ") is ",
+                                            view[3 * l + c], " but the f64.* channels hold ", shortest(x),
+                                            ": R,G,B were edited; delete the f64.* channels to use them"));
+          }
         }
-      }
+    }
     if (!has_mask) mask.clear();
     return std::make_shared<GridField>(h, w, std::move(samples), interpolation, std::move(mask));
   } catch (const Iex::ErrnoExc& e) {

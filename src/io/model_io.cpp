@@ -358,6 +358,9 @@ class Loader {
       if (base.empty()) fail(at / "base", "an empty file name (leave \"base\" out when the model has none)");
       model_.set_base((path_.parent_path() / base).lexically_normal());
     }
+    for (const char* key : {"parameters", "fields", "nodes"})
+      if (root[key].is_array() && root[key].size() > kMaxModelItems)
+        fail(at / key, root[key].size(), " ", key, "; adm reads at most ", kMaxModelItems);
     load_parameters(array(root["parameters"], at / "parameters"), at / "parameters");
     load_fields(array(root["fields"], at / "fields"), at / "fields");
     load_nodes(array(root["nodes"], at / "nodes"), at / "nodes");
@@ -378,10 +381,26 @@ class Loader {
   Json parse() const {
     std::ifstream in(path_, std::ios::binary);
     if (!in) throw IOError(detail::concat("cannot read '", file_, "': ", std::strerror(errno)));
+    std::error_code ec;
+    if (const auto bytes = std::filesystem::file_size(path_, ec); !ec && bytes > kMaxModelFileBytes)
+      detail::throw_invalid_input(detail::concat(file_, ": ", bytes, " bytes; adm reads model files of at most ",
+                                                 kMaxModelFileBytes, " (grid fields go in their own files)"));
     const std::string content{std::istreambuf_iterator<char>(in), {}};
     if (in.bad()) throw IOError(detail::concat("reading '", file_, "' failed"));
     try {
-      return Json::parse(content);
+      // As the parser goes: a document nested deeper than any model, or larger than any, is
+      // refused before it is built.
+      std::size_t values = 0;
+      const Json::parser_callback_t caps = [this, &values](int depth, Json::parse_event_t event, Json&) {
+        if (depth > kMaxModelJsonDepth)
+          detail::throw_invalid_input(detail::concat(file_, ": JSON nested deeper than ", kMaxModelJsonDepth,
+                                                     " levels (an adm-model file is at most 6 deep)"));
+        if (event != Json::parse_event_t::key && ++values > kMaxModelJsonValues)
+          detail::throw_invalid_input(
+              detail::concat(file_, ": more than ", kMaxModelJsonValues, " JSON values; adm reads no larger model"));
+        return true;
+      };
+      return Json::parse(content, caps);
     } catch (const Json::parse_error& e) {
       // e.byte is the 1-based offset of the character where parsing stopped.
       const std::size_t at = std::min<std::size_t>(e.byte == 0 ? 0 : e.byte - 1, content.size());
@@ -533,8 +552,16 @@ class Loader {
         deps[i].push_back(field_ref(f["direction"], where[i] / "direction"));
     }
     fields_.resize(fs.size());
-    for (std::size_t i :
-         dependency_order(deps, [&](const auto& c) { cycle(at, "fields", fs, c, "each is built from the next"); })) {
+    const std::vector<std::size_t> order =
+        dependency_order(deps, [&](const auto& c) { cycle(at, "fields", fs, c, "each is built from the next"); });
+    // Fields built from fields evaluate (and are destroyed) recursively: their depth is capped.
+    std::vector<std::size_t> depth(fs.size(), 1);
+    for (std::size_t i : order) {
+      for (std::size_t d : deps[i]) depth[i] = std::max(depth[i], depth[d] + 1);
+      if (depth[i] > kMaxFieldDepth)
+        fail(where[i], "fields built from fields ", depth[i], " deep; adm reads at most ", kMaxFieldDepth);
+    }
+    for (std::size_t i : order) {
       fields_[i] = build_field(fs[i], where[i], specs[i]->kind);
       model_.set_field_name(fields_[i], fs[i]["name"].get<std::string>());
     }

@@ -61,7 +61,8 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
   ObjScan scan;
   std::size_t line_no = 0, pos = 0;
   // Corners of each face as (v, vt) indices, 1-based or negative; checked after the counts are known.
-  struct Ref { long long v, vt; bool has_vt; std::size_t line; };
+  // A negative index counts back from the last v (vt) before its face, not from the file's end.
+  struct Ref { long long v, vt; bool has_vt; std::size_t line; long long nv_before, nt_before; };
   std::vector<Ref> refs;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
@@ -97,7 +98,8 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
       for (std::size_t k = 1; k < 4; ++k) {
         const std::string_view ref = tok[k];
         const auto s1 = ref.find('/');
-        Ref r{0, 0, false, line_no};
+        Ref r{0, 0, false, line_no, static_cast<long long>(scan.v_lines.size()),
+              static_cast<long long>(scan.vt_lines.size())};
         const bool ok_v = parse_index(ref.substr(0, s1), r.v);
         bool ok_vt = true;
         if (s1 != std::string_view::npos) {
@@ -117,12 +119,13 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
   const auto nv = static_cast<long long>(scan.v_lines.size()), nt = static_cast<long long>(scan.vt_lines.size());
   for (const Ref& r : refs) {
     const auto where = name + ":" + std::to_string(r.line) + ": ";
-    if (r.v > nv || r.v < -nv)
+    if (r.v > nv || r.v < -r.nv_before)
       throw InvalidInput(where + "face refers to vertex " + std::to_string(r.v) + ", but the file has " +
-                         std::to_string(nv));
-    if (r.has_vt && (r.vt > nt || r.vt < -nt))
+                         std::to_string(r.v < 0 ? r.nv_before : nv) + (r.v < 0 ? " before it" : ""));
+    if (r.has_vt && (r.vt > nt || r.vt < -r.nt_before))
       throw InvalidInput(where + "face refers to texture coordinate " + std::to_string(r.vt) +
-                         ", but the file has " + std::to_string(nt));
+                         ", but the file has " + std::to_string(r.vt < 0 ? r.nt_before : nt) +
+                         (r.vt < 0 ? " before it" : ""));
   }
   return scan;
 }
@@ -160,6 +163,12 @@ Mesh read_obj(const std::filesystem::path& path, const ReadOptions& options, Rea
   if (n_faces != scan.f_lines.size() || n_pos != scan.v_lines.size() || n_tex != scan.vt_lines.size())
     throw InvalidInput(name + ": could not be read consistently (" + std::to_string(n_faces) + " faces parsed, " +
                        std::to_string(scan.f_lines.size()) + " 'f' lines)");
+
+  // What tinyobjloader resolved must be what the scan checked; never index out of range.
+  for (std::size_t c = 0; c < corners.size(); ++c)
+    if (corners[c].vertex_index < 0 || static_cast<std::size_t>(corners[c].vertex_index) >= n_pos ||
+        corners[c].texcoord_index >= static_cast<long long>(n_tex))
+      throw InvalidInput(name + ":" + std::to_string(scan.f_lines[c / 3]) + ": a face vertex out of range");
 
   bool any_vt = false, all_vt = true;
   for (std::size_t c = 0; c < corners.size(); ++c) {

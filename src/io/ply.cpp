@@ -279,6 +279,21 @@ Mesh read_ply(const std::filesystem::path& path, const ReadOptions& options, Rea
   std::vector<std::array<std::uint32_t, 3>> tris;
   std::vector<std::size_t> vertex_line, face_line;
   const bool ascii = header.encoding == Encoding::kAscii;
+  // A header may announce any count (up to 2^31): each record takes at least a byte of the data
+  // (a binary record its scalars' and list counts' bytes, an ASCII record a token per property
+  // and the spaces between them), so a count the rest of the file cannot hold is refused before
+  // anything is allocated for it.
+  const std::size_t data_bytes = data.size() - header.data_offset;
+  for (const Element& e : header.elements) {
+    std::size_t record_bytes = 0;  // binary: the scalars and list counts
+    for (const Property& p : e.properties) record_bytes += type_size(p.is_list ? p.count_type : p.type);
+    if (ascii) record_bytes = e.properties.empty() ? 1 : 2 * e.properties.size() - 1;  // tokens, separated
+    record_bytes = std::max<std::size_t>(record_bytes, 1);
+    if (e.count > data_bytes / record_bytes)
+      throw InvalidInput(name + ":" + std::to_string(e.header_line) + ": element '" + e.name + "' announces " +
+                         std::to_string(e.count) + " records of at least " + std::to_string(record_bytes) +
+                         " byte(s), more than the " + std::to_string(data_bytes) + " bytes after the header");
+  }
   Cursor cur(name, data, header);
   for (const Element& e : header.elements) {
     const bool is_v = &e == vertex_el, is_f = &e == face_el;

@@ -63,7 +63,13 @@ Landmarks parse_landmarks(std::string_view text, const std::string& source) {
   const Parser P{source};
   Json doc;
   try {
-    doc = Json::parse(text.begin(), text.end());
+    // An adm-landmarks document is 3 deep ($.points[i][c]): deeper nesting is refused as the
+    // parser meets it, before a hostile document is built (or printed in a message).
+    const Json::parser_callback_t depth_cap = [&P](int depth, Json::parse_event_t, Json&) {
+      if (depth > kMaxLandmarksJsonDepth) P.fail("$", detail::concat("JSON nested deeper than ", kMaxLandmarksJsonDepth, " levels"));
+      return true;
+    };
+    doc = Json::parse(text.begin(), text.end(), depth_cap);
   } catch (const Json::exception& e) {
     P.fail("$", detail::concat("not valid JSON (", e.what(), ")"));
   }

@@ -114,5 +114,17 @@ TEST(Obj, BadInputNamesTheFileAndLine) {
   ADM_EXPECT_INVALID((void)io::read_mesh(dir / "mesh.stl"), "unsupported mesh format '.stl'");
 }
 
+TEST(Obj, NegativeIndicesCountBackFromTheirFaceNotFromTheEnd) {
+  // OBJ's relative indices: -1 is the last v before the face (found by fuzz_obj: an index
+  // valid for the whole file but not at its face reached past the vertex array).
+  test::TempDir dir;
+  test::write_text(dir / "ok.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 9 9 9\nv 8 8 8\n");
+  const Mesh m = io::read_mesh(dir / "ok.obj");
+  EXPECT_EQ(m.n_faces(), 1u);
+  EXPECT_EQ(m.n_vertices(), 3u);  // the two after the face are isolated, dropped
+  test::write_text(dir / "early.obj", "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n");
+  ADM_EXPECT_INVALID((void)io::read_mesh(dir / "early.obj"), "early.obj:3");
+}
+
 }  // namespace
 }  // namespace adm

@@ -107,6 +107,19 @@ TEST(Landmarks, RefusesMalformedFilesNamingThePath) {
   expect_refused(doc(points_json(kMediaPipeLandmarks, "[1, 2]"), R"("units": "cm", )"), "need x, y and z");
 }
 
+TEST(Landmarks, ADocumentNested100000DeepIsRefusedWhileParsing) {
+  const std::string deep = R"({"format": "adm-landmarks", "points": )" + std::string(100'000, '[') +
+                           std::string(100'000, ']') + "}";
+  try {
+    (void)parse_landmarks(deep, "deep");
+    ADD_FAILURE() << "accepted";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("nested deeper than " + std::to_string(kMaxLandmarksJsonDepth)),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Landmarks, MissingFileIsAnIOError) {
   EXPECT_THROW((void)read_landmarks("/nonexistent/landmarks.json"), IOError);
 }

@@ -23,6 +23,8 @@
 // (a tool that edited R,G,B but kept f64.* would otherwise be ignored silently).
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <string>
@@ -40,10 +42,17 @@ struct GridFieldInfo {
 /// The largest grid side written or read (16384: a 16384^2 grid already takes 10 GB in
 /// memory while reading); larger data windows are rejected before anything is allocated.
 inline constexpr int kMaxGridSide = 16384;
+/// The most samples a grid read may have (2^26, e.g. 8192 x 8192: 1.5 GiB of samples), and
+/// the most channels its file may have (adm's have 10): a header claiming more is refused
+/// before anything is allocated. Samples are read in strips, so memory follows the data the
+/// file actually holds, never the size its header claims.
+inline constexpr std::int64_t kMaxGridSamples = std::int64_t{1} << 26;
+inline constexpr std::size_t kMaxGridChannels = 64;
 
 /// Writes `field` as OpenEXR, atomically (a temporary file beside `path`, renamed over it
 /// when complete: a failed write leaves an existing file untouched and no temporary).
-/// \throws InvalidInput if a side exceeds kMaxGridSide; IOError if writing fails.
+/// \throws InvalidInput if a side exceeds kMaxGridSide or the samples kMaxGridSamples;
+///   IOError if writing fails.
 void write_grid_field_exr(const GridField& field, const std::filesystem::path& path, const GridFieldInfo& info = {});
 
 /// Reads a grid field written by write_grid_field_exr (exactly) or a plain R,G,B image.
@@ -51,7 +60,7 @@ void write_grid_field_exr(const GridField& field, const std::filesystem::path& p
 /// \throws IOError if the file cannot be opened or read; InvalidInput naming the file and
 ///   the defect: not an OpenEXR file, corrupt, another format tag or a newer version, an
 ///   unknown interpolation, a missing, incomplete, subsampled or mistyped channel, a side
-///   outside 2 .. kMaxGridSide, a non-finite valid sample or a mask value above 255
+///   outside 2 .. kMaxGridSide, more than kMaxGridSamples samples or kMaxGridChannels channels, a non-finite valid sample or a mask value above 255
 ///   (named by row and column), R,G,B disagreeing with f64.*.
 [[nodiscard]] std::shared_ptr<const GridField> read_grid_field_exr(const std::filesystem::path& path,
                                                                    GridFieldInfo* info = nullptr);

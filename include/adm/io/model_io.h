@@ -14,11 +14,24 @@
 // name are saved as node<i> and field<j>.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 
 #include "adm/field/model.h"
 
 namespace adm::io {
+
+/// Caps on what load_model reads, so a hostile file gets a clear error rather than exhausting
+/// the stack or the memory: the file's size, the JSON's nesting depth (adm-model files are at most 6 deep) and
+/// its number of values (objects, arrays, strings, numbers, ...: checked while parsing), the
+/// length of each of "parameters", "fields" and "nodes", and the depth of fields built from
+/// fields (scaled, sum, falloff with a field as direction), which evaluate recursively.
+inline constexpr std::uintmax_t kMaxModelFileBytes = std::uintmax_t{16} << 20;  // 16 MiB
+inline constexpr int kMaxModelJsonDepth = 64;
+inline constexpr std::size_t kMaxModelJsonValues = 1'000'000;
+inline constexpr std::size_t kMaxModelItems = 10'000;
+inline constexpr std::size_t kMaxFieldDepth = 64;
 
 /// Reads a model; grid files and the optional "base" mesh are found relative to the model
 /// file's directory (Model::base() is that path; the mesh is not read here).
@@ -28,7 +41,7 @@ namespace adm::io {
 ///   unknown or misspelt member, a missing member, a duplicate or unknown name (parameter,
 ///   field, node), a cycle, a default outside its range, a malformed grid file, a
 ///   non-finite or non-numeric value, an array of the wrong length, an empty or non-string
-///   "base".
+///   "base", or a file beyond the caps above.
 [[nodiscard]] Model load_model(const std::filesystem::path& path);
 
 /// Writes `model` to `path` and each grid field to "<stem>.<field name>.exr" beside it

@@ -53,11 +53,15 @@ struct Landmarks {
   [[nodiscard]] std::size_t n_present() const;
 };
 
+/// The deepest JSON nesting parse_landmarks reads (its documents are 3 deep).
+inline constexpr int kMaxLandmarksJsonDepth = 16;
+
 /// Parses `text` (a JSON document) as adm-landmarks v1. `source` names the input in messages.
 /// \throws InvalidInput naming the source and the JSON path of the first problem: not JSON,
 ///   a missing or mistyped member, an unknown format, version, scheme or units, a count other
 ///   than 468, a non-finite or missing coordinate, an image size outside 1 .. 8192, pixel
-///   landmarks without an image, fewer than 6 present points.
+///   landmarks without an image, fewer than 6 present points, nesting deeper than
+///   kMaxLandmarksJsonDepth.
 [[nodiscard]] Landmarks parse_landmarks(std::string_view text, const std::string& source = "landmarks");
 /// Reads a landmarks file. \throws IOError if it cannot be read, InvalidInput as parse_landmarks.
 [[nodiscard]] Landmarks read_landmarks(const std::filesystem::path& path);
