@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <cerrno>
+#include <cstring>
 #include <ostream>
 
 #include "adm/io/atomic_file.h"
@@ -24,6 +26,26 @@ TEST(AtomicWrite, AFailedWriteLeavesTheOldFileAndNoTemporary) {
                                     }),
                IOError);
   EXPECT_EQ(test::read_text(dir / "good.obj"), "old contents");
+  EXPECT_EQ(files_in(dir.path()), 1u);
+}
+
+TEST(AtomicWrite, AWriteTheSystemRefusesNamesThePathAndTheErrorAndLeavesTheOldFile) {
+  // A real write(2) failure: the file-size limit (EFBIG) half-way through a large mesh.
+  test::TempDir dir;
+  test::write_text(dir / "big.ply", "old contents");
+  const Mesh big = test::grid(60, 60);
+  try {
+    const test::FileSizeLimit limit(4096);
+    io::WriteOptions ascii;
+    ascii.ply_encoding = io::PlyEncoding::kAscii;
+    io::write_mesh(big, dir / "big.ply", ascii);
+    ADD_FAILURE() << "the write did not fail";
+  } catch (const IOError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find((dir / "big.ply").string()), std::string::npos) << what;
+    EXPECT_NE(what.find(std::strerror(EFBIG)), std::string::npos) << what;
+  }
+  EXPECT_EQ(test::read_text(dir / "big.ply"), "old contents");
   EXPECT_EQ(files_in(dir.path()), 1u);
 }
 
