@@ -97,6 +97,19 @@ if(TARGET adm)
     set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120
       ENVIRONMENT "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data;ADM_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/browser")
   endforeach()
+
+  # adm serve under load and against slow and rude clients (tests/load/, docs/reliability.md).
+  # The load test's short run (10 s; `node tests/load/load.mjs --seconds 60` is the long one)
+  # in the plain builds only: under ASan its RSS criterion would measure ASan's quarantine.
+  set(load_env "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+  add_test(NAME load.robustness
+    COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/load/robustness.test.mjs)
+  set_tests_properties(load.robustness PROPERTIES LABELS load TIMEOUT 240 ENVIRONMENT "${load_env}")
+  if(NOT ADM_SANITIZE)
+    add_test(NAME load.short COMMAND ${ADM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/load/load.mjs --seconds 10 --warmup 5
+             --json ${CMAKE_CURRENT_BINARY_DIR}/load-short.json)
+    set_tests_properties(load.short PROPERTIES LABELS load TIMEOUT 180 RUN_SERIAL TRUE ENVIRONMENT "${load_env}")
+  endif()
 endif()
 
 # find_package(adm) from an installed tree: install, configure and build a tiny consumer, run it.

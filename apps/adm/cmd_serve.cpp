@@ -5,6 +5,7 @@
 //   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh, each
 //   with its landmarks (adm::vision) for POST /api/fit and its openings (the eyes closed and
 //   the mouth's cavity in every mesh sent), and the face data's photos.
+#include <malloc.h>
 #include <pthread.h>
 #include <unistd.h>
 
@@ -14,6 +15,7 @@
 #include <ctime>
 #include <iostream>
 #include <thread>
+#include <vector>
 
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
@@ -28,10 +30,13 @@ namespace adm::cli {
 namespace {
 
 struct ServeCmd {
-  std::string model, host = "127.0.0.1", web_root, texture, base;
+  std::string model, host = "127.0.0.1", web_root, texture, base, allow_origin;
+  std::vector<std::string> allow_hosts;
   int port = 8080;
   std::size_t max_faces = 250'000;
   int max_level = 24;
+  double request_timeout = 10;
+  std::size_t max_connections = 32;
 };
 
 /// The share directory next to the executable: <prefix>/bin/adm -> <prefix>/share/adm (the
@@ -98,6 +103,15 @@ int run_serve(const ServeCmd& o) {
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  // A client that goes away while its answer is being written must not kill the server:
+  // writes to its socket fail with EPIPE instead.
+  std::signal(SIGPIPE, SIG_IGN);
+  // Memory that follows the load, not its history: glibc raises its mmap threshold after each
+  // large free, so the meshes' buffers (a megabyte and more) would come from per-thread heaps
+  // and stay there, fragmented; fixed, they are mapped and unmapped. Fewer arenas for the
+  // server's threads likewise (docs/reliability.md, the load test's RSS).
+  mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+  mallopt(M_ARENA_MAX, 4);
   std::vector<serve::Variant> variants;
   std::string what;
   if (o.model.empty()) {
@@ -129,8 +143,11 @@ int run_serve(const ServeCmd& o) {
   options.port = o.port;
   options.web_root = o.web_root.empty() ? default_web_root() : std::filesystem::path(o.web_root);
   if (o.model.empty()) options.photos_dir = face_data_dir() / "photos";  // the portraits, for the fit panel
+  options.allowed_hosts = o.allow_hosts;
+  options.allow_origin = o.allow_origin;
+  options.request_timeout_seconds = o.request_timeout;
+  options.max_connections = o.max_connections;
   serve::HttpServer server(viewer, options);
-
 
   const int port = server.bind();
   const bool v6 = o.host.find(':') != std::string::npos;
@@ -192,6 +209,18 @@ Command add_serve(CLI::App& app) {
       ->check(CLI::Range(0, int(kMaxLevel)))
       ->default_val(24);
   sub->add_option("--texture", o->texture, "A PNG texture over (u,v) for the model");
+  sub->add_option("--allow-host", o->allow_hosts,
+                  "A host name requests may give in their Host header besides the bound address and localhost "
+                  "(repeatable); any other Host gets 403, against DNS rebinding");
+  sub->add_option("--allow-origin", o->allow_origin,
+                  "The one origin (e.g. http://localhost:3000) allowed cross-origin requests (CORS); default none");
+  sub->add_option("--request-timeout", o->request_timeout,
+                  "Seconds a connection may take to send one request; slower ones are cut off")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->default_val(10);
+  sub->add_option("--max-connections", o->max_connections, "Connections served at once; newer ones beyond are closed")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1024}))
+      ->default_val(32);
   sub->add_option("--base", o->base,
                   "The base polyhedron, a mesh with (u,v) (default: the model's own, else the unit square)");
   return [o] { return run_serve(*o); };

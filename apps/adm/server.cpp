@@ -1,6 +1,14 @@
 #include "server.h"
 
+#include <arpa/inet.h>
 #include <httplib.h>
+#include <netdb.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+
+#include <charconv>
+#include <condition_variable>
+#include <thread>
 
 #include <algorithm>
 #include <bit>
@@ -103,6 +111,9 @@ std::string names_of(const std::vector<std::string>& names) {
   for (const std::string& n : names) s += (s.empty() ? "" : ", ") + n;
   return s;
 }
+
+/// The deepest JSON nesting of a request body (a request is 3 deep).
+constexpr int kMaxRequestDepth = 8;
 
 [[noreturn]] void bad(const std::string& field, const std::string& message) {
   throw RequestError(400, field, field + ": " + message);
@@ -284,7 +295,14 @@ Json Viewer::describe() const {
 Viewer::Request Viewer::parse(std::string_view body) const {
   Json j;
   try {
-    j = Json::parse(body.begin(), body.end());
+    // A request is 3 deep ({"params": {"name": x}}): deeper nesting is refused as the parser
+    // meets it, before a hostile body is built (or printed, recursively, in a message).
+    const Json::parser_callback_t depth_cap = [](int depth, Json::parse_event_t, Json&) {
+      if (depth > kMaxRequestDepth)
+        throw RequestError(400, "body", detail::concat("body: JSON nested deeper than ", kMaxRequestDepth, " levels"));
+      return true;
+    };
+    j = Json::parse(body.begin(), body.end(), depth_cap);
   } catch (const Json::exception& e) {  // a syntax error, or a number too large for a double
     throw RequestError(400, "body", std::string("body: not valid JSON (") + e.what() + ")");
   }
@@ -561,19 +579,20 @@ std::map<std::string, std::filesystem::path> list_photos(const std::filesystem::
   return out;
 }
 
-// ---- HTTP -----------------------------------------------------------------------------------
+// ---- the API, without HTTP --------------------------------------------------------------------
 
 namespace {
 
 std::string error_json(const std::string& message, const std::string& field) {
   Json j{{"error", message}};
   if (!field.empty()) j["field"] = field;
-  return j.dump();
+  // Messages quote what the client sent (a Host, a path, a query value), which need not be
+  // UTF-8: replaced (U+FFFD), never thrown about (found by fuzz_serve).
+  return j.dump(-1, ' ', false, Json::error_handler_t::replace);
 }
 
-void send_error(httplib::Response& res, int status, const std::string& message, const std::string& field = "") {
-  res.status = status;
-  res.set_content(error_json(message, field), "application/json");
+ApiResponse error_response(int status, const std::string& message, const std::string& field = "") {
+  return {status, "application/json", error_json(message, field), {}};
 }
 
 std::optional<std::string> read_file(const std::filesystem::path& path) {
@@ -603,33 +622,404 @@ const char* content_type(const std::filesystem::path& path) {
   return "application/octet-stream";
 }
 
+std::string lower(std::string_view s) {
+  std::string out(s);
+  std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return std::tolower(c); });
+  return out;
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t')) s.remove_suffix(1);
+  return s;
+}
+
+struct HostPort {
+  std::string name;  // lower case, without an IPv6 literal's brackets
+  int port = -1;     // -1: none given
+  bool ok = false;
+};
+
+/// "name", "name:port", "[v6]" or "[v6]:port", as a Host header gives them.
+HostPort split_host(std::string_view host) {
+  HostPort out;
+  std::string_view name = host, port;
+  if (!host.empty() && host.front() == '[') {
+    const std::size_t close = host.find(']');
+    if (close == std::string_view::npos) return out;
+    name = host.substr(1, close - 1);
+    const std::string_view rest = host.substr(close + 1);
+    if (!rest.empty()) {
+      if (rest.front() != ':') return out;
+      port = rest.substr(1);
+      if (port.empty()) return out;
+    }
+  } else if (const std::size_t colon = host.find(':'); colon != std::string_view::npos) {
+    name = host.substr(0, colon);
+    port = host.substr(colon + 1);
+    if (port.empty() || port.find(':') != std::string_view::npos) return out;
+  }
+  if (name.empty()) return out;
+  if (!port.empty()) {
+    if (port.size() > 5 || !std::all_of(port.begin(), port.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      return out;
+    out.port = std::stoi(std::string(port));
+    if (out.port > 65535) return out;
+  }
+  out.name = lower(name);
+  out.ok = true;
+  return out;
+}
+
+bool is_ip_literal(const std::string& name) {
+  std::array<unsigned char, 16> buf{};
+  return ::inet_pton(AF_INET, name.c_str(), buf.data()) == 1 || ::inet_pton(AF_INET6, name.c_str(), buf.data()) == 1;
+}
+
+bool is_wildcard(const std::string& host) { return host.empty() || host == "0.0.0.0" || host == "::"; }
+
+bool is_loopback(const std::string& host) {
+  return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
+}
+
+/// The bound address as a Host header names it: lower case, without brackets.
+std::string bound_name(const std::string& host) {
+  std::string h = lower(host);
+  if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
+  return h;
+}
+
 }  // namespace
 
-struct HttpServer::Impl {
-  Viewer& viewer;
-  ServeOptions options;
-  std::filesystem::path root;
-  std::map<std::string, std::filesystem::path> photos;  // ServeOptions::photos_dir's, by name
-  httplib::Server server;
+Api::Api(Viewer& viewer, const ServeOptions& options)
+    : viewer_(viewer), options_(options), photos_(list_photos(options.photos_dir)), port_(options.port) {
+  std::error_code ec;
+  root_ = std::filesystem::canonical(options.web_root, ec);
+  ADM_CHECK(!ec && std::filesystem::is_directory(root_, ec), "adm serve: the web root ", options.web_root.string(),
+            " is not a directory");
+  for (std::string& h : options_.allowed_hosts) h = bound_name(h);
+}
 
-  Impl(Viewer& v, const ServeOptions& o) : viewer(v), options(o), photos(list_photos(o.photos_dir)) {
+void Api::set_port(int port) { port_ = port; }
+
+bool Api::host_allowed(std::string_view host) const {
+  const HostPort hp = split_host(host);
+  if (!hp.ok) return false;
+  if (hp.port != (hp.port == -1 ? -1 : port_) || (hp.port == -1 && port_ != 80)) return false;
+  const std::string bound = bound_name(options_.host);
+  if (hp.name == bound) return true;
+  if (hp.name == "localhost" && (is_loopback(bound) || is_wildcard(bound))) return true;
+  // Bound to every interface: any address of the machine. A rebinding attack needs a name.
+  if (is_wildcard(bound) && is_ip_literal(hp.name)) return true;
+  return std::find(options_.allowed_hosts.begin(), options_.allowed_hosts.end(), hp.name) !=
+         options_.allowed_hosts.end();
+}
+
+std::optional<ApiResponse> Api::screen(const ApiRequest& request) const {
+  if (request.host.empty())
+    return error_response(403, "no Host header: adm serve answers requests for its own address only", "host");
+  if (!host_allowed(request.host))
+    return error_response(403,
+                          "Host '" + request.host + "' is not this server's address (" + options_.host + ":" +
+                              std::to_string(port_) + "); see adm serve --allow-host",
+                          "host");
+  const bool post = request.method == "POST", preflight = request.method == "OPTIONS";
+  if ((post || preflight) && !request.origin.empty()) {
+    const std::string origin = lower(request.origin);
+    const bool same = origin == "http://" + lower(request.host);
+    const bool allowed = !options_.allow_origin.empty() && origin == lower(options_.allow_origin);
+    if (!same && !allowed)
+      return error_response(403, "cross-origin requests from '" + request.origin + "' are not allowed (see adm serve --allow-origin)",
+                            "origin");
+  }
+  if (post) {
+    const std::string_view ct = request.content_type;
+    const std::string media = lower(trim(ct.substr(0, std::min(ct.find(';'), ct.size()))));
+    if (media != "application/json")
+      return error_response(415,
+                            "POST " + request.path + " takes Content-Type: application/json, not '" +
+                                request.content_type + "'",
+                            "content-type");
+  }
+  return std::nullopt;
+}
+
+void Api::add_cors(const ApiRequest& request, ApiResponse& response) const {
+  if (options_.allow_origin.empty() || request.origin.empty() || lower(request.origin) != lower(options_.allow_origin))
+    return;
+  response.headers.emplace_back("Access-Control-Allow-Origin", options_.allow_origin);
+  response.headers.emplace_back("Vary", "Origin");
+}
+
+Json Api::photos_json() const {
+  Json list = Json::array();
+  for (const auto& [name, path] : photos_) list.push_back({{"name", name}, {"url", "api/photos/" + name}});
+  return list;
+}
+
+ApiResponse Api::handle(const ApiRequest& request) {
+  ApiResponse response;
+  if (auto refused = screen(request)) {
+    response = std::move(*refused);
+  } else {
+    try {
+      response = route(request);
+    } catch (const RequestError& e) {
+      response = error_response(e.status(), e.what(), e.field());
+    } catch (const InvalidInput& e) {
+      response = error_response(400, e.what());
+    } catch (const std::exception& e) {
+      response = error_response(500, std::string("internal error: ") + e.what());
+    }
+  }
+  add_cors(request, response);
+  return response;
+}
+
+ApiResponse Api::route(const ApiRequest& request) {
+  const std::string& path = request.path;
+  const bool get = request.method == "GET" || request.method == "HEAD";
+  const auto under = [&](std::string_view prefix) -> std::optional<std::string> {
+    if (path.size() <= prefix.size() || path.compare(0, prefix.size(), prefix) != 0) return std::nullopt;
+    std::string rest = path.substr(prefix.size());
+    if (rest.find('/') != std::string::npos) return std::nullopt;
+    return rest;
+  };
+  if (request.method == "OPTIONS") {
+    ApiResponse r{204, "", "", {{"Allow", "GET, HEAD, POST, OPTIONS"}}};
+    if (!options_.allow_origin.empty() && lower(request.origin) == lower(options_.allow_origin)) {
+      r.headers.emplace_back("Access-Control-Allow-Methods", "GET, POST");
+      r.headers.emplace_back("Access-Control-Allow-Headers", "Content-Type");
+      r.headers.emplace_back("Access-Control-Max-Age", "600");
+    }
+    return r;
+  }
+  if (request.method == "POST") {
+    if (path == "/api/adapt") return {200, "application/octet-stream", viewer_.adapt(request.body), {}};
+    // With a charset: cpp-httplib compresses exactly "application/json" with its slowest
+    // brotli, which is slower than sending the answer's tens of kilobytes on a local link.
+    if (path == "/api/fit") return {200, "application/json; charset=utf-8", viewer_.fit(request.body, request.query), {}};
+    return error_response(404, "POST " + path + ": not found", "path");
+  }
+  if (!get) {
+    ApiResponse r = error_response(405, request.method + " " + path + ": adm serve answers GET and POST", "method");
+    r.headers.emplace_back("Allow", "GET, HEAD, POST, OPTIONS");
+    return r;
+  }
+  if (path == "/api/model") {
+    Json j = viewer_.describe();
+    j["caps"]["max_body_bytes"] = options_.max_body_bytes;
+    j["can_fit"] = viewer_.can_fit();
+    j["photos"] = photos_json();
+    return {200, "application/json", j.dump(), {}};
+  }
+  if (path == "/api/adapt" || path == "/api/fit") {
+    ApiResponse r = error_response(
+        405, path == "/api/fit" ? "POST /api/fit with an adm-landmarks JSON body" : "POST /api/adapt with a JSON body",
+        "method");
+    r.headers.emplace_back("Allow", "POST");
+    return r;
+  }
+  if (path == "/api/photos") return {200, "application/json", Json{{"photos", photos_json()}}.dump(), {}};
+  if (const auto name = under("/api/photos/")) {
+    const auto it = photos_.find(*name);
+    if (it == photos_.end()) return error_response(404, "no photo named '" + *name + "'", "photo");
+    auto bytes = read_file(it->second);
+    if (!bytes) return error_response(500, "cannot read the photo '" + *name + "'");
+    return {200, content_type(it->second), std::move(*bytes), {}};
+  }
+  if (const auto name = under("/api/texture/")) {
+    const auto file = viewer_.texture(*name);
+    if (!file) return error_response(404, "no texture for variant '" + *name + "'", "variant");
+    auto bytes = read_file(*file);
+    if (!bytes) return error_response(500, "cannot read the texture of '" + *name + "'");
+    return {200, "image/png", std::move(*bytes), {}};
+  }
+  if (path == "/api" || path.rfind("/api/", 0) == 0) return error_response(404, "no such API endpoint: " + path, "path");
+  const auto file = resolve_static(root_, path);
+  if (!file) return error_response(404, "not found: " + path, "path");
+  auto bytes = read_file(*file);
+  if (!bytes) return error_response(404, "not found: " + path, "path");
+  return {200, content_type(*file), std::move(*bytes), {}};
+}
+
+// ---- HTTP -----------------------------------------------------------------------------------
+
+namespace {
+
+void send(httplib::Response& res, ApiResponse&& r) {
+  res.status = r.status;
+  for (const auto& [name, value] : r.headers) res.set_header(name.c_str(), value);
+  if (!r.content_type.empty()) res.set_content(std::move(r.body), r.content_type.c_str());
+}
+
+void send_error(httplib::Response& res, int status, const std::string& message, const std::string& field = "") {
+  send(res, error_response(status, message, field));
+}
+
+/// "address port" of a socket's peer, as cpp-httplib writes Request::remote_addr and
+/// remote_port (numeric host); empty if the socket has none.
+std::string peer_key(int fd) {
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  if (::getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) return {};
+  std::array<char, NI_MAXHOST> host{};
+  std::array<char, NI_MAXSERV> serv{};
+  if (::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host.data(), host.size(), serv.data(), serv.size(),
+                    NI_NUMERICHOST | NI_NUMERICSERV) != 0)
+    return {};
+  return std::string(host.data()) + ' ' + serv.data();
+}
+
+int local_port(int fd) {
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  if (::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) return -1;
+  if (addr.ss_family == AF_INET) return ntohs(reinterpret_cast<const sockaddr_in*>(&addr)->sin_port);
+  if (addr.ss_family == AF_INET6) return ntohs(reinterpret_cast<const sockaddr_in6*>(&addr)->sin6_port);
+  return -1;
+}
+
+}  // namespace
+
+/// The server's connections, watched against slow clients. cpp-httplib's read timeout bounds
+/// one read, so a client sending a byte a second would hold a thread for ever; this bounds the
+/// time a connection takes to send a whole request. A thread looks at the process's sockets
+/// on the bound port every 100 ms and shuts down (shutdown(2): the serving thread's read
+/// returns and cpp-httplib closes it) each connection that has been receiving a request for
+/// longer than request_timeout_seconds, and the newest connections beyond max_connections.
+/// A connection is "receiving" from when it is first seen, or its previous answer was sent
+/// (the logger), until its request is read in full (the handlers); its handler and the
+/// writing of the answer (bounded by the write timeout) are not counted.
+class ConnectionWatch {
+ public:
+  ConnectionWatch(double timeout_seconds, std::size_t max_connections)
+      : timeout_(timeout_seconds), max_(max_connections) {}
+  ~ConnectionWatch() { stop(); }
+  ConnectionWatch(const ConnectionWatch&) = delete;
+  ConnectionWatch& operator=(const ConnectionWatch&) = delete;
+
+  void start(int port) {
+    port_ = port;
+    thread_ = std::thread([this] { run(); });
+  }
+  void stop() {
+    {
+      const std::lock_guard lock(mutex_);
+      done_ = true;
+    }
+    wake_.notify_all();
+    if (thread_.joinable()) thread_.join();
+  }
+  /// The request of peer (remote_addr, remote_port) has been read: its handler runs.
+  void handling(const std::string& addr, int port) { mark(addr + ' ' + std::to_string(port), false); }
+  /// Its answer has been sent: it may send another request.
+  void answered(const std::string& addr, int port) { mark(addr + ' ' + std::to_string(port), true); }
+
+ private:
+  struct Connection {
+    int fd = -1;
+    bool receiving = true;
+    Clock::time_point since = Clock::now();
+    std::uint64_t order = 0;  // when first seen
+    bool cut = false;
+  };
+
+  void mark(const std::string& key, bool receiving) {
+    const std::lock_guard lock(mutex_);
+    Connection& c = connections_[key];
+    if (c.order == 0) c.order = ++seen_;
+    c.receiving = receiving;
+    c.since = Clock::now();
+  }
+
+  void cut(Connection& c, const std::string& key) {
+    // The fd may have been closed and reused since the scan: shut it down only if it is still
+    // this peer's connection to this port.
+    if (c.fd >= 0 && local_port(c.fd) == port_ && peer_key(c.fd) == key) ::shutdown(c.fd, SHUT_RDWR);
+    c.cut = true;
+  }
+
+  void scan() {
+    std::map<std::string, int> now_open;  // peer -> fd
     std::error_code ec;
-    root = std::filesystem::canonical(o.web_root, ec);
-    ADM_CHECK(!ec && std::filesystem::is_directory(root, ec), "adm serve: the web root ", o.web_root.string(),
-              " is not a directory");
+    for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+      const std::string name = entry.path().filename().string();
+      int fd = -1;
+      if (std::from_chars(name.data(), name.data() + name.size(), fd).ec != std::errc() || fd < 0) continue;
+      struct stat st{};
+      if (::fstat(fd, &st) != 0 || !S_ISSOCK(st.st_mode) || local_port(fd) != port_) continue;
+      std::string key = peer_key(fd);
+      if (!key.empty()) now_open.emplace(std::move(key), fd);
+    }
+    const auto t = Clock::now();
+    const std::lock_guard lock(mutex_);
+    for (auto it = connections_.begin(); it != connections_.end();)
+      it = now_open.contains(it->first) ? std::next(it) : connections_.erase(it);
+    for (const auto& [key, fd] : now_open) {
+      Connection& c = connections_[key];
+      if (c.order == 0) c.order = ++seen_;
+      c.fd = fd;
+    }
+    std::vector<std::pair<std::uint64_t, std::string>> open;
+    for (auto& [key, c] : connections_) {
+      if (c.cut) continue;
+      if (c.receiving && std::chrono::duration<double>(t - c.since).count() > timeout_) cut(c, key);
+      else open.emplace_back(c.order, key);
+    }
+    if (open.size() > max_) {
+      std::sort(open.begin(), open.end());
+      for (std::size_t k = max_; k < open.size(); ++k) cut(connections_[open[k].second], open[k].second);
+    }
+  }
+
+  void run() {
+    std::unique_lock lock(mutex_);
+    while (!done_) {
+      lock.unlock();
+      scan();
+      lock.lock();
+      wake_.wait_for(lock, std::chrono::milliseconds(100), [this] { return done_; });
+    }
+  }
+
+  double timeout_;
+  std::size_t max_;
+  int port_ = -1;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  bool done_ = false;
+  std::map<std::string, Connection> connections_;
+  std::uint64_t seen_ = 0;
+  std::thread thread_;
+};
+
+struct HttpServer::Impl {
+  Api api;
+  httplib::Server server;
+  ConnectionWatch watch;
+  int port = -1;  // once bound
+
+  Impl(Viewer& v, const ServeOptions& o)
+      : api(v, o), watch(o.request_timeout_seconds, o.max_connections) {
+    ADM_CHECK(o.request_timeout_seconds > 0 && o.io_timeout_seconds > 0, "adm serve: timeouts must be positive");
+    ADM_CHECK(o.max_connections >= 1, "adm serve: max_connections must be at least 1");
     routes();
   }
+
+  const ServeOptions& options() const { return api.options(); }
 
   /// The request body, read here rather than by cpp-httplib, which applies its payload limit
   /// only to bodies with a Content-Length: a chunked body is capped too, the rest of it drained
   /// unkept. nullopt after answering 413 or 400.
   std::optional<std::string> read_body(const httplib::Request& req, httplib::Response& res,
                                        const httplib::ContentReader& reader) const {
+    const std::size_t max_bytes = options().max_body_bytes;
     std::string body;
     // A Content-Length over the limit makes cpp-httplib's reader fail without reading.
-    bool too_large = req.get_header_value<std::uint64_t>("Content-Length") > options.max_body_bytes;
+    bool too_large = req.get_header_value<std::uint64_t>("Content-Length") > max_bytes;
     const bool read = reader([&](const char* data, std::size_t n) {
-      if (too_large || body.size() + n > options.max_body_bytes) {
+      if (too_large || body.size() + n > max_bytes) {
         too_large = true;
         return true;
       }
@@ -637,7 +1027,7 @@ struct HttpServer::Impl {
       return true;
     });
     if (too_large) {
-      send_error(res, 413, detail::concat("request body larger than ", options.max_body_bytes, " bytes"), "body");
+      send_error(res, 413, detail::concat("request body larger than ", max_bytes, " bytes"), "body");
       return std::nullopt;
     }
     if (!read) {
@@ -647,98 +1037,66 @@ struct HttpServer::Impl {
     return body;
   }
 
-  Json photos_json() const {
-    Json list = Json::array();
-    for (const auto& [name, path] : photos) list.push_back({{"name", name}, {"url", "api/photos/" + name}});
-    return list;
+  static ApiRequest api_request(const httplib::Request& req) {
+    ApiRequest r;
+    r.method = req.method;
+    r.path = req.path;
+    r.query = req.params;
+    r.host = req.get_header_value("Host");
+    r.origin = req.get_header_value("Origin");
+    r.content_type = req.get_header_value("Content-Type");
+    return r;
+  }
+
+  void serve(const httplib::Request& req, httplib::Response& res) {
+    watch.handling(req.remote_addr, req.remote_port);
+    send(res, api.handle(api_request(req)));
   }
 
   void routes() {
-    server.set_payload_max_length(options.max_body_bytes);
+    const ServeOptions& o = options();
+    server.set_payload_max_length(o.max_body_bytes);
     server.set_default_headers({{"Cache-Control", "no-store"}, {"X-Content-Type-Options", "nosniff"}});
-    server.Get("/api/model", [this](const httplib::Request&, httplib::Response& res) {
-      Json j = viewer.describe();
-      j["caps"]["max_body_bytes"] = options.max_body_bytes;
-      j["can_fit"] = viewer.can_fit();
-      j["photos"] = photos_json();
-      res.set_content(j.dump(), "application/json");
-    });
-    server.Post("/api/adapt", [this](const httplib::Request& req, httplib::Response& res,
-                                     const httplib::ContentReader& reader) {
-      const auto body = read_body(req, res, reader);
-      if (!body) return;
-      try {
-        res.set_content(viewer.adapt(*body), "application/octet-stream");
-      } catch (const RequestError& e) {
-        send_error(res, e.status(), e.what(), e.field());
-      } catch (const InvalidInput& e) {
-        send_error(res, 400, e.what());
-      } catch (const std::exception& e) {
-        send_error(res, 500, std::string("adaptation failed: ") + e.what());
+    const auto usec = [](double s) { return std::chrono::microseconds(static_cast<std::int64_t>(s * 1e6)); };
+    server.set_read_timeout(usec(o.io_timeout_seconds));
+    server.set_write_timeout(usec(o.io_timeout_seconds));
+    server.set_keep_alive_timeout(static_cast<time_t>(std::max(1.0, std::min(5.0, o.request_timeout_seconds))));
+    // One thread per connection served at once, and a spare: the watch cuts those beyond.
+    const std::size_t threads = o.max_connections + 1;
+    server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    const auto plain = [this](const httplib::Request& req, httplib::Response& res) { serve(req, res); };
+    server.Get(".*", plain);
+    server.Options(".*", plain);
+    server.Put(".*", plain);
+    server.Delete(".*", plain);
+    server.Patch(".*", plain);
+    server.Post(".*", [this](const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+      // Screened before the body is read: a refused post costs no more than its headers.
+      ApiRequest r = api_request(req);
+      if (auto refused = api.screen(r)) {
+        watch.handling(req.remote_addr, req.remote_port);
+        res.set_header("Connection", "close");  // its body is left unread
+        return send(res, std::move(*refused));
       }
-    });
-    server.Post("/api/fit", [this](const httplib::Request& req, httplib::Response& res,
-                                   const httplib::ContentReader& reader) {
-      const auto body = read_body(req, res, reader);
+      auto body = read_body(req, res, reader);
+      watch.handling(req.remote_addr, req.remote_port);
       if (!body) return;
-      try {
-        // With a charset: cpp-httplib compresses exactly "application/json" with its slowest
-        // brotli, which is slower than sending the answer's tens of kilobytes on a local link.
-        res.set_content(viewer.fit(*body, req.params), "application/json; charset=utf-8");
-      } catch (const RequestError& e) {
-        send_error(res, e.status(), e.what(), e.field());
-      } catch (const InvalidInput& e) {
-        send_error(res, 400, e.what());
-      } catch (const std::exception& e) {
-        send_error(res, 500, std::string("fit failed: ") + e.what());
-      }
+      r.body = std::move(*body);
+      send(res, api.handle(r));
     });
-    server.Get("/api/fit", [](const httplib::Request&, httplib::Response& res) {
-      res.set_header("Allow", "POST");
-      send_error(res, 405, "POST /api/fit with an adm-landmarks JSON body", "method");
-    });
-    server.Get("/api/photos", [this](const httplib::Request&, httplib::Response& res) {
-      res.set_content(Json{{"photos", photos_json()}}.dump(), "application/json");
-    });
-    server.Get(R"(/api/photos/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
-      const std::string name = req.matches[1];
-      const auto it = photos.find(name);
-      if (it == photos.end()) return send_error(res, 404, "no photo named '" + name + "'", "photo");
-      auto bytes = read_file(it->second);
-      if (!bytes) return send_error(res, 500, "cannot read the photo '" + name + "'");
-      res.set_content(std::move(*bytes), content_type(it->second));
-    });
-    server.Get("/api/adapt", [](const httplib::Request&, httplib::Response& res) {
-      res.set_header("Allow", "POST");
-      send_error(res, 405, "POST /api/adapt with a JSON body", "method");
-    });
-    server.Get(R"(/api/texture/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
-      const std::string name = req.matches[1];
-      const auto path = viewer.texture(name);
-      if (!path) return send_error(res, 404, "no texture for variant '" + name + "'", "variant");
-      auto bytes = read_file(*path);
-      if (!bytes) return send_error(res, 500, "cannot read the texture of '" + name + "'");
-      res.set_content(std::move(*bytes), "image/png");
-    });
-    server.Get(R"(/api(/.*)?)", [](const httplib::Request& req, httplib::Response& res) {
-      send_error(res, 404, "no such API endpoint: " + req.path, "path");
-    });
-    server.Get(R"(/.*)", [this](const httplib::Request& req, httplib::Response& res) {
-      const auto path = resolve_static(root, req.path);
-      if (!path) return send_error(res, 404, "not found: " + req.path, "path");
-      auto bytes = read_file(*path);
-      if (!bytes) return send_error(res, 404, "not found: " + req.path, "path");
-      res.set_content(std::move(*bytes), content_type(*path));
+    server.set_logger([this](const httplib::Request& req, const httplib::Response&) {
+      watch.answered(req.remote_addr, req.remote_port);
     });
     server.set_error_handler(httplib::Server::HandlerWithResponse(
         [this](const httplib::Request& req, httplib::Response& res) -> httplib::Server::HandlerResponse {
       if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;  // ours, already JSON
+      const std::size_t max_bytes = options().max_body_bytes;
       if (res.status == 413)
-        res.set_content(error_json(detail::concat("request body larger than ", options.max_body_bytes, " bytes"), "body"),
+        res.set_content(error_json(detail::concat("request body larger than ", max_bytes, " bytes"), "body"),
                         "application/json");
       else if (res.status == 400)  // cpp-httplib's own: a malformed request, or a chunked body over the limit
-        res.set_content(error_json(detail::concat("malformed request, or a body larger than ", options.max_body_bytes,
-                                                  " bytes"),
+        res.set_content(error_json(detail::concat("malformed request, a header line over 8 KiB, or a body larger than ",
+                                                  max_bytes, " bytes"),
                                    "body"),
                         "application/json");
       else if (res.status == 404)
@@ -765,18 +1123,25 @@ HttpServer::HttpServer(Viewer& viewer, const ServeOptions& options) : impl_(std:
 HttpServer::~HttpServer() = default;
 
 int HttpServer::bind() {
-  const ServeOptions& o = impl_->options;
+  const ServeOptions& o = impl_->options();
+  int port = o.port;
   if (o.port == 0) {
-    const int port = impl_->server.bind_to_any_port(o.host);
+    port = impl_->server.bind_to_any_port(o.host);
     if (port <= 0) throw IOError(detail::concat("adm serve: cannot bind ", o.host, " to a free port"));
-    return port;
-  }
-  if (!impl_->server.bind_to_port(o.host, o.port))
+  } else if (!impl_->server.bind_to_port(o.host, o.port)) {
     throw IOError(detail::concat("adm serve: cannot bind ", o.host, ":", o.port, " (in use, or not an address here?)"));
-  return o.port;
+  }
+  impl_->api.set_port(port);
+  impl_->port = port;
+  return port;
 }
 
-bool HttpServer::listen() { return impl_->server.listen_after_bind(); }
+bool HttpServer::listen() {
+  impl_->watch.start(impl_->port);
+  const bool ok = impl_->server.listen_after_bind();
+  impl_->watch.stop();
+  return ok;
+}
 
 void HttpServer::stop() { impl_->server.stop(); }
 

@@ -7,7 +7,10 @@
 //                  POST /api/adapt (validation, the adaptive states, the binary mesh), fit()
 //                  for POST /api/fit (landmarks in, the fitted pose and parameters out)
 //   resolve_static which file under the web root a URL path names, if any
-//   HttpServer     cpp-httplib around a Viewer and a web root
+//   Api            every route, HTTP-free: a request (method, path, query, the headers that
+//                  matter, body) in, a response (status, type, body, headers) out; the Host,
+//                  Origin and Content-Type checks against DNS rebinding and cross-site posts
+//   HttpServer     cpp-httplib around an Api: body size cap, timeouts, connection cap
 //
 // Concurrency: a Viewer keeps one AdaptiveModel per adaptation setting (variant, strategy,
 // thresholds, max_level, max_faces), at most ViewerLimits::max_states of them (least recently
@@ -174,6 +177,77 @@ struct ServeOptions {
   /// Photos for the page's "Fit a photo" panel (GET /api/photos, /api/photos/NAME): the .png,
   /// .jpg and .jpeg files directly in this directory, listed once at start-up. Empty: none.
   std::filesystem::path photos_dir;
+  /// Host names a request's Host header may give besides the bound address (and "localhost"
+  /// for a loopback or wildcard address): e.g. the machine's name when bound to 0.0.0.0.
+  std::vector<std::string> allowed_hosts;
+  /// The one origin ("http://example.org:3000") whose cross-origin requests are allowed:
+  /// it gets Access-Control-Allow-Origin and its preflights are answered. Empty: none.
+  std::string allow_origin;
+  /// Seconds a connection may take to send one request (its headers and body), counted from
+  /// when it is accepted or its previous answer was sent; a slower one is cut off.
+  double request_timeout_seconds = 10;
+  /// Seconds one read or one write on a socket may wait.
+  double io_timeout_seconds = 5;
+  /// Connections served at once (one thread each); more wait, within request_timeout_seconds.
+  std::size_t max_connections = 32;
+};
+
+/// A request as the Api sees it, whatever carried it: the method, the path (percent-decoded,
+/// starting with '/'), the query's parameters, the three headers the API reads, the body.
+struct ApiRequest {
+  std::string method;
+  std::string path;
+  std::multimap<std::string, std::string> query;
+  std::string host;          ///< the Host header (empty: none)
+  std::string origin;        ///< the Origin header (empty: none)
+  std::string content_type;  ///< the Content-Type header (empty: none)
+  std::string body;
+};
+
+/// The answer: a status, a Content-Type and a body (errors: JSON {"error", "field"}), and
+/// headers to add (Allow, the CORS headers).
+struct ApiResponse {
+  int status = 200;
+  std::string content_type;
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+/// Every route of adm serve (docs/viewer.md, "The API" and "Security"), without HTTP.
+/// Before routing, screen() refuses (Host and Origin are compared case-insensitively):
+///   403 "host"          a Host that is not the bound address or an allowed name with the
+///                       bound port (DNS rebinding), or no Host at all;
+///   403 "origin"        a POST or a preflight (OPTIONS) from an Origin that is neither the
+///                       server's own (http://HOST) nor ServeOptions::allow_origin;
+///   415 "content-type"  a POST whose Content-Type is not application/json (both POST
+///                       endpoints take JSON), so a plain HTML form cannot post.
+/// Responses to ServeOptions::allow_origin carry Access-Control-Allow-Origin; no others do.
+/// Thread-safe as Viewer is: handle() may run on many threads at once.
+class Api {
+ public:
+  /// \throws InvalidInput if the web root is not a directory.
+  Api(Viewer& viewer, const ServeOptions& options);
+  /// The port the server is bound to, which Host must name (ServeOptions::port until set).
+  void set_port(int port);
+  /// The refusals above, from the request's method, path and headers alone (its body is not
+  /// read yet); nullopt when the request may go on.
+  [[nodiscard]] std::optional<ApiResponse> screen(const ApiRequest& request) const;
+  /// screen(), then the route. Never throws for anything a client sends: a request error is
+  /// its 4xx, an internal error 500.
+  [[nodiscard]] ApiResponse handle(const ApiRequest& request);
+  [[nodiscard]] const ServeOptions& options() const noexcept { return options_; }
+
+ private:
+  [[nodiscard]] ApiResponse route(const ApiRequest& request);
+  [[nodiscard]] bool host_allowed(std::string_view host) const;
+  [[nodiscard]] nlohmann::json photos_json() const;
+  void add_cors(const ApiRequest& request, ApiResponse& response) const;
+
+  Viewer& viewer_;
+  ServeOptions options_;
+  std::filesystem::path root_;
+  std::map<std::string, std::filesystem::path> photos_;
+  int port_;
 };
 
 /// The photos of a directory, as ServeOptions::photos_dir lists them: regular files named
@@ -181,8 +255,11 @@ struct ServeOptions {
 /// missing directory.
 [[nodiscard]] std::map<std::string, std::filesystem::path> list_photos(const std::filesystem::path& dir);
 
-/// cpp-httplib serving a Viewer (API under /api/) and the static files of a web root.
-/// Errors are JSON {"error": message, "field": name} with a 4xx or 5xx status.
+/// cpp-httplib serving an Api (a Viewer under /api/ and the static files of a web root).
+/// Errors are JSON {"error": message, "field": name} with a 4xx or 5xx status. Bodies over
+/// ServeOptions::max_body_bytes get 413, header lines over 8 KiB 400 (cpp-httplib's cap);
+/// a connection slower than request_timeout_seconds to send a request is shut down;
+/// max_connections threads serve connections.
 class HttpServer {
  public:
   /// \throws InvalidInput if the web root is not a directory.

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstring>
@@ -265,6 +266,170 @@ TEST(Serve, StaticPathsStayInsideTheRoot) {
   EXPECT_EQ(resolve_static(root, std::string_view("/index.html\0.png", 16)), std::nullopt);
   EXPECT_EQ(resolve_static(root, (base / "secret.txt").string()), std::nullopt);  // taken relative to the root
   fs::remove_all(base);
+}
+
+// ---- the API: Host, Origin, Content-Type (docs/viewer.md, "Security") -------------------------
+
+using adm::serve::Api;
+using adm::serve::ApiRequest;
+using adm::serve::ApiResponse;
+
+/// A web root of its own for the API tests.
+struct WebRoot {
+  fs::path dir = fs::temp_directory_path() / ("adm-serve-api-" + std::to_string(::getpid()));
+  WebRoot() {
+    fs::create_directories(dir);
+    std::ofstream(dir / "index.html") << "<title>root</title>";
+  }
+  ~WebRoot() { fs::remove_all(dir); }
+};
+
+adm::serve::ServeOptions api_options(const WebRoot& root, const std::string& host = "127.0.0.1") {
+  adm::serve::ServeOptions o;
+  o.host = host;
+  o.port = 8080;
+  o.web_root = root.dir;
+  return o;
+}
+
+ApiRequest get(const std::string& path, const std::string& host, const std::string& origin = "") {
+  ApiRequest r;
+  r.method = "GET";
+  r.path = path;
+  r.host = host;
+  r.origin = origin;
+  return r;
+}
+
+ApiRequest post_adapt(const std::string& host, const std::string& content_type, const std::string& origin = "") {
+  ApiRequest r;
+  r.method = "POST";
+  r.path = "/api/adapt";
+  r.host = host;
+  r.origin = origin;
+  r.content_type = content_type;
+  r.body = R"({"strategy": "uniform", "thresholds": {"depth": 1}})";
+  return r;
+}
+
+std::string field_of(const ApiResponse& r) {
+  const json j = json::parse(r.body, nullptr, false);
+  return j.is_object() && j.contains("field") ? j["field"].get<std::string>() : "";
+}
+
+bool has_header(const ApiResponse& r, const std::string& name) {
+  return std::any_of(r.headers.begin(), r.headers.end(), [&](const auto& h) { return h.first == name; });
+}
+
+TEST(ServeApi, AForgedHostIsRefusedAgainstDnsRebinding) {
+  WebRoot root;
+  Viewer viewer(bumps());
+  Api api(viewer, api_options(root));
+  for (const char* host : {"127.0.0.1:8080", "localhost:8080", "LocalHost:8080"})
+    EXPECT_EQ(api.handle(get("/api/model", host)).status, 200) << host;
+  // A rebinding page's requests name its own host; a wrong port or no Host is refused too.
+  for (const char* host : {"evil.example:8080", "evil.example", "127.0.0.1:9999", "127.0.0.1", "", "127.0.0.1:80x",
+                           "[::1]:8080", "localhost:8080.evil.example", "127.0.0.1:8080:1"}) {
+    const ApiResponse r = api.handle(get("/api/model", host));
+    EXPECT_EQ(r.status, 403) << host;
+    EXPECT_EQ(field_of(r), "host") << host;
+  }
+  EXPECT_EQ(api.handle(get("/", "evil.example:8080")).status, 403);  // static files too
+  EXPECT_EQ(api.handle(post_adapt("evil.example:8080", "application/json")).status, 403);
+  // The port actually bound counts once set.
+  api.set_port(41234);
+  EXPECT_EQ(api.handle(get("/api/model", "127.0.0.1:41234")).status, 200);
+  EXPECT_EQ(api.handle(get("/api/model", "127.0.0.1:8080")).status, 403);
+}
+
+TEST(ServeApi, NamesAndAddressesAllowedBesidesTheBoundOne) {
+  WebRoot root;
+  Viewer viewer(bumps());
+  adm::serve::ServeOptions o = api_options(root, "0.0.0.0");
+  o.allowed_hosts = {"Viewer.LAN"};
+  Api api(viewer, o);
+  // Bound to every interface: any address of the machine, localhost, and the names allowed.
+  for (const char* host : {"192.168.1.7:8080", "[fe80::1]:8080", "localhost:8080", "viewer.lan:8080"})
+    EXPECT_EQ(api.handle(get("/api/model", host)).status, 200) << host;
+  for (const char* host : {"evil.example:8080", "viewer.lan:8081", "lan:8080"})
+    EXPECT_EQ(api.handle(get("/api/model", host)).status, 403) << host;
+}
+
+TEST(ServeApi, NoCorsHeadersUnlessTheOriginIsAllowed) {
+  WebRoot root;
+  Viewer viewer(bumps());
+  {
+    Api api(viewer, api_options(root));
+    const ApiResponse r = api.handle(get("/api/model", "127.0.0.1:8080", "http://evil.example"));
+    EXPECT_EQ(r.status, 200);  // a GET is answered (the browser keeps it from the page) ...
+    EXPECT_FALSE(has_header(r, "Access-Control-Allow-Origin"));  // ... without CORS headers
+    // A cross-origin POST or preflight is refused; the page's own origin may post.
+    const ApiResponse p = api.handle(post_adapt("127.0.0.1:8080", "application/json", "http://evil.example"));
+    EXPECT_EQ(p.status, 403);
+    EXPECT_EQ(field_of(p), "origin");
+    ApiRequest preflight = get("/api/adapt", "127.0.0.1:8080", "http://evil.example");
+    preflight.method = "OPTIONS";
+    EXPECT_EQ(api.handle(preflight).status, 403);
+    EXPECT_EQ(api.handle(post_adapt("127.0.0.1:8080", "application/json", "http://127.0.0.1:8080")).status, 200);
+  }
+  adm::serve::ServeOptions o = api_options(root);
+  o.allow_origin = "http://localhost:3000";
+  Api api(viewer, o);
+  const ApiResponse r = api.handle(get("/api/model", "127.0.0.1:8080", "http://localhost:3000"));
+  ASSERT_TRUE(has_header(r, "Access-Control-Allow-Origin"));
+  EXPECT_FALSE(has_header(api.handle(get("/api/model", "127.0.0.1:8080", "http://evil.example")),
+                          "Access-Control-Allow-Origin"));
+  ApiRequest preflight = get("/api/adapt", "127.0.0.1:8080", "http://localhost:3000");
+  preflight.method = "OPTIONS";
+  const ApiResponse pre = api.handle(preflight);
+  EXPECT_EQ(pre.status, 204);
+  EXPECT_TRUE(has_header(pre, "Access-Control-Allow-Methods"));
+  EXPECT_TRUE(has_header(pre, "Access-Control-Allow-Headers"));
+  const ApiResponse p = api.handle(post_adapt("127.0.0.1:8080", "application/json", "http://localhost:3000"));
+  EXPECT_EQ(p.status, 200);
+  EXPECT_TRUE(has_header(p, "Access-Control-Allow-Origin"));
+}
+
+TEST(ServeApi, PostsNeedAJsonContentTypeSoAFormCannotPost) {
+  WebRoot root;
+  Viewer viewer(bumps());
+  Api api(viewer, api_options(root));
+  // What an HTML form or a "simple" cross-site request can send: refused before the body is read.
+  for (const char* type : {"text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x", "",
+                           "application/jsonp", "application/json-patch+json"}) {
+    const ApiResponse r = api.handle(post_adapt("127.0.0.1:8080", type));
+    EXPECT_EQ(r.status, 415) << type;
+    EXPECT_EQ(field_of(r), "content-type") << type;
+  }
+  for (const char* type : {"application/json", "application/json; charset=utf-8", "Application/JSON"})
+    EXPECT_EQ(api.handle(post_adapt("127.0.0.1:8080", type)).status, 200) << type;
+  ApiRequest fit = post_adapt("127.0.0.1:8080", "text/plain");
+  fit.path = "/api/fit";
+  EXPECT_EQ(api.handle(fit).status, 415);
+}
+
+TEST(ServeApi, EveryRouteAnswersAndNothingThrows) {
+  WebRoot root;
+  Viewer viewer(bumps());
+  Api api(viewer, api_options(root));
+  EXPECT_EQ(api.handle(get("/", "127.0.0.1:8080")).status, 200);
+  EXPECT_EQ(api.handle(get("/api/adapt", "127.0.0.1:8080")).status, 405);
+  EXPECT_EQ(api.handle(get("/api/nothing", "127.0.0.1:8080")).status, 404);
+  EXPECT_EQ(api.handle(get("/api/texture/bumps", "127.0.0.1:8080")).status, 404);
+  ApiRequest del = get("/api/adapt", "127.0.0.1:8080");
+  del.method = "DELETE";
+  EXPECT_EQ(api.handle(del).status, 405);
+  // Messages quoting bytes that are not UTF-8 (found by fuzz_serve) are still JSON.
+  for (const ApiResponse& r : {api.handle(get("/api/photos/\xff\xfe", "127.0.0.1:8080")),
+                               api.handle(get("/api/model", "\xa6\xf0:8080"))}) {
+    EXPECT_TRUE(r.status == 404 || r.status == 403) << r.status;
+    EXPECT_TRUE(json::parse(r.body, nullptr, false).is_object()) << r.body;
+  }
+  ApiRequest bad = post_adapt("127.0.0.1:8080", "application/json");
+  bad.body = "{\"params\": " + std::string(100'000, '[') + std::string(100'000, ']') + "}";
+  const ApiResponse deep = api.handle(bad);
+  EXPECT_EQ(deep.status, 400);
+  EXPECT_NE(deep.body.find("nested deeper"), std::string::npos) << deep.body;
 }
 
 // ---- POST /api/fit -----------------------------------------------------------------------------
