@@ -307,7 +307,9 @@ Mesh read_ply(const std::filesystem::path& path, const ReadOptions& options, Rea
         const Property& p = e.properties[pi];
         if (p.is_list) {
           const double n = cur.read(p.count_type);
-          if (!std::isfinite(n) || n < 0) cur.fail("invalid list length");
+          // An ASCII count is parsed as a double: one beyond any count type's range (2^32 - 1)
+          // is refused before it is converted (3.2e74 reached the cast, UB: found by fuzz_ply).
+          if (!std::isfinite(n) || n < 0 || n > 4294967295.0) cur.fail("invalid list length");
           const auto count = static_cast<std::size_t>(n);
           const bool faces_here = is_f && static_cast<int>(pi) == ifaces;
           if (faces_here && count != 3)

@@ -107,5 +107,15 @@ TEST(Ply, BadInputNamesTheFileAndLineOrRecord) {
   ADM_EXPECT_INVALID(bad("ply\nformat binary_middle_endian 1.0\nend_header\n"), "unknown format");
 }
 
+TEST(Ply, AnAsciiListLengthBeyondAnyCountTypeIsRefused) {
+  // Parsed as a double, 3e74 passed the integer check and reached a cast to size_t (UB,
+  // found by fuzz_ply).
+  test::TempDir dir;
+  test::write_text(dir / "long.ply",
+                   "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3e74 0 1 2\n");
+  ADM_EXPECT_INVALID((void)io::read_mesh(dir / "long.ply"), "invalid list length");
+}
+
 }  // namespace
 }  // namespace adm
