@@ -13,6 +13,18 @@ option(ADM_BUILD_BENCHMARKS "Build adm-bench with the OpenMesh and CGAL baseline
 option(ADM_WARNINGS_AS_ERRORS "Treat warnings in adm's own code as errors" ${PROJECT_IS_TOP_LEVEL})
 option(ADM_INTERNAL_CHECKS "Enable internal assertions (ADM_ASSERT)" OFF)
 option(ADM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# The libFuzzer harnesses (tests/fuzz, docs/reliability.md): Clang only; every target is built
+# with ASan + UBSan and libFuzzer's coverage, and only the libraries and the harnesses are
+# built (no CLI, tests, examples or benchmarks), so the fuzz preset stays quick to build.
+option(ADM_FUZZ "Build only the libraries and the libFuzzer harnesses (Clang; ASan + UBSan)" OFF)
+if(ADM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "ADM_FUZZ needs Clang (libFuzzer): use the fuzz preset (clang-16)")
+  endif()
+  set(ADM_BUILD_TESTS OFF CACHE BOOL "" FORCE)
+  set(ADM_BUILD_APPS OFF CACHE BOOL "" FORCE)
+  set(ADM_BUILD_BENCHMARKS OFF CACHE BOOL "" FORCE)
+endif()
 
 if(PROJECT_IS_TOP_LEVEL)
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
@@ -96,9 +108,16 @@ adm_add_module(vision
 set_property(SOURCE src/vision/detector.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   ADM_DETECTOR_BUILD_DIR="${PROJECT_BINARY_DIR}/share/adm/detector")
 
+if(ADM_BUILD_APPS OR ADM_FUZZ)
+  add_subdirectory(apps/adm)  # only the adm_serve library with ADM_FUZZ
+endif()
 if(ADM_BUILD_APPS)
-  add_subdirectory(apps/adm)
   add_subdirectory(examples)
+endif()
+
+if(ADM_FUZZ)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(ADM_BUILD_TESTS)

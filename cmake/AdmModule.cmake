@@ -20,7 +20,11 @@ function(adm_target_defaults target)
   if(ADM_INTERNAL_CHECKS)
     target_compile_definitions(${target} PRIVATE ADM_INTERNAL_CHECKS=1)
   endif()
-  if(ADM_SANITIZE)
+  if(ADM_FUZZ)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+      -fno-sanitize-recover=undefined)
+    target_link_options(${target} PUBLIC -fsanitize=address,undefined)
+  elseif(ADM_SANITIZE)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
       -fno-sanitize-recover=undefined)
     target_link_options(${target} PUBLIC -fsanitize=address,undefined)

@@ -10,6 +10,9 @@ add_library(adm_serve STATIC server.cpp)
 target_include_directories(adm_serve PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(adm_serve PUBLIC adm::adapt adm::vision nlohmann_json::nlohmann_json PRIVATE PkgConfig::HTTPLIB)
 adm_target_defaults(adm_serve)
+if(NOT ADM_BUILD_APPS)  # ADM_FUZZ: the fuzz harness of the API needs only adm_serve
+  return()
+endif()
 
 add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp
   cmd_detect.cpp cmd_fit.cpp)

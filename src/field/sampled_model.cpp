@@ -29,7 +29,10 @@ constexpr std::size_t kStreamingBytes = std::size_t{32} << 20;
 
 // x86-64 with ifunc: the block loop also in an AVX2 version, chosen when the library loads.
 // Without FMA contraction both versions do the same float operations.
-#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+// (Clang refuses target_clones with noinline: it has them only without.)
+#if defined(__x86_64__) && defined(__clang__) && defined(__ELF__)
+#define ADM_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#elif defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
 #define ADM_VECTOR_CLONES __attribute__((target_clones("avx2", "default"), noinline))
 #else
 #define ADM_VECTOR_CLONES
