@@ -190,7 +190,7 @@ void kill_trials(const std::string& name, const std::function<std::vector<std::s
     ::kill(pid, SIGKILL);
     int status = 0;
     ASSERT_EQ(waitpid(pid, &status, 0), pid);
-    killed += WIFSIGNALED(status) ? 1 : 0;
+    if (WIFSIGNALED(status)) ++killed;
     for (const fs::path& f : files_under(out)) {
       if (is_temporary(f)) {
         ++temporaries;  // a write the kill interrupted: its temporary, never the output's name
