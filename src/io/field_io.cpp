@@ -140,7 +140,9 @@ void check_exr_attributes(const std::filesystem::path& path, const std::string& 
       }
       if (type == "preview") {  // width, height, then 4 width height bytes
         const std::int64_t w = read_u32(), h = read_u32();
-        if (w < 0 || h < 0 || 8 + 4 * w * h != bytes) corrupt(detail::concat("attribute '", name, "' (preview) is inconsistent"));
+        // 4 w h within the size first: w and h up to 2^32 would overflow (found by fuzz_exr).
+        const bool fits = bytes >= 8 && w >= 0 && h >= 0 && (w == 0 || h <= (bytes - 8) / 4 / w);
+        if (!fits || 8 + 4 * w * h != bytes) corrupt(detail::concat("attribute '", name, "' (preview) is inconsistent"));
         in.seekg(at + bytes);
         continue;
       }
