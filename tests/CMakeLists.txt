@@ -11,7 +11,7 @@ add_executable(adm_tests
   mesh/build_test.cpp mesh/queries_test.cpp mesh/operators_test.cpp mesh/attributes_test.cpp
   mesh/property_test.cpp io/obj_test.cpp io/ply_test.cpp io/atomic_file_test.cpp
   hierarchy/hierarchy_test.cpp hierarchy/adaptive_test.cpp hierarchy/queue_test.cpp field/field_test.cpp field/model_test.cpp
-  field/sampled_model_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp io/gltf_test.cpp adapt/adapt_test.cpp
+  field/sampled_model_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp io/gltf_test.cpp io/caps_test.cpp adapt/adapt_test.cpp
   face/face_test.cpp render/render_test.cpp)
 # OpenEXR, libpng, nlohmann-json: the I/O tests write malformed files and read PNGs back;
 # OSMesa: the render tests check no context is left current.
@@ -66,6 +66,16 @@ if(TARGET adm)
   add_test(NAME demo COMMAND adm_demo_tests)
   set_tests_properties(demo PROPERTIES LABELS demo TIMEOUT 900)
 
+  # Writes under faults: injected write/fsync failures, kill -9 of refine and demo.
+  add_executable(adm_fault_tests cli/faults_test.cpp)
+  target_link_libraries(adm_fault_tests PRIVATE adm::io adm::render GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_include_directories(adm_fault_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(adm_fault_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
+                             ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+  adm_target_defaults(adm_fault_tests)
+  add_dependencies(adm_fault_tests adm)
+  gtest_discover_tests(adm_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS faults TIMEOUT 900)
+
   # adm serve's logic, without HTTP.
   add_executable(adm_serve_tests cli/serve_test.cpp)
   target_link_libraries(adm_serve_tests PRIVATE adm_serve adm::io GTest::gtest_main)
@@ -87,6 +97,19 @@ if(TARGET adm)
     set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120
       ENVIRONMENT "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data;ADM_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/browser")
   endforeach()
+
+  # adm serve under load and against slow and rude clients (tests/load/, docs/reliability.md).
+  # The load test's short run (10 s; `node tests/load/load.mjs --seconds 60` is the long one)
+  # in the plain builds only: under ASan its RSS criterion would measure ASan's quarantine.
+  set(load_env "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data")
+  add_test(NAME load.robustness
+    COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/load/robustness.test.mjs)
+  set_tests_properties(load.robustness PROPERTIES LABELS load TIMEOUT 240 ENVIRONMENT "${load_env}")
+  if(NOT ADM_SANITIZE)
+    add_test(NAME load.short COMMAND ${ADM_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/load/load.mjs --seconds 10 --warmup 5
+             --json ${CMAKE_CURRENT_BINARY_DIR}/load-short.json)
+    set_tests_properties(load.short PROPERTIES LABELS load TIMEOUT 180 RUN_SERIAL TRUE ENVIRONMENT "${load_env}")
+  endif()
 endif()
 
 # find_package(adm) from an installed tree: install, configure and build a tiny consumer, run it.
