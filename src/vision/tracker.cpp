@@ -11,6 +11,7 @@ namespace adm::vision {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::size_t kRmsWindow = 300;  // 10 s at 30 fps
 
 double median(std::vector<double> v) {
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
@@ -138,6 +139,8 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
   if (out.tracked) {
     last_ = out.fit;
     lost_since_.reset();
+    // The running median over the last kRmsWindow accepted frames: bounded in memory and time.
+    if (rms_.size() == kRmsWindow) rms_.erase(rms_.begin());
     rms_.push_back(out.fit.rms);
     if (!identity_ && o_.identity_frames > 0) {
       for (std::size_t k : lm_.identity_parameters()) {

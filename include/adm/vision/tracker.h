@@ -13,7 +13,7 @@
 //     frames cannot leak into the identity.
 //   - Loss of track is reported per frame: no landmarks (nullptr, or fewer than half present),
 //     a fit that did not converge, or a residual RMS above lost_factor times the median of the
-//     tracked frames so far (and above lost_floor_px). The filters predict through a loss;
+//     last 300 tracked frames (and above lost_floor_px). The filters predict through a loss;
 //     after reset_seconds of loss they restart, and the next frame with landmarks is fitted
 //     from the closed-form start (a new detection).
 #pragma once
@@ -92,7 +92,7 @@ class Tracker {
   Channel angle_ch_[3], t_ch_[3];
   std::optional<FitResult> last_;  // the last accepted fit (the warm start)
   std::optional<double> last_time_, lost_since_;
-  std::vector<double> rms_;        // residual RMS of the accepted frames
+  std::vector<double> rms_;        // residual RMS of the last accepted frames (at most 300)
   std::vector<double> info_, info_sum_;  // identity pooling: sum of 1 / var and of q / var
   int pooled_ = 0;
   std::optional<std::vector<double>> identity_;
