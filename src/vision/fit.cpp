@@ -614,8 +614,9 @@ template <int M>
 }
 
 // The x86-64 build's linearization and covariance also in an AVX2 + FMA version, chosen when
-// the library loads (the two agree to rounding: the FMA version contracts a * b + c).
-#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+// the library loads (the two agree to rounding: the FMA version contracts a * b + c). GCC only:
+// Clang 16 leaves the inline functions such a clone calls undefined at link time.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__ELF__)
 #define ADM_FIT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define ADM_FIT_CLONES
