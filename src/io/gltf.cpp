@@ -123,6 +123,37 @@ void check_mesh(const GltfMesh& mesh, bool check_unit_normals) {
                                   "; glTF requires unit normals (| |n| - 1 | <= ", kGltfUnitTolerance, ")"));
     }
 
+  if (mesh.animations.size() > 1)
+    throw InvalidInput(concat("the mesh has ", mesh.animations.size(), " animations; adm writes at most one"));
+  for (const GltfAnimation& a : mesh.animations) {
+    const std::size_t n = a.times.size();
+    if (n == 0) throw InvalidInput("animation '" + a.name + "' has no keyframe times");
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(a.times[i]) || a.times[i] < 0)
+        throw InvalidInput(concat("animation times[", i, "] = ", a.times[i], " is not a finite time >= 0"));
+      if (i > 0 && !(a.times[i] > a.times[i - 1]))
+        throw InvalidInput(concat("animation times[", i, "] = ", a.times[i], " does not follow times[", i - 1,
+                                  "] = ", a.times[i - 1], " (times must increase strictly)"));
+    }
+    if (a.weights.empty() && a.rotations.empty() && a.translations.empty())
+      throw InvalidInput("animation '" + a.name + "' animates nothing (no weights, rotations or translations)");
+    const std::size_t nt = mesh.morph_targets.size();
+    if (!a.weights.empty() && (nt == 0 || a.weights.size() != n * nt))
+      throw InvalidInput(concat("animation weights has ", a.weights.size(), " values, expected ", n, " keyframes x ",
+                                nt, " morph targets", nt == 0 ? " (the mesh has no morph targets)" : ""));
+    for (std::size_t i = 0; i < a.weights.size(); ++i)
+      if (!std::isfinite(a.weights[i])) throw InvalidInput(concat("animation weights[", i, "] is not finite"));
+    check_length(a.rotations.size(), n, "animation rotations", true);
+    check_length(a.translations.size(), n, "animation translations", true);
+    check_finite(a.rotations, "animation rotations", "xyzw");
+    check_finite(a.translations, "animation translations", "xyz");
+    for (std::size_t i = 0; i < a.rotations.size(); ++i) {
+      const double length = a.rotations[i].cast<double>().norm();
+      if (!(std::abs(length - 1.0) <= static_cast<double>(kGltfUnitTolerance)))
+        throw InvalidInput(concat("animation rotations[", i, "] has length ", length, "; glTF requires unit quaternions"));
+    }
+  }
+
   check_unit_factor(mesh.metallic, "metallic");
   check_unit_factor(mesh.roughness, "roughness");
   if (!mesh.texture_png.empty()) {
@@ -276,6 +307,43 @@ tinygltf::Model build_model(const GltfMesh& mesh) {
   node.name = mesh.name;
   node.mesh = 0;
   model.nodes.push_back(std::move(node));
+
+  for (const GltfAnimation& a : mesh.animations) {
+    tinygltf::Animation animation;
+    animation.name = a.name;
+    const auto add_data = [&](const float* data, std::size_t floats, int type, std::size_t count) {
+      const int view = add_view(model, data, floats * sizeof(float), 0);
+      return add_accessor(model, view, TINYGLTF_COMPONENT_TYPE_FLOAT, type, count);
+    };
+    const int input = add_data(a.times.data(), a.times.size(), TINYGLTF_TYPE_SCALAR, a.times.size());
+    {  // glTF requires min and max on an animation's input.
+      tinygltf::Accessor& accessor = model.accessors[static_cast<std::size_t>(input)];
+      accessor.minValues = {a.times.front()};
+      accessor.maxValues = {a.times.back()};
+    }
+    const auto add_channel = [&](int output, const char* path) {
+      tinygltf::AnimationSampler sampler;
+      sampler.input = input;
+      sampler.output = output;
+      sampler.interpolation = "LINEAR";
+      animation.samplers.push_back(std::move(sampler));
+      tinygltf::AnimationChannel channel;
+      channel.sampler = static_cast<int>(animation.samplers.size() - 1);
+      channel.target_node = 0;
+      channel.target_path = path;
+      animation.channels.push_back(std::move(channel));
+    };
+    if (!a.weights.empty())
+      add_channel(add_data(a.weights.data(), a.weights.size(), TINYGLTF_TYPE_SCALAR, a.weights.size()), "weights");
+    if (!a.rotations.empty())
+      add_channel(add_data(a.rotations[0].data(), 4 * a.rotations.size(), TINYGLTF_TYPE_VEC4, a.rotations.size()),
+                  "rotation");
+    if (!a.translations.empty())
+      add_channel(
+          add_data(a.translations[0].data(), 3 * a.translations.size(), TINYGLTF_TYPE_VEC3, a.translations.size()),
+          "translation");
+    model.animations.push_back(std::move(animation));
+  }
   tinygltf::Scene scene;
   scene.nodes.push_back(0);
   model.scenes.push_back(std::move(scene));
@@ -392,6 +460,13 @@ class Reader {
     std::vector<Eigen::Matrix<float, N, 1>> values(view.count);
     for (std::size_t i = 0; i < view.count; ++i)
       std::memcpy(values[i].data(), view.base + i * view.stride, N * sizeof(float));
+    return values;
+  }
+
+  [[nodiscard]] std::vector<float> read_scalars(int index, const std::string& what) const {
+    const View view = locate(index, what, TINYGLTF_TYPE_SCALAR, {TINYGLTF_COMPONENT_TYPE_FLOAT});
+    std::vector<float> values(view.count);
+    for (std::size_t i = 0; i < view.count; ++i) std::memcpy(&values[i], view.base + i * view.stride, sizeof(float));
     return values;
   }
 
@@ -543,10 +618,45 @@ class Reader {
       mesh.double_sided = material.doubleSided;
       mesh.texture_png = base_color_png(material.pbrMetallicRoughness.baseColorTexture.index);
     }
+    read_animation(mesh);
     return mesh;
   }
 
  private:
+  // The first animation's channels on the node that shows mesh 0.
+  void read_animation(GltfMesh& mesh) const {
+    if (model_.animations.empty()) return;
+    int node = -1;
+    for (std::size_t i = 0; i < model_.nodes.size() && node < 0; ++i)
+      if (model_.nodes[i].mesh == 0) node = static_cast<int>(i);
+    const tinygltf::Animation& animation = model_.animations[0];
+    GltfAnimation out;
+    out.name = animation.name;
+    bool any = false;
+    for (std::size_t c = 0; c < animation.channels.size(); ++c) {
+      const tinygltf::AnimationChannel& channel = animation.channels[c];
+      if (channel.target_node != node) continue;
+      const std::string what = concat("animation 0 channel ", c, " (", channel.target_path, ")");
+      if (channel.sampler < 0 || static_cast<std::size_t>(channel.sampler) >= animation.samplers.size())
+        throw error(concat(what, " refers to sampler ", channel.sampler, ", which does not exist"));
+      const tinygltf::AnimationSampler& sampler = animation.samplers[static_cast<std::size_t>(channel.sampler)];
+      if (sampler.interpolation != "LINEAR")
+        throw error(concat(what, " has interpolation ", sampler.interpolation, "; adm reads LINEAR only"));
+      std::vector<float> times = read_scalars(sampler.input, what + " input");
+      if (any && times != out.times) throw error(what + " has other keyframe times than the channels before it");
+      out.times = std::move(times);
+      any = true;
+      if (channel.target_path == "weights") {
+        out.weights = read_scalars(sampler.output, what + " output");
+      } else if (channel.target_path == "rotation") {
+        out.rotations = read_floats<4>(sampler.output, what + " output");
+      } else if (channel.target_path == "translation") {
+        out.translations = read_floats<3>(sampler.output, what + " output");
+      }  // scale: not represented; ignored
+    }
+    if (any) mesh.animations.push_back(std::move(out));
+  }
+
   [[nodiscard]] std::vector<std::uint8_t> base_color_png(int texture) const {
     if (texture < 0) return {};
     if (static_cast<std::size_t>(texture) >= model_.textures.size())

@@ -397,19 +397,36 @@ Detector::~Detector() = default;
 
 double Detector::load_seconds() const noexcept { return impl_->load_seconds; }
 
-Detection Detector::detect(const RgbaView& image, const std::string& image_name) {
+Detection Detector::detect(const RgbaView& image, const std::string& image_name, const DetectRequest& request) {
   ADM_CHECK(image.width >= 1 && image.width <= kMaxSide && image.height >= 1 && image.height <= kMaxSide, image_name,
             ": size ", image.width, " x ", image.height, " is not in 1 .. ", kMaxSide, " per side");
   const std::size_t bytes = 4 * static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height);
   ADM_CHECK(image.rgba.size() == bytes, image_name, ": ", image.rgba.size(), " bytes, but a ", image.width, " x ",
             image.height, " RGBA image has ", bytes);
+  ADM_CHECK(request.refinements >= -1 && request.refinements <= 16, image_name, ": refinements ",
+            request.refinements, " is not in 0 .. 16 (or -1: the detector's)");
   Impl& d = *impl_;
+  nlohmann::json head{{"width", image.width},
+                      {"height", image.height},
+                      {"refinements", request.refinements >= 0 ? request.refinements : d.options.refinements}};
+  if (const Landmarks* p = request.previous) {
+    ADM_CHECK(p->scheme == kMediaPipeScheme && p->points.size() == kMediaPipeLandmarks &&
+                  p->units == LandmarkUnits::kPixels,
+              image_name, ": the previous landmarks must be ", kMediaPipeLandmarks, " ", kMediaPipeScheme,
+              " points in pixels");
+    nlohmann::json pts = nlohmann::json::array();
+    for (std::size_t i = 0; i < p->points.size(); ++i) {
+      const Landmark& l = p->points[i];
+      ADM_CHECK(l.present && l.position.head<2>().allFinite(), image_name, ": previous landmark ", i,
+                " is missing or not finite");
+      pts.push_back({l.position.x(), l.position.y()});
+    }
+    head["previous"] = std::move(pts);
+  }
   if (!d.running()) d.start();  // restarted after a failure
 
-  const std::string header = nlohmann::json{{"width", image.width}, {"height", image.height},
-                                            {"refinements", d.options.refinements}}
-                                 .dump() +
-                             "\n";
+  std::string header = head.dump();
+  header.push_back('\n');
   const std::span<const std::uint8_t> parts[] = {
       {reinterpret_cast<const std::uint8_t*>(header.data()), header.size()}, image.rgba};
   const std::string what = "the image " + image_name;
@@ -429,6 +446,7 @@ Detection Detector::detect(const RgbaView& image, const std::string& image_name)
   out.faces = j["faces"].get<int>();
   out.seconds_detect = j.contains("seconds_detect") ? number(j["seconds_detect"], "seconds_detect") : 0.0;
   out.seconds_mesh = j.contains("seconds_mesh") ? number(j["seconds_mesh"], "seconds_mesh") : 0.0;
+  if (const auto it = j.find("tracked"); it != j.end() && it->is_boolean()) out.tracked = it->get<bool>();
   if (out.faces <= 0) throw InvalidInput("no face found in " + image_name);
 
   const nlohmann::json& pts = j["points"];

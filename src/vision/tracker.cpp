@@ -121,6 +121,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
         const auto& p = model.parameters()[k];
         f.fixed[p.name] = std::clamp((*identity_)[j], p.min, p.max);
       }
+      if (focal_ && !f.focal) f.focal = *focal_;
     }
     out.fit = fit(lm_, *landmarks, f);
     out.has_fit = true;
@@ -149,10 +150,15 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
         info_[k] += 1 / (sd * sd);
         info_sum_[k] += out.fit.q[k] / (sd * sd);
       }
+      if (const double sd = out.fit.focal_std; out.fit.focal_free && std::isfinite(sd) && sd > 0) {
+        focal_info_ += 1 / (sd * sd);
+        focal_sum_ += out.fit.camera.focal / (sd * sd);
+      }
       if (++pooled_ >= o_.identity_frames) {
         std::vector<double> id;
         for (std::size_t k : lm_.identity_parameters()) id.push_back(info_[k] > 0 ? info_sum_[k] / info_[k] : out.fit.q[k]);
         identity_ = std::move(id);
+        if (focal_info_ > 0) focal_ = focal_sum_ / focal_info_;
       }
     }
     started_ = true;
@@ -188,13 +194,14 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
   }
   const double za[3] = {m ? m->angles.yaw : kNaN, m ? m->angles.pitch : kNaN, m ? m->angles.roll : kNaN};
   const double sa[3] = {m ? m->angles_std.yaw : kNaN, m ? m->angles_std.pitch : kNaN, m ? m->angles_std.roll : kNaN};
-  double a[3], sd = 0;
-  for (int i = 0; i < 3; ++i) a[i] = filter(angle_ch_[i], za[i], sa[i], dt, &sd);
+  double a[3], as[3];
+  for (int i = 0; i < 3; ++i) a[i] = filter(angle_ch_[i], za[i], sa[i], dt, &as[i]);
   out.angles = {a[0], a[1], a[2]};
+  out.angles_std = {as[0], as[1], as[2]};
   out.pose.rotation = rotation_from_angles(out.angles);
   for (int i = 0; i < 3; ++i)
     out.pose.translation(i) = filter(t_ch_[i], m ? m->pose.translation(i) : kNaN, m ? m->translation_std(i) : kNaN,
-                                     dt, &sd);
+                                     dt, &out.translation_std(i));
   return out;
 }
 

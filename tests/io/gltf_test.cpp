@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -80,6 +81,30 @@ void expect_equal(const io::GltfMesh& a, const io::GltfMesh& b) {
   EXPECT_EQ(a.metallic, b.metallic);
   EXPECT_EQ(a.roughness, b.roughness);
   EXPECT_EQ(a.double_sided, b.double_sided);
+  ASSERT_EQ(a.animations.size(), b.animations.size());
+  for (std::size_t k = 0; k < a.animations.size(); ++k) {
+    EXPECT_EQ(a.animations[k].name, b.animations[k].name);
+    EXPECT_EQ(a.animations[k].times, b.animations[k].times);
+    EXPECT_EQ(a.animations[k].weights, b.animations[k].weights);
+    EXPECT_EQ(a.animations[k].rotations, b.animations[k].rotations);
+    EXPECT_EQ(a.animations[k].translations, b.animations[k].translations);
+  }
+}
+
+/// sample_mesh with a three-keyframe animation of both weights, a turn about +y and a move.
+io::GltfMesh animated_mesh() {
+  io::GltfMesh m = sample_mesh();
+  io::GltfAnimation a;
+  a.name = "track";
+  a.times = {0.0f, 0.5f, 1.25f};
+  a.weights = {0, 0, 0.5f, 0.25f, 1, 0.125f};
+  for (float t : a.times) {
+    const float half = 0.3f * t;  // half the angle about +y
+    a.rotations.emplace_back(0.0f, std::sin(half), 0.0f, std::cos(half));
+    a.translations.emplace_back(t, -2 * t, -50.0f);
+  }
+  m.animations.push_back(a);
+  return m;
 }
 
 std::uint32_t u32_at(const std::string& s, std::size_t offset) {
@@ -228,6 +253,101 @@ TEST_P(GltfContainer, FollowsTheSpecification) {
 
 INSTANTIATE_TEST_SUITE_P(Gltf, GltfContainer, ::testing::Values(".glb", ".gltf"),
                          [](const auto& param_info) { return param_info.param.substr(1); });
+
+TEST_P(GltfContainer, RoundTripsAnAnimationExactly) {
+  TempDir dir;
+  const io::GltfMesh m = animated_mesh();
+  io::write_gltf(dir / ("m" + GetParam()), m);
+  expect_equal(io::read_gltf(dir / ("m" + GetParam())), m);
+  // Only rotations, only weights: each alone is an animation.
+  for (int which = 0; which < 2; ++which) {
+    io::GltfMesh one = animated_mesh();
+    if (which == 0)
+      one.animations[0].weights.clear();
+    else
+      one.animations[0].rotations.clear();
+    one.animations[0].translations.clear();
+    io::write_gltf(dir / ("one" + GetParam()), one);
+    expect_equal(io::read_gltf(dir / ("one" + GetParam())), one);
+  }
+}
+
+// glTF 2.0, 5.2 and 3.11: samplers reference an input accessor of SCALAR FLOAT times with min
+// and max, outputs of the animated property's type (weights: SCALAR, #keyframes x #targets;
+// rotation: VEC4; translation: VEC3), channels target node 0 by path.
+TEST_P(GltfContainer, AnimationFollowsTheSpecification) {
+  TempDir dir;
+  const io::GltfMesh m = animated_mesh();
+  io::write_gltf(dir / ("m" + GetParam()), m);
+  const json j = parse_json(dir / ("m" + GetParam()));
+  ASSERT_EQ(j["animations"].size(), 1u);
+  const json& a = j["animations"][0];
+  EXPECT_EQ(a["name"], "track");
+  ASSERT_EQ(a["channels"].size(), 3u);
+  std::vector<std::string> paths;
+  for (const json& c : a["channels"]) {
+    EXPECT_EQ(c["target"]["node"], 0);
+    paths.push_back(c["target"]["path"]);
+    const json& sampler = a["samplers"][c["sampler"].get<std::size_t>()];
+    EXPECT_EQ(sampler.value("interpolation", "LINEAR"), "LINEAR");
+    const json& input = j["accessors"][sampler["input"].get<std::size_t>()];
+    EXPECT_EQ(input["type"], "SCALAR");
+    EXPECT_EQ(input["componentType"], kFloat);
+    EXPECT_EQ(input["count"], 3);
+    EXPECT_EQ(input["min"], json::array({0.0}));
+    EXPECT_EQ(input["max"], json::array({1.25}));
+    const json& output = j["accessors"][sampler["output"].get<std::size_t>()];
+    EXPECT_EQ(output["componentType"], kFloat);
+    const std::string path = c["target"]["path"];
+    if (path == "weights") {
+      EXPECT_EQ(output["type"], "SCALAR");
+      EXPECT_EQ(output["count"], 6);
+    } else if (path == "rotation") {
+      EXPECT_EQ(output["type"], "VEC4");
+      EXPECT_EQ(output["count"], 3);
+    } else {
+      EXPECT_EQ(output["type"], "VEC3");
+      EXPECT_EQ(output["count"], 3);
+    }
+  }
+  std::sort(paths.begin(), paths.end());
+  EXPECT_EQ(paths, (std::vector<std::string>{"rotation", "translation", "weights"}));
+}
+
+TEST(Gltf, InvalidAnimationsAreRejected) {
+  const auto rejects = [](const std::function<void(io::GltfMesh&)>& change, const std::string& part) {
+    io::GltfMesh m = animated_mesh();
+    change(m);
+    try {
+      io::validate(m);
+      ADD_FAILURE() << "accepted: " << part;
+    } catch (const InvalidInput& e) {
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    }
+  };
+  rejects([](io::GltfMesh& m) { m.animations[0].times.clear(); }, "no keyframe times");
+  rejects([](io::GltfMesh& m) { m.animations[0].times[1] = 0; }, "times[1]");
+  rejects([](io::GltfMesh& m) { m.animations[0].times[0] = -1; }, "times[0]");
+  rejects([](io::GltfMesh& m) { m.animations[0].times[2] = std::numeric_limits<float>::quiet_NaN(); }, "times[2]");
+  rejects([](io::GltfMesh& m) { m.animations[0].weights.pop_back(); }, "weights has 5");
+  rejects([](io::GltfMesh& m) { m.animations[0].weights[3] = std::numeric_limits<float>::infinity(); }, "weights[3]");
+  rejects([](io::GltfMesh& m) { m.animations[0].rotations[1] *= 2; }, "rotations[1]");
+  rejects([](io::GltfMesh& m) { m.animations[0].translations.pop_back(); }, "translations");
+  rejects([](io::GltfMesh& m) { m.animations.push_back(m.animations[0]); }, "2 animations");
+  rejects(
+      [](io::GltfMesh& m) {
+        m.animations[0].weights.clear();
+        m.animations[0].rotations.clear();
+        m.animations[0].translations.clear();
+      },
+      "animates nothing");
+  rejects(
+      [](io::GltfMesh& m) {
+        m.morph_targets.clear();
+        m.weights.clear();
+      },
+      "no morph targets");
+}
 
 TEST(Gltf, ExtensionIsCaseInsensitive) {
   TempDir dir;

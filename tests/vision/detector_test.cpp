@@ -201,6 +201,61 @@ TEST_F(DetectorTest, ABlankImageHasNoFace) {
   EXPECT_EQ(detector().detect(view(astronaut)).faces, 1);
 }
 
+// Tracking: the previous frame's landmarks replace the face detector. On the same photo the
+// landmarks agree with the full pipeline's (the refinements converge to the same crop); on the
+// photo shifted by a few pixels they follow it; where there is no face the full pipeline runs
+// and finds none.
+TEST_F(DetectorTest, TracksFromThePreviousLandmarks) {
+  const Image image = adm::render::read_image(kAstronaut);
+  const Detection full = detector().detect(view(image), "astronaut");
+  EXPECT_FALSE(full.tracked);
+  adm::vision::DetectRequest request;
+  request.previous = &full.landmarks;
+  const Detection again = detector().detect(view(image), "astronaut", request);
+  expect_valid_detection(again, image, "tracked astronaut");
+  EXPECT_TRUE(again.tracked);
+  EXPECT_EQ(again.seconds_detect, 0);
+  const double iod = (full.landmarks.points[kRightEyeOuter].position - full.landmarks.points[kLeftEyeOuter].position)
+                         .head<2>()
+                         .norm();
+  ASSERT_GT(iod, 0);
+  double mean = 0;
+  for (std::size_t i = 0; i < full.landmarks.points.size(); ++i)
+    mean += (again.landmarks.points[i].position - full.landmarks.points[i].position).head<2>().norm();
+  mean /= static_cast<double>(full.landmarks.points.size());
+  EXPECT_LT(mean, 0.02 * iod) << "tracked vs detected, mean distance in px";
+
+  // Shift the photo 6 px right and 4 px down: the landmarks follow.
+  constexpr int kDx = 6, kDy = 4;
+  Image shifted{image.width, image.height, std::vector<std::uint8_t>(image.rgba.size(), 255)};
+  const auto W = static_cast<std::size_t>(image.width);
+  for (int y = kDy; y < image.height; ++y)
+    for (int x = kDx; x < image.width; ++x) {
+      const auto from = image.pixel(x - kDx, y - kDy);
+      const std::size_t at = 4 * (static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x));
+      std::copy(from.begin(), from.end(), shifted.rgba.begin() + static_cast<std::ptrdiff_t>(at));
+    }
+  const Detection moved = detector().detect(view(shifted), "shifted", request);
+  EXPECT_TRUE(moved.tracked);
+  adm::Vec2 shift(0, 0);
+  for (std::size_t i = 0; i < full.landmarks.points.size(); ++i)
+    shift += (moved.landmarks.points[i].position - full.landmarks.points[i].position).head<2>();
+  shift /= static_cast<double>(full.landmarks.points.size());
+  EXPECT_NEAR(shift.x(), kDx, 1.0);
+  EXPECT_NEAR(shift.y(), kDy, 1.0);
+
+  Image blank{image.width, image.height, std::vector<std::uint8_t>(image.rgba.size(), 0)};
+  for (std::size_t i = 3; i < blank.rgba.size(); i += 4) blank.rgba[i] = 255;
+  EXPECT_THROW((void)detector().detect(view(blank), "blank", request), adm::InvalidInput);
+
+  // Bad previous landmarks are bad input, and the worker goes on.
+  adm::vision::Landmarks few = full.landmarks;
+  few.points.resize(10);
+  request.previous = &few;
+  EXPECT_THROW((void)detector().detect(view(image), "astronaut", request), adm::InvalidInput);
+  EXPECT_EQ(detector().detect(view(image)).faces, 1);
+}
+
 // Mirroring the photo mirrors the face: its box, and each eye corner lands on the other's.
 TEST_F(DetectorTest, AMirroredPortraitGivesTheMirroredFace) {
   const Image image = adm::render::read_image(kAstronaut);

@@ -6,11 +6,13 @@
 // Protocol (all text UTF-8, lines end in \n):
 //   startup -> one line: {"ready": true, "seconds_load": s, "backend": "wasm", "simd": b,
 //              "threads": 1, "detector": "..."}, or {"error": "..."} and exit status 1.
-//   request <- one JSON header line {"width": W, "height": H, "refinements": N} (N optional)
-//              followed by exactly 4 W H bytes: RGBA, row 0 at the top.
+//   request <- one JSON header line {"width": W, "height": H, "refinements": N, "previous": P}
+//              (N and P optional; P: the previous frame's 468 [x, y] landmarks, to crop around
+//              them instead of running the face detector: facemesh.js's detect) followed by
+//              exactly 4 W H bytes: RGBA, row 0 at the top.
 //   reply   -> one line: {"faces": n, "points": [[x, y, z] x 468] | null, "box": [x0, y0, x1,
 //              y1] | null, "score": s, "detect_score": s, "crop": [cx, cy, side, angle],
-//              "seconds_detect": s, "seconds_mesh": s}, or {"error": "..."} (the frame is
+//              "seconds_detect": s, "seconds_mesh": s, "tracked": b}, or {"error": "..."} (the frame is
 //              consumed and the worker goes on; after a header it cannot parse it exits 1).
 //   End of input: exit 0.
 // Nothing else is written to stdout: console output goes to stderr.
@@ -172,6 +174,7 @@ async function main() {
     if (data === null) throw new Error(`input ended inside a ${width} x ${height} frame`);
     const options = {};
     if (header.refinements !== undefined) options.refinements = header.refinements;
+    if (header.previous !== undefined) options.previous = header.previous;
     let out;
     try {
       const r = await mesh.detect(tf, models, { width, height, data }, options);
@@ -184,6 +187,7 @@ async function main() {
         crop: r.crop ? [r.crop.cx, r.crop.cy, r.crop.side, r.crop.angle] : null,
         seconds_detect: r.seconds_detect,
         seconds_mesh: r.seconds_mesh,
+        tracked: r.tracked,
       };
     } catch (err) {
       out = { error: String(err && err.message ? err.message : err) };

@@ -308,6 +308,12 @@ const now = () => (typeof performance !== 'undefined' ? performance.now() : Date
 /// box: the landmarks' bounding box [x0, y0, x1, y1]; score: the face-mesh network's
 /// face-presence confidence on the last crop; detectScore: BlazeFace's for the face used;
 /// crop: the last crop {cx, cy, side, angle}.
+///
+/// Tracking: with options.previous (the previous frame's landmarks, 468 [x, y] or [x, y, z]),
+/// the face detector is skipped and the first crop is the one around those landmarks (as a
+/// refinement's). If the face-mesh network's face-presence score on it is below minMeshScore
+/// (the face moved away or is gone) the whole pipeline runs as without them. tracked tells
+/// which happened; faces is then 1.
 export async function detect(tf, models, image, options = {}) {
   const opt = { ...DEFAULTS, ...options };
   if (!(Number.isInteger(image.width) && Number.isInteger(image.height) && image.width > 0 && image.height > 0)) {
@@ -319,11 +325,38 @@ export async function detect(tf, models, image, options = {}) {
   if (!(Number.isInteger(opt.refinements) && opt.refinements >= 0 && opt.refinements <= 16)) {
     throw new Error(`refinements must be an integer in 0 .. 16, not ${opt.refinements}`);
   }
+  if (opt.previous !== undefined && opt.previous !== null) {
+    const prev = opt.previous;
+    if (!Array.isArray(prev) || prev.length !== LANDMARKS ||
+        !prev.every((p) => Array.isArray(p) && p.length >= 2 && Number.isFinite(p[0]) && Number.isFinite(p[1]))) {
+      throw new Error(`previous must be ${LANDMARKS} [x, y] points`);
+    }
+    const t0 = now();
+    let crop = cropFromLandmarks(prev, opt.meshScale, opt.rotate);
+    let mesh = await meshCrop(tf, models, image, crop, opt);
+    if (mesh.score >= opt.minMeshScore) {
+      for (let r = 0; r < opt.refinements; r++) {
+        crop = cropFromLandmarks(mesh.points, opt.meshScale, opt.rotate);
+        mesh = await meshCrop(tf, models, image, crop, opt);
+      }
+      let x0 = Infinity, y0 = Infinity, x1 = -Infinity, y1 = -Infinity;
+      for (const [x, y] of mesh.points) {
+        x0 = Math.min(x0, x); x1 = Math.max(x1, x);
+        y0 = Math.min(y0, y); y1 = Math.max(y1, y);
+      }
+      return { faces: 1, points: mesh.points, box: [x0, y0, x1, y1], score: mesh.score, detectScore: 0, crop,
+               seconds_detect: 0, seconds_mesh: (now() - t0) / 1000, tracked: true };
+    }
+    const { previous, ...rest } = options;  // lost: the whole pipeline
+    const full = await detect(tf, models, image, rest);
+    full.seconds_mesh += (now() - t0) / 1000 - full.seconds_detect - full.seconds_mesh;
+    return full;
+  }
   const t0 = now();
   const faces = await detectFaces(tf, models, image, opt);
   const t1 = now();
   const result = { faces: faces.length, points: null, box: null, score: 0, detectScore: 0, crop: null,
-                   seconds_detect: (t1 - t0) / 1000, seconds_mesh: 0 };
+                   seconds_detect: (t1 - t0) / 1000, seconds_mesh: 0, tracked: false };
   // The largest face the face-mesh network confirms (a BlazeFace false positive gives a
   // face-presence score near 0; a face near 1).
   let face = null, crop = null, mesh = null, rejected = 0;

@@ -30,6 +30,24 @@ struct GltfMorphTarget {
   std::vector<Eigen::Vector3f> normal_deltas;
 };
 
+/// An animation of the mesh's node (glTF's animation 0, one LINEAR sampler per animated
+/// property): at each keyframe time the morph weights, the node's rotation and its
+/// translation. Between keyframes a glTF player interpolates the weights and the translation
+/// linearly and the rotation by spherical linear interpolation; before the first and after
+/// the last keyframe it holds the end values.
+struct GltfAnimation {
+  std::string name;
+  /// Keyframe times in seconds: at least one, finite, >= 0, strictly increasing.
+  std::vector<float> times;
+  /// #times x #targets weights, keyframe-major (weights[i * #targets + k]: target k at times[i]);
+  /// or empty (the weights are not animated). Requires morph targets.
+  std::vector<float> weights;
+  /// #times unit quaternions (x, y, z, w), glTF's order: the node's rotation; or empty.
+  std::vector<Eigen::Vector4f> rotations;
+  /// #times translations of the node; or empty.
+  std::vector<Eigen::Vector3f> translations;
+};
+
 /// One mesh as written to (and read from) glTF: one node, one mesh, one triangle primitive.
 struct GltfMesh {
   std::string name;
@@ -60,6 +78,8 @@ struct GltfMesh {
   float metallic = 0;
   float roughness = 0.8f;
   bool double_sided = true;
+  /// The node's animation, if any (at most one: glTF's animations[0]).
+  std::vector<GltfAnimation> animations;
 };
 
 /// The tolerance on the length of a normal: glTF requires unit normals, and the Khronos
@@ -71,7 +91,10 @@ inline constexpr float kGltfUnitTolerance = 0.005f;
 /// long (position deltas always #V); normal deltas only with normals; weights empty or one
 /// per target; indices < #V; every coordinate, delta and weight finite; colors in [0, 1]; normals of unit
 /// length; metallic and roughness in [0, 1]; texture_png starts with the PNG signature and
-/// comes with uv; fewer than 2^32 - 1 vertices.
+/// comes with uv; fewer than 2^32 - 1 vertices; at most one animation, whose times are
+/// finite, >= 0 and strictly increasing, whose weights are empty or #times x #targets (with
+/// targets), rotations empty or #times unit quaternions (| |q| - 1 | <= kGltfUnitTolerance),
+/// translations empty or #times, every value finite, and at least one of the three animated.
 /// \throws InvalidInput ("positions[3].y is NaN", "triangles[7][2] = 12 is out of range
 ///   (12 vertices)", ...).
 void validate(const GltfMesh& mesh);
@@ -84,7 +107,10 @@ void validate(const GltfMesh& mesh);
 /// with one node with mesh 0; one primitive (TRIANGLES) with POSITION (min/max), NORMAL,
 /// TEXCOORD_0, COLOR_0 (VEC3 FLOAT), indices (UNSIGNED_SHORT up to 65535 vertices, since 65535 is the primitive
 /// restart value, else UNSIGNED_INT), targets (POSITION with min/max, NORMAL), one
-/// material; every bufferView tightly packed, 4-byte aligned, with its target set.
+/// material; an animation as one glTF animation with a LINEAR sampler and a channel on node 0
+/// per animated property (weights, rotation, translation), its input the keyframe times (with
+/// min/max); every bufferView tightly packed, 4-byte aligned, with its target set (none for
+/// animation data).
 /// \throws InvalidInput if validate(mesh) fails, the extension is neither, or the binary
 ///   data exceed 2 GiB (all before the file is touched); IOError if writing fails.
 void write_gltf(const std::filesystem::path& path, const GltfMesh& mesh);
@@ -97,7 +123,9 @@ void write_gltf(const std::filesystem::path& path, const GltfMesh& mesh);
 /// buffers embedded, in the GLB BIN chunk or in files beside `path`. The base-colour
 /// texture is returned when it is a PNG (other image types leave texture_png empty).
 /// Missing material values take glTF's defaults (metallic 1, roughness 1, single-sided);
-/// missing weights are zeros, missing target names empty.
+/// missing weights are zeros, missing target names empty. The first animation's channels
+/// on the mesh's node (LINEAR samplers with FLOAT data, one input shared by all of them or
+/// equal inputs) are returned as animations[0]; other animations are ignored.
 /// \throws IOError if the file cannot be opened or read; InvalidInput naming the file and
 ///   the defect: not glTF, truncated, an accessor of the wrong type or outside its
 ///   buffer, sparse accessors, a non-triangle primitive, or anything validate() rejects

@@ -63,6 +63,20 @@ struct Detection {
   int faces = 0;         ///< faces the face detector found (the largest is used)
   double seconds_detect = 0;  ///< face detector (BlazeFace)
   double seconds_mesh = 0;    ///< face-mesh network, all refinements
+  /// The first crop came from DetectRequest::previous (the face detector was not run).
+  bool tracked = false;
+};
+
+/// Per-call choices of Detector::detect.
+struct DetectRequest {
+  /// Tracking: the previous frame's landmarks (scheme mediapipe-468, pixels, this image's size,
+  /// every point present). The face detector is skipped and the first crop is the one around
+  /// them; if the face-mesh network does not find a face there (its face-presence score below
+  /// 0.5) the full pipeline runs instead. Detection::tracked says which. nullptr: the full
+  /// pipeline.
+  const Landmarks* previous = nullptr;
+  /// Re-crops around the landmarks, 0 .. 16; -1: DetectorOptions::refinements.
+  int refinements = -1;
 };
 
 class Detector {
@@ -80,7 +94,8 @@ class Detector {
   ///   no face is found ("no face found in IMAGE", IMAGE = image_name); IOError if the
   ///   process died, sent something malformed or timed out (it is killed and restarted on the
   ///   next call), or reported an error for this image (it goes on).
-  [[nodiscard]] Detection detect(const RgbaView& image, const std::string& image_name = "image");
+  [[nodiscard]] Detection detect(const RgbaView& image, const std::string& image_name = "image",
+                                 const DetectRequest& request = {});
 
   /// Seconds the last start took: Node.js, TensorFlow.js's wasm backend, both models and a
   /// warm-up run of each.

@@ -10,7 +10,9 @@
 //   - Identity is pooled: over the first identity_frames tracked frames the identity
 //     coefficients are estimated per frame and combined by their information (inverse
 //     variance); from then on they are held at the pooled value, so the expressions of later
-//     frames cannot leak into the identity.
+//     frames cannot leak into the identity. An estimated focal length (pixel fits with a free
+//     camera) is pooled over the same frames and held with it: the focal length and the depth
+//     trade off in one frame, not over many.
 //   - Loss of track is reported per frame: no landmarks (nullptr, or fewer than half present),
 //     a fit that did not converge, or a residual RMS above lost_factor times the median of the
 //     last 300 tracked frames (and above lost_floor_px). The filters predict through a loss;
@@ -18,6 +20,7 @@
 //     from the closed-form start (a new detection).
 #pragma once
 
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -59,8 +62,10 @@ struct TrackedFrame {
   std::vector<double> q;    ///< model parameters, clamped to their ranges
   std::vector<double> q_std;  ///< their standard deviations (Kalman), else the fit's
   YawPitchRoll angles;
+  YawPitchRoll angles_std;      ///< degrees (Kalman, IMM), else the fit's
   Pose pose;
-  bool identity_held = false;  ///< the identity was pooled and held for this frame's fit
+  Vec3 translation_std = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  bool identity_held = false;  ///< the identity (and an estimated focal length) pooled and held for this frame's fit
 };
 
 class Tracker {
@@ -75,6 +80,8 @@ class Tracker {
 
   /// The pooled identity (per identity parameter of the model, model order), once held.
   [[nodiscard]] const std::optional<std::vector<double>>& identity() const noexcept { return identity_; }
+  /// The pooled focal length (pixels), once held; none when the fits do not estimate it.
+  [[nodiscard]] const std::optional<double>& focal() const noexcept { return focal_; }
 
  private:
   struct Channel {  // one filtered scalar
@@ -96,6 +103,8 @@ class Tracker {
   std::vector<double> info_, info_sum_;  // identity pooling: sum of 1 / var and of q / var
   int pooled_ = 0;
   std::optional<std::vector<double>> identity_;
+  double focal_info_ = 0, focal_sum_ = 0;  // focal pooling, as the identity's
+  std::optional<double> focal_;
   bool started_ = false;
 };
 
