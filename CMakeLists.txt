@@ -116,6 +116,14 @@ adm_add_module(vision
 set_property(SOURCE src/vision/detector.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   ADM_DETECTOR_BUILD_DIR="${PROJECT_BINARY_DIR}/share/adm/detector")
 
+# Video files in and out (adm::video): FFmpeg's libraries, private (its headers stay out of adm's).
+pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
+# Also the face rendered along parameter paths (adm animate) and the path format.
+adm_add_module(video
+  SOURCES src/video/video.cpp src/video/face_render.cpp src/video/animation.cpp
+  PUBLIC_DEPS adm::render adm::vision adm::face adm::field
+  PRIVATE_DEPS adm::io PkgConfig::LIBAV $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)
+
 if(ADM_BUILD_APPS OR ADM_FUZZ)
   add_subdirectory(apps/adm)  # only the adm_serve library with ADM_FUZZ
 endif()

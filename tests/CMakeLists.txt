@@ -28,6 +28,13 @@ target_compile_definitions(adm_vision_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOUR
 adm_target_defaults(adm_vision_tests)
 gtest_discover_tests(adm_vision_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS vision)
 
+# adm::video: round trips through each container, truncated and corrupt files, atomic writes
+# (small frames, a few seconds in all). Named video.* so `ctest -R video` selects them.
+add_executable(adm_video_tests video/video_test.cpp)
+target_link_libraries(adm_video_tests PRIVATE adm::video adm::render GTest::gtest_main)
+adm_target_defaults(adm_video_tests)
+gtest_discover_tests(adm_video_tests TEST_PREFIX video. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS video TIMEOUT 120)
+
 # The landmark detector: the Node.js worker on the shipped portraits (share/adm/detector, copied
 # by the adm_share target), read_image, and adm detect end to end when the CLI is built.
 add_executable(adm_vision_detect_tests vision/detector_test.cpp)

@@ -172,4 +172,47 @@ void write_atomically(const std::filesystem::path& path, const std::function<voi
   if (synced != 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(err));
 }
 
+std::filesystem::path temporary_path(const std::filesystem::path& path) {
+  static std::atomic<unsigned> counter{0};
+  std::filesystem::path dir = path.parent_path();
+  if (dir.empty()) dir = ".";
+  if (!std::filesystem::is_directory(dir))
+    throw IOError("cannot write '" + path.string() + "': directory '" + dir.string() + "' does not exist");
+  if (std::filesystem::is_directory(path))
+    throw IOError("cannot write '" + path.string() + "': it is a directory");
+  std::string name(".");
+  name += path.filename().string();
+  name += ".tmp-";
+  name += std::to_string(::getpid());
+  name += "-v";
+  name += std::to_string(counter++);
+  return dir / name;
+}
+
+void commit_temporary(const std::filesystem::path& tmp, const std::filesystem::path& path) {
+  std::filesystem::path dir = path.parent_path();
+  if (dir.empty()) dir = ".";
+  try {
+    const int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw IOError("cannot write '" + path.string() + "': " + os_error(errno));
+    const int synced = ::fsync(fd);
+    const int err = errno;
+    ::close(fd);
+    if (synced != 0) throw IOError("cannot write '" + path.string() + "': fsync failed: " + os_error(err));
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw IOError("cannot rename '" + tmp.string() + "' to '" + path.string() + "': " + ec.message());
+  } catch (...) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    throw;
+  }
+  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd < 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(errno));
+  const int synced = ::fsync(dir_fd);
+  const int err = errno;
+  ::close(dir_fd);
+  if (synced != 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(err));
+}
+
 }  // namespace adm::io

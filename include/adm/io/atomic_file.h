@@ -23,4 +23,14 @@ namespace adm::io {
 /// and ADM_TEST_WRITE_FAULT=fsync[:N] its fsync with EIO; the others are untouched.
 void write_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write);
 
+/// For writers that produce their file themselves (adm::video's, through FFmpeg): a fresh name
+/// ".NAME.tmp-PID-N" beside `path`, as write_atomically's temporaries (not created here).
+/// \throws IOError as write_atomically for a missing directory or a `path` that is a directory.
+[[nodiscard]] std::filesystem::path temporary_path(const std::filesystem::path& path);
+
+/// write_atomically's last steps for a complete, closed temporary `tmp` beside `path`: fsync it,
+/// rename it over `path`, fsync the directory. If anything fails before the rename, `tmp` is
+/// removed and `path` untouched; IOError naming `path` and the system's error either way.
+void commit_temporary(const std::filesystem::path& tmp, const std::filesystem::path& path);
+
 }  // namespace adm::io
