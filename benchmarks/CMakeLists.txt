@@ -21,7 +21,7 @@ adm_target_defaults(adm-bench)
 # adm-fit-study: the fit's measured accuracy (synthetic ground truth over random cases, the
 # calibration of its standard deviations, and --e2e: rendered faces through the real detector).
 add_executable(adm-fit-study fit_study.cpp)
-target_link_libraries(adm-fit-study PRIVATE adm::vision adm::render adm::face adm::adapt adm::hierarchy adm::mesh
+target_link_libraries(adm-fit-study PRIVATE adm::video adm::vision adm::render adm::face adm::adapt adm::hierarchy adm::mesh
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm-fit-study PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm-fit-study)

@@ -53,6 +53,7 @@
 #include "adm/face/face_model.h"
 #include "adm/render/image.h"
 #include "adm/render/render.h"
+#include "adm/video/face_render.h"
 #include "adm/vision/detector.h"
 #include "adm/vision/fit.h"
 #include "adm/vision/synthetic.h"
@@ -476,38 +477,6 @@ json calibration_json(const Calibration& c) {
 
 // ---- 3. end to end: rendered faces and the portraits through the real detector ----------------
 
-struct DenseFace {
-  std::vector<Vec2> uv;
-  std::vector<std::array<std::uint32_t, 3>> triangles;
-};
-
-// The face's RBMT base refined uniformly (depth 4: 12,672 triangles), its (u,v) kept; the model
-// is evaluated at those (u,v) for each rendered pose.
-const DenseFace& dense_face() {
-  static const DenseFace d = [] {
-    const face::BaseMesh base = face::face_base_mesh(world().data);
-    AdaptOptions o;
-    o.max_level = 24;
-    o.max_faces = 400'000;
-    AdaptiveModel am(world().models.variant("hopper").model, base.rbmt, uniform_criterion(4), o);
-    am.adapt();
-    const Mesh& mesh = am.mesh();
-    DenseFace out;
-    std::vector<std::uint32_t> index(mesh.vertices_size(), Vertex::kInvalidIndex);
-    const auto uv = *mesh.find_attribute<Vertex, Vec2>("v:uv");
-    for (Vertex v : mesh.vertices()) {
-      index[v.idx()] = static_cast<std::uint32_t>(out.uv.size());
-      out.uv.push_back(uv[v]);
-    }
-    for (Face f : mesh.faces()) {
-      const auto t = mesh.vertices(f);
-      out.triangles.push_back({index[t[0].idx()], index[t[1].idx()], index[t[2].idx()]});
-    }
-    return out;
-  }();
-  return d;
-}
-
 struct E2ECase {
   std::string name;
   YawPitchRoll angles;
@@ -554,7 +523,6 @@ json e2e_study(const Args& a) {
   World& w = world();
   const LandmarkModel& lm = *w.pca;
   const Model& pca_model = lm.model();
-  const DenseFace& dense = dense_face();
   Detector detector;
   std::cerr << "adm-fit-study: detector loaded in " << detector.load_seconds() << " s\n";
   const int W = 640, H = 640;
@@ -577,6 +545,12 @@ json e2e_study(const Args& a) {
       if (w.models.variants[i].name == person) person_index = i;
     const std::vector<double>& identity = w.models.coefficients.at(person_index);
     const Model& model = *v.model;
+    video::FaceRenderOptions fro;
+    fro.width = W;
+    fro.height = H;
+    fro.supersample = 3;
+    fro.shown = false;
+    const video::FaceRenderer renderer(v.model, w.data, &texture, fro);
     for (const E2ECase& ec : e2e_cases()) {
       std::vector<double> q = model.defaults();
       for (const auto& [n, x] : ec.muscles) q[model.parameter(n)] = x;
@@ -601,25 +575,8 @@ json e2e_study(const Args& a) {
       pose.translation = Vec3(0, 0, -camera.focal * iod_cm / iod_px) - pose.rotation * centre;
       std::vector<Vec2> truth(lm.size());
       for (std::size_t i = 0; i < lm.size(); ++i) truth[i] = project(camera, pose, p[i]);
-      // Render the dense face.
-      render::TriangleMesh mesh;
-      mesh.triangles = dense.triangles;
-      for (const Vec2& uv : dense.uv) {
-        mesh.positions.push_back(model.eval(q, uv).cast<float>());
-        mesh.uv.push_back(uv.cast<float>());
-      }
-      render::RenderOptions ro;
-      ro.width = W;
-      ro.height = H;
-      ro.supersample = 3;
-      ro.style = render::Style::kTextured;
-      ro.texture = &texture;
-      ro.background = {0.45f, 0.45f, 0.45f, 1};
-      ro.ambient = 0.55f;
-      ro.specular = 0.05f;
-      ro.light_direction = {0, 0.3f, 1};
-      ro.camera = render::PinholeCamera{camera.focal, camera.cx, camera.cy, pose.rotation, pose.translation};
-      render::Image image = render::render(mesh, ro);
+      // Render the face (the base refined uniformly to depth 4, as it is: its eyes and mouth open).
+      render::Image image = renderer.render(q, camera, pose);
       json j;
       j["person"] = person;
       j["case"] = ec.name;

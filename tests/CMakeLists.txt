@@ -63,6 +63,19 @@ if(TARGET adm)
   add_dependencies(adm_cli_tests adm)
   gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
 
+  # adm animate: its video read back, its truth against the path's specification, bad paths.
+  # Named cli.* so `ctest -R cli` selects them.
+  add_executable(adm_animate_tests cli/animate_test.cpp)
+  target_link_libraries(adm_animate_tests PRIVATE adm::video GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_include_directories(adm_animate_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(adm_animate_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+  adm_target_defaults(adm_animate_tests)
+  add_dependencies(adm_animate_tests adm)
+  if(TARGET adm_share)
+    add_dependencies(adm_animate_tests adm_share)
+  endif()
+  gtest_discover_tests(adm_animate_tests TEST_PREFIX cli. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli TIMEOUT 300)
+
   # adm demo end to end (one run for the suite: a few tens of seconds, longer under ASan).
   add_executable(adm_demo_tests demo/demo_test.cpp)
   target_link_libraries(adm_demo_tests PRIVATE adm::io adm::render GTest::gtest_main nlohmann_json::nlohmann_json)

@@ -15,8 +15,8 @@ if(NOT ADM_BUILD_APPS)  # ADM_FUZZ: the fuzz harness of the API needs only adm_s
 endif()
 
 add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp
-  cmd_detect.cpp cmd_fit.cpp)
-target_link_libraries(adm PRIVATE adm_serve adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
+  cmd_detect.cpp cmd_fit.cpp cmd_animate.cpp)
+target_link_libraries(adm PRIVATE adm_serve adm::video adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm PRIVATE ADM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 adm_target_defaults(adm)

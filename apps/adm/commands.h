@@ -29,6 +29,7 @@ Command add_demo(CLI::App& app);
 Command add_serve(CLI::App& app);
 Command add_detect(CLI::App& app);
 Command add_fit(CLI::App& app);
+Command add_animate(CLI::App& app);
 
 /// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): the default base polyhedron of
 /// a model that names none (adm refine, adm serve).

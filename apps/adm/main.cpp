@@ -123,6 +123,8 @@ int main(int argc, char** argv) {
   commands[app.get_subcommand("detect")] = std::move(detect);
   Command fit = add_fit(app);
   commands[app.get_subcommand("fit")] = std::move(fit);
+  Command animate = add_animate(app);
+  commands[app.get_subcommand("animate")] = std::move(animate);
   if (unknown_command(argc, argv, app)) return kBadInput;
   try {
     app.parse(argc, argv);
