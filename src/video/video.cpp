@@ -519,7 +519,7 @@ VideoReader::VideoReader(const std::filesystem::path& path, const ReaderOptions&
   std::string error;
   if (!impl_->next(first, error)) {
     invalid(path, error.empty() ? std::string("no frame decodes: the video is empty")
-                                : cat({"the first frame does not decode: ", error}));
+                                : cat({"truncated or corrupt before its first frame: ", error}));
   }
   impl_->prefetched = std::move(first);
 }

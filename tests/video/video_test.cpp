@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <iostream>
 #include <random>
 #include <string>
 #include <vector>
@@ -139,9 +140,10 @@ class VideoTest : public ::testing::Test {
     EXPECT_EQ(listing(), std::vector<std::string>{"v" + ext});
   }
 
-  // Writes, cuts the file to `fraction` of its size, reads: either the header is gone (a clear
-  // InvalidInput naming the file) or some frames then a warning.
-  void truncated(const std::string& ext, double fraction) {
+  // Writes, cuts the file to `fraction` of its size, reads: either the header or the first frame
+  // is gone (a clear InvalidInput naming the file; not allowed with `must_read`) or some frames
+  // then a warning.
+  void truncated(const std::string& ext, double fraction, bool must_read = false) {
     const fs::path p = dir_ / ("t" + ext);
     if (!write(p)) GTEST_SKIP() << skip_;
     const auto size = fs::file_size(p);
@@ -149,6 +151,7 @@ class VideoTest : public ::testing::Test {
     try {
       std::string warning;
       const std::vector<Frame> frames = read_all(p, &warning);
+      std::cout << ext << " cut to " << fraction << ": " << frames.size() << " frames; " << warning << "\n";
       EXPECT_GT(frames.size(), 0u);
       EXPECT_LT(frames.size(), static_cast<std::size_t>(kFrames));
       EXPECT_NE(warning.find("truncated or corrupt after frame " + std::to_string(frames.size() - 1)), std::string::npos)
@@ -156,6 +159,9 @@ class VideoTest : public ::testing::Test {
       EXPECT_NE(warning.find(p.string()), std::string::npos) << warning;
       for (std::size_t i = 0; i < frames.size(); ++i) EXPECT_GE(psnr(frames[i].image, pattern(kW, kH, int(i))), 25);
     } catch (const adm::InvalidInput& e) {
+      std::cout << ext << " cut to " << fraction << ": " << e.what() << "\n";
+      EXPECT_FALSE(must_read) << e.what();
+      EXPECT_NE(std::string(e.what()).find("truncated or corrupt"), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
     }
   }
@@ -270,8 +276,11 @@ TEST_F(VideoTest, FolderOfMixedSizesIsInvalid) {
 
 TEST_F(VideoTest, TruncatedMp4) { truncated(".mp4", 0.5); }
 TEST_F(VideoTest, TruncatedWebm) { truncated(".webm", 0.5); }
-TEST_F(VideoTest, TruncatedY4m) { truncated(".y4m", 0.5); }
-TEST_F(VideoTest, TruncatedAvi) { truncated(".avi", 0.5); }
+TEST_F(VideoTest, TruncatedY4m) { truncated(".y4m", 0.5, /*must_read=*/true); }  // fixed-size frames
+TEST_F(VideoTest, TruncatedAvi) { truncated(".avi", 0.5, /*must_read=*/true); }  // intra-only MJPEG
+TEST_F(VideoTest, TruncatedNearTheEnd) {
+  for (const std::string ext : {".mp4", ".webm", ".avi", ".y4m"}) truncated(ext, 0.9, /*must_read=*/true);
+}
 
 // The header gone: a clear error naming the file.
 TEST_F(VideoTest, Mp4CutBeforeItsFirstFrame) {
