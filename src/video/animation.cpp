@@ -59,7 +59,7 @@ AnimationPath parse_path(const std::string& text, const std::string& source) {
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, and out_of_range for a number beyond double's range
     fail(source, "", std::string("malformed JSON: ") + e.what());
   }
   if (!j.is_object()) fail(source, "", "a path is a JSON object with \"keyframes\"");
