@@ -37,7 +37,9 @@ FaceRenderer::FaceRenderer(std::shared_ptr<const Model> model, const face::FaceD
     slots.push_back(static_cast<SampledModel::Slot>(v.idx()));
     uvs.push_back(uv[v]);
   }
-  samples_ = std::make_unique<SampledModel>(*model_);
+  // One thread: a frame's evaluation (about 6,500 points) is well under a millisecond, and
+  // OpenMP's spinning workers would only take the cores Mesa's rasterizer runs on.
+  samples_ = std::make_unique<SampledModel>(*model_, SampledModelOptions{1});
   samples_->reserve(mesh_.vertices_size());
   samples_->insert(slots, uvs);
   openings_ = face::face_openings(data);

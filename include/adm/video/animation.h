@@ -35,8 +35,8 @@
 namespace adm::video {
 
 /// The default translation of a path's first keyframe, cm: the face's front about 32 cm from the
-/// camera (its origin is about 4 cm behind the face's centre), about half the height of a 63°
-/// field of view.
+/// camera (its origin is about 4 cm behind the face's centre), about a third of the height of a
+/// 63° field of view.
 inline const Vec3 kDefaultPathTranslation(0, 0, -40);
 
 struct PathCamera {

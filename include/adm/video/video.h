@@ -30,7 +30,7 @@ struct VideoInfo {
 };
 
 struct Frame {
-  render::Image image;         ///< RGBA (alpha 255), row 0 at the top
+  render::Image image;         ///< RGBA, row 0 at the top; alpha 255 from a video file (a folder's PNG keeps its own)
   double time = 0;             ///< seconds from the first frame (presentation time stamp; index / fps without one)
   std::int64_t index = 0;      ///< 0, 1, 2, ...
 };
