@@ -113,10 +113,15 @@ int run(const Options& o) {
             " must be a standard deviation in 0 .. 255 (8-bit levels)");
   ADM_CHECK(o.supersample >= 1 && o.supersample <= 8, "--supersample ", o.supersample, " must be in 1 .. 8");
   ADM_CHECK(o.crf >= 0 && o.crf <= 51, "--crf ", o.crf, " must be in 0 .. 51");
+  const auto same = [](const std::string& a, const std::string& b) {
+    std::error_code ec;
+    return std::filesystem::weakly_canonical(a, ec) == std::filesystem::weakly_canonical(b, ec) && !ec;
+  };
+  ADM_CHECK(!same(o.out, o.path), "--out ", o.out, " is the path file");
   if (!o.truth.empty()) {
     ADM_CHECK(std::filesystem::path(o.truth).extension() == ".json", "--truth ", o.truth, ": expected a .json file");
-    ADM_CHECK(std::filesystem::weakly_canonical(o.truth) != std::filesystem::weakly_canonical(o.out),
-              "--truth and --out name the same file");
+    ADM_CHECK(!same(o.truth, o.out), "--truth and --out name the same file");
+    ADM_CHECK(!same(o.truth, o.path), "--truth ", o.truth, " is the path file");
   }
   const face::FaceData data = face::load_face_data(face_data_dir());
   const LoadedModel loaded = load_model(o.model, data);

@@ -66,6 +66,8 @@ AnimationPath parse_path(const std::string& text, const std::string& source) {
   only_keys(j, {"format", "version", "description", "fps", "size", "camera", "keyframes"}, source, "");
   AnimationPath p;
   p.source = source;
+  if (j.contains("format") && j["format"] != "adm-path") fail(source, "", "\"format\" must be \"adm-path\"");
+  if (j.contains("version") && j["version"] != 1) fail(source, "", "\"version\" must be 1 (the only version)");
   if (j.contains("fps")) {
     const double fps = number(j["fps"], source, "", "fps");
     if (!(fps > 0 && fps <= 1000)) fail(source, "", "\"fps\" must be in (0, 1000]");
@@ -108,7 +110,8 @@ AnimationPath parse_path(const std::string& text, const std::string& source) {
     if (!kj.contains("time")) fail(source, where, "\"time\" is missing");
     Keyframe f;
     f.time = number(kj["time"], source, where, "time");
-    if (f.time < 0) fail(source, where, "\"time\" must be >= 0");
+    if (f.time < 0 || f.time > kMaxPathSeconds)
+      fail(source, where, "\"time\" must be within 0 .. " + std::to_string(static_cast<long>(kMaxPathSeconds)) + " s");
     if (!p.keyframes.empty() && !(f.time > p.keyframes.back().time)) {
       std::ostringstream m;
       m << "time " << f.time << " is not after keyframe " << k - 1 << "'s " << p.keyframes.back().time

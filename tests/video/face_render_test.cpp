@@ -6,6 +6,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include "adm/core/error.h"
 #include "adm/face/face_model.h"
@@ -67,6 +69,60 @@ TEST(FaceRender, SilhouetteMatchesTheProjectedLandmarks) {
   EXPECT_GT(0.5 * (drawn.x0 + drawn.x1), o.width / 2.0);
   EXPECT_LT(0.5 * (drawn.y0 + drawn.y1), o.height / 2.0);
   EXPECT_THROW((void)renderer.render(std::vector<double>(q.size() + 1, 0.0), camera, pose), InvalidInput);
+}
+
+// The shipped ground-truth paths do what the tracking measurements need: every muscle through its
+// whole range, a second still, yaw to +-30 and pitch to +-15 degrees; the variant with the face
+// out of the frame (entirely: no landmark inside the image) for at least half a second.
+TEST(AnimationPath, ShippedTrackingPaths) {
+  const face::FaceData data = face::load_face_data(std::filesystem::path(ADM_DATA_DIR) / "face");
+  const face::FaceModels models = face::build_face_models(data);
+  const Model& model = *models.variant("hopper").model;
+  for (const char* name : {"tracking.json", "tracking-leave.json"}) {
+    const video::AnimationPath path = video::read_path(std::filesystem::path(ADM_DATA_DIR) / "paths" / name);
+    const video::PathSampler s(path, model);
+    const double fps = path.fps.value_or(30);
+    const std::int64_t n = s.frame_count(fps);
+    const vision::Camera camera = path.camera.camera(640, 480);
+    std::vector<double> lo(model.parameters().size(), 1e9), hi(lo.size(), -1e9);
+    double yaw_lo = 0, yaw_hi = 0, pitch_lo = 0, pitch_hi = 0, still = 0, run = 0, out = 0, out_run = 0;
+    video::PathState prev = s.at(0);
+    for (std::int64_t i = 0; i < n; ++i) {
+      const video::PathState st = s.at(static_cast<double>(i) / fps);
+      for (std::size_t k = 0; k < lo.size(); ++k) lo[k] = std::min(lo[k], st.q[k]), hi[k] = std::max(hi[k], st.q[k]);
+      yaw_lo = std::min(yaw_lo, st.angles.yaw), yaw_hi = std::max(yaw_hi, st.angles.yaw);
+      pitch_lo = std::min(pitch_lo, st.angles.pitch), pitch_hi = std::max(pitch_hi, st.angles.pitch);
+      const bool same = i > 0 && st.q == prev.q && st.translation == prev.translation &&
+                        st.angles.yaw == prev.angles.yaw && st.angles.pitch == prev.angles.pitch;
+      run = same ? run + 1 / fps : 0;
+      still = std::max(still, run);
+      bool any_inside = false;
+      for (const Vec2& uv : data.uv) {
+        const Vec3 X = st.pose().rotation * model.eval(st.q, uv) + st.translation;
+        const Vec2 x = vision::project(camera, X);
+        any_inside |= X.z() < 0 && x.x() >= 0 && x.y() >= 0 && x.x() < 640 && x.y() < 480;
+      }
+      out_run = any_inside ? 0 : out_run + 1 / fps;
+      out = std::max(out, out_run);
+      prev = st;
+    }
+    for (const std::string& m : face::muscle_parameters(models.muscles)) {
+      EXPECT_EQ(lo[model.parameter(m)], 0) << name << " " << m;
+      EXPECT_EQ(hi[model.parameter(m)], 1) << name << " " << m;
+    }
+    EXPECT_EQ(yaw_lo, -30) << name;
+    EXPECT_EQ(yaw_hi, 30) << name;
+    EXPECT_EQ(pitch_lo, -15) << name;
+    EXPECT_EQ(pitch_hi, 15) << name;
+    EXPECT_GE(still, 1 - 1e-9) << name;
+    EXPECT_GE(s.duration(), 10) << name;
+    EXPECT_LE(s.duration(), 20) << name;
+    if (std::string(name) == "tracking-leave.json") {
+      EXPECT_GE(out + 1 / fps, 0.5 - 1e-9) << name;  // frames spaced 1/fps: the run of empty frames spans out + 1/fps
+    } else {
+      EXPECT_EQ(out, 0) << name;
+    }
+  }
 }
 
 TEST(AnimationPath, SamplesAtKeyframesExactlyLinearBetweenHeldOutside) {

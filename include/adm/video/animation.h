@@ -6,8 +6,9 @@
 //    "camera": {"vertical_fov_degrees": 63}       optional; or {"focal": px, "cx": px, "cy": px}
 //                                                 (cx, cy optional: the image centre)
 //    "description": "...",                        optional, ignored
+//    "format": "adm-path", "version": 1,          optional; checked when given
 //    "keyframes": [                               one or more, times strictly increasing
-//      {"time": 0.0,                              seconds, >= 0
+//      {"time": 0.0,                              seconds, 0 .. kMaxPathSeconds
 //       "parameters": {"smile_left": 0.5, ...},   optional; the model's parameter names
 //       "pose": {"yaw": 0, "pitch": 0, "roll": 0, optional; degrees (adm::vision's convention)
 //                "translation": [0, 0, -40]}},    cm; camera coordinates X = R p + t
@@ -38,6 +39,9 @@ namespace adm::video {
 /// camera (its origin is about 4 cm behind the face's centre), about a third of the height of a
 /// 63° field of view.
 inline const Vec3 kDefaultPathTranslation(0, 0, -40);
+
+/// The latest keyframe time a path may have, seconds (a day).
+inline constexpr double kMaxPathSeconds = 86400;
 
 struct PathCamera {
   double vertical_fov_degrees = vision::kDefaultVerticalFovDegrees;  ///< used when focal is 0

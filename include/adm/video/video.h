@@ -49,7 +49,9 @@ struct ReaderOptions {
 /// the reader opens.
 ///
 /// The constructor decodes the first frame (so a file that opens but decodes to nothing is
-/// rejected there); read() returns it first.
+/// rejected there); read() returns it first. Decoding is single-threaded; a reader is used by one
+/// thread at a time (separate readers are independent). Memory: one decoded frame and the
+/// decoder's references (a few frames), whatever the file's length.
 class VideoReader {
  public:
   /// A video file FFmpeg reads, or a directory of PNG/JPEG frames (sorted by name, natural order).
