@@ -57,6 +57,10 @@ foreach(f canonical_face_468.obj individual_astronaut_468.obj individual_hopper_
           LICENSE-MIT-clmtrackr)
   list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/${f}|face/${f}")
 endforeach()
+# The ground-truth parameter paths of the tracking measurements (adm animate, docs/vision.md).
+foreach(f tracking.json tracking-leave.json)
+  list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/paths/${f}|paths/${f}")
+endforeach()
 # The two portraits (adm detect, adm fit, the tests).
 foreach(f astronaut.png grace_hopper.jpg)
   list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/photos/${f}|face/photos/${f}")
