@@ -28,6 +28,14 @@ target_compile_definitions(adm_vision_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOUR
 adm_target_defaults(adm_vision_tests)
 gtest_discover_tests(adm_vision_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS vision)
 
+# adm::video: round trips through each container, truncated and corrupt files, atomic writes
+# (small frames, a few seconds in all). Named video.* so `ctest -R video` selects them.
+add_executable(adm_video_tests video/video_test.cpp video/face_render_test.cpp)
+target_link_libraries(adm_video_tests PRIVATE adm::video adm::render adm::face GTest::gtest_main)
+target_compile_definitions(adm_video_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+adm_target_defaults(adm_video_tests)
+gtest_discover_tests(adm_video_tests TEST_PREFIX video. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS video TIMEOUT 120)
+
 # The landmark detector: the Node.js worker on the shipped portraits (share/adm/detector, copied
 # by the adm_share target), read_image, and adm detect end to end when the CLI is built.
 add_executable(adm_vision_detect_tests vision/detector_test.cpp)
@@ -55,6 +63,19 @@ if(TARGET adm)
   adm_target_defaults(adm_cli_tests)
   add_dependencies(adm_cli_tests adm)
   gtest_discover_tests(adm_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli)
+
+  # adm animate: its video read back, its truth against the path's specification, bad paths.
+  # Named cli.* so `ctest -R cli` selects them.
+  add_executable(adm_animate_tests cli/animate_test.cpp)
+  target_link_libraries(adm_animate_tests PRIVATE adm::video GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_include_directories(adm_animate_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(adm_animate_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+  adm_target_defaults(adm_animate_tests)
+  add_dependencies(adm_animate_tests adm)
+  if(TARGET adm_share)
+    add_dependencies(adm_animate_tests adm_share)
+  endif()
+  gtest_discover_tests(adm_animate_tests TEST_PREFIX cli. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli TIMEOUT 300)
 
   # adm demo end to end (one run for the suite: a few tens of seconds, longer under ASan).
   add_executable(adm_demo_tests demo/demo_test.cpp)

@@ -15,8 +15,8 @@ if(NOT ADM_BUILD_APPS)  # ADM_FUZZ: the fuzz harness of the API needs only adm_s
 endif()
 
 add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp
-  cmd_detect.cpp cmd_fit.cpp vision_common.cpp)
-target_link_libraries(adm PRIVATE adm_serve adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
+  cmd_detect.cpp cmd_fit.cpp cmd_animate.cpp cmd_track.cpp vision_common.cpp)
+target_link_libraries(adm PRIVATE adm_serve adm::video adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm PRIVATE ADM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 adm_target_defaults(adm)
@@ -56,6 +56,10 @@ foreach(f canonical_face_468.obj individual_astronaut_468.obj individual_hopper_
           texture_astronaut.png texture_hopper.png NOTICE.md LICENSE-Apache-2.0 LICENSE-MIT-human
           LICENSE-MIT-clmtrackr)
   list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/face/${f}|face/${f}")
+endforeach()
+# The ground-truth parameter paths of the tracking measurements (adm animate, docs/vision.md).
+foreach(f tracking.json tracking-leave.json)
+  list(APPEND share_files "${PROJECT_SOURCE_DIR}/data/paths/${f}|paths/${f}")
 endforeach()
 # The two portraits (adm detect, adm fit, the tests).
 foreach(f astronaut.png grace_hopper.jpg)
