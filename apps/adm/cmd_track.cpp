@@ -305,8 +305,8 @@ void write_report(const std::filesystem::path& path, const Json& summary, const 
   const char* angle_names[] = {"yaw", "pitch", "roll"};
   const char* axis[] = {"x", "y", "z"};
   const char* stage_names[] = {"decode", "detect", "fit", "filter", "adapt"};
-  for (int i = 0; i < 3; ++i) angles[i].first = angle_names[i], translation[i].first = axis[i];
-  for (int i = 0; i < 5; ++i) stages[i].first = stage_names[i];
+  for (std::size_t i = 0; i < 3; ++i) angles[i].first = angle_names[i], translation[i].first = axis[i];
+  for (std::size_t i = 0; i < 5; ++i) stages[i].first = stage_names[i];
   tracked[0].first = "residual RMS (px)";
   tracked[1].first = "lost (1)";
   for (const Record& r : records) {
@@ -314,9 +314,10 @@ void write_report(const std::filesystem::path& path, const Json& summary, const 
     angles[0].second.push_back(has ? r.frame.angles.yaw : nan);
     angles[1].second.push_back(has ? r.frame.angles.pitch : nan);
     angles[2].second.push_back(has ? r.frame.angles.roll : nan);
-    for (int i = 0; i < 3; ++i) translation[i].second.push_back(has ? r.frame.pose.translation(i) : nan);
+    for (std::size_t i = 0; i < 3; ++i)
+      translation[i].second.push_back(has ? r.frame.pose.translation(static_cast<Eigen::Index>(i)) : nan);
     const double st[] = {r.decode, r.detect, r.fit, r.filter, r.adapt};
-    for (int i = 0; i < 5; ++i) stages[i].second.push_back(1e3 * st[i]);
+    for (std::size_t i = 0; i < 5; ++i) stages[i].second.push_back(1e3 * st[i]);
     tracked[0].second.push_back(r.frame.has_fit ? r.frame.fit.rms : nan);
     tracked[1].second.push_back(r.frame.tracked ? nan : 1.0);
   }
