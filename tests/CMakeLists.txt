@@ -66,8 +66,9 @@ if(TARGET adm)
 
   # adm animate: its video read back, its truth against the path's specification, bad paths.
   # Named cli.* so `ctest -R cli` selects them.
-  add_executable(adm_animate_tests cli/animate_test.cpp)
-  target_link_libraries(adm_animate_tests PRIVATE adm::video GTest::gtest_main nlohmann_json::nlohmann_json)
+  # adm track on a short rendered video: its outputs against their documentation, bad input.
+  add_executable(adm_animate_tests cli/animate_test.cpp cli/track_test.cpp)
+  target_link_libraries(adm_animate_tests PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(adm_animate_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adm_animate_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
   adm_target_defaults(adm_animate_tests)

@@ -356,7 +356,14 @@ int run(const Options& o) {
   const vision::LandmarkModel lm(loaded.model, data);
   const Model& model = *loaded.model;
 
-  video::VideoReader reader(o.input);  // bad input: InvalidInput / IOError naming the file
+  // A missing or unreadable input is bad input here, as a malformed one (exit 2).
+  std::optional<video::VideoReader> opened;
+  try {
+    opened.emplace(o.input);
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());
+  }
+  video::VideoReader& reader = *opened;
   const video::VideoInfo info = reader.info();
   const std::filesystem::path out = o.out;
   std::error_code ec;
