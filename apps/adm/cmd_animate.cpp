@@ -4,6 +4,8 @@
 // path (adm/video/animation.h, docs/vision.md "Animation paths") to a video, textured, through the
 // path's pinhole camera, and with --truth writes what each frame shows: the ground truth that
 // tracking is measured against.
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +15,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "adm/core/check.h"
 #include "adm/face/face_model.h"
@@ -76,14 +79,46 @@ LoadedModel load_model(const std::string& name, const face::FaceData& data) {
   }
 }
 
-// Additive Gaussian noise on R, G, B, in 8-bit levels, rounded and clamped; the generator seeded
-// with seed + frame index, so each frame's noise is the same whatever frames come before.
+// The standard normal distribution's quantiles at the 65,536 levels (k + 0.5) / 65536 of a 16-bit
+// uniform variable (by bisection on erfc): a sample is one table look-up, and the noise is the
+// same with any standard library. Its tails end at +-4.33 standard deviations.
+const std::vector<float>& normal_quantiles() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (std::size_t k = 0; k < 32768; ++k) {
+      const double p = (static_cast<double>(k) + 0.5) / 65536.0;  // below 1/2: a negative quantile
+      double lo = -10, hi = 0;
+      for (int it = 0; it < 64; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+      }
+      t[k] = static_cast<float>(0.5 * (lo + hi));
+      t[65535 - k] = -t[k];
+    }
+    return t;
+  }();
+  return table;
+}
+
+// Additive Gaussian noise on R, G, B, in 8-bit levels, rounded and clamped: each channel's sample
+// is sigma times normal_quantiles() at the next 16 bits of std::mt19937_64(seed) (four samples
+// per 64-bit draw, low bits first). The seed is --seed + the frame's index, so each frame's
+// noise is the same whatever frames come before.
 void add_noise(render::Image& im, double sigma, std::uint64_t seed) {
+  const std::vector<float>& z = normal_quantiles();
   std::mt19937_64 rng(seed);
-  std::normal_distribution<double> n(0, sigma);
+  std::uint64_t bits = 0;
+  int left = 0;
   for (std::size_t k = 0; k < im.rgba.size(); ++k) {
     if (k % 4 == 3) continue;
-    const double v = std::round(im.rgba[k] + n(rng));
+    if (left == 0) {
+      bits = rng();
+      left = 4;
+    }
+    const double n = sigma * z[static_cast<std::size_t>(bits & 0xFFFF)];
+    bits >>= 16;
+    --left;
+    const double v = std::round(im.rgba[k] + n);
     im.rgba[k] = static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0));
   }
 }
