@@ -233,6 +233,8 @@ struct VideoReader::Impl {
   bool flushing = false;
   std::string pending;  // why the input stopped early, reported once the decoder has drained
   std::optional<Frame> prefetched;
+  std::int64_t skipped_leading = 0;  // corrupt frames before the first good one
+  static constexpr std::int64_t kMaxLeadingCorrupt = 300;
 
   void open_folder(const ReaderOptions& options);
   void open_file();
@@ -436,6 +438,9 @@ bool VideoReader::Impl::next_file_frame(Frame& out, std::string& error) {
     if (r == 0) {
       if ((frame->flags & AV_FRAME_FLAG_CORRUPT) != 0 || frame->decode_error_flags != 0) {
         av_frame_unref(frame.get());
+        // Before the first good frame (a stream cut in the middle of a group of pictures
+        // starts with frames that refer to missing ones): skipped, up to a bound.
+        if (next_index == 0 && pending.empty() && ++skipped_leading <= kMaxLeadingCorrupt) continue;
         error = pending.empty() ? std::string("a corrupt frame") : pending;
         return false;
       }
@@ -487,7 +492,7 @@ bool VideoReader::Impl::next_file_frame(Frame& out, std::string& error) {
 // At a clean end: is anything missing that the container promised?
 void VideoReader::Impl::end_check() {
   if (folder || !warning.empty()) return;
-  if (info.frames > 0 && next_index < info.frames) {
+  if (info.frames > 0 && next_index + skipped_leading < info.frames) {
     warning = cat({"the container says ", std::to_string(info.frames), " frames, ", std::to_string(next_index),
                    " decoded"});
   } else if (info.duration > 0 && info.frames <= 0 && last_time >= 0 && last_time + 1.5 / info.fps < info.duration) {

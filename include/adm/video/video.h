@@ -72,8 +72,10 @@ class VideoReader {
   /// ...", N the last good frame's index). Detected: read and decode errors, packets and frames
   /// FFmpeg flags corrupt, fewer frames than the container's count or its duration says, bytes
   /// left over after the last frame of a Y4M file, a frame whose size differs from info()'s, and in
-  /// a folder a frame that does not read or has another size. Never throws for the stream's
-  /// content (std::bad_alloc aside).
+  /// a folder a frame that does not read or has another size. Frames FFmpeg flags corrupt before
+  /// the first good one (a stream cut inside a group of pictures) are skipped: the first frame
+  /// read then has index 0 and time 0. Never throws for the stream's content
+  /// (std::bad_alloc aside). Display-rotation metadata (phones) is not applied.
   bool read(Frame& frame);
   /// Empty, or why the stream ended early (set when read() returns false).
   [[nodiscard]] const std::string& warning() const;
