@@ -321,7 +321,9 @@ void VideoReader::Impl::open_file() {
   int r = avformat_open_input(&raw, url.c_str(), nullptr, &opts);
   av_dict_free(&opts);
   if (r < 0) {
-    if (r == AVERROR(ENOENT) || r == AVERROR(EACCES) || r == AVERROR(EIO)) io_error(path, cat({"cannot read: ", av_error(r)}));
+    // The file opened above; FFmpeg's EIO here means data it could not make sense of (a file cut
+    // inside its header), which is the input's fault, not the system's.
+    if (r == AVERROR(ENOENT) || r == AVERROR(EACCES) || r == AVERROR(EPERM)) io_error(path, cat({"cannot read: ", av_error(r)}));
     invalid(path, cat({"not a video FFmpeg reads: ", av_error(r)}));
   }
   format.reset(raw);

@@ -357,6 +357,19 @@ TEST_F(VideoTest, RandomBytesNeverCrash) {
     if (!write(good)) continue;
     std::ifstream in(good, std::ios::binary);
     const std::string original((std::istreambuf_iterator<char>(in)), {});
+    // Cut inside the header: InvalidInput (the input's fault), never IOError.
+    for (const std::size_t cut : {8, 24, 50, 100, 200, 400, 1000}) {
+      if (cut >= original.size()) continue;
+      const fs::path p = dir_ / ("cut" + ext);
+      std::ofstream(p, std::ios::binary | std::ios::trunc) << original.substr(0, cut);
+      try {
+        VideoReader r(p);
+        Frame f;
+        while (r.read(f)) {
+        }
+      } catch (const adm::InvalidInput&) {
+      }
+    }
     for (int trial = 0; trial < 6; ++trial) {
       std::string bytes = original;
       const int flips = 1 + trial * 8;
