@@ -358,7 +358,7 @@ TEST_F(VideoTest, RandomBytesNeverCrash) {
     std::ifstream in(good, std::ios::binary);
     const std::string original((std::istreambuf_iterator<char>(in)), {});
     // Cut inside the header: InvalidInput (the input's fault), never IOError.
-    for (const std::size_t cut : {8, 24, 50, 100, 200, 400, 1000}) {
+    for (const std::size_t cut : {std::size_t{8}, std::size_t{24}, std::size_t{50}, std::size_t{100}, std::size_t{200}, std::size_t{400}, std::size_t{1000}}) {
       if (cut >= original.size()) continue;
       const fs::path p = dir_ / ("cut" + ext);
       std::ofstream(p, std::ios::binary | std::ios::trunc) << original.substr(0, cut);
