@@ -123,12 +123,6 @@ void add_noise(render::Image& im, double sigma, std::uint64_t seed) {
   }
 }
 
-nlohmann::json matrix_json(const Eigen::Matrix3d& R) {
-  nlohmann::json m = nlohmann::json::array();
-  for (int r = 0; r < 3; ++r) m.push_back({R(r, 0), R(r, 1), R(r, 2)});
-  return m;
-}
-
 int run(const Options& o) {
   // Everything that can be wrong with the input is checked before the video is opened.
   video::AnimationPath path;
@@ -179,7 +173,15 @@ int run(const Options& o) {
 
   const std::int64_t n = sampler.frame_count(fps);
   const std::vector<Parameter>& params = loaded.model->parameters();
-  nlohmann::json frames = nlohmann::json::array();
+  video::AnimationTruth truth;
+  truth.model = o.model;
+  truth.path = o.path;
+  truth.video = o.out;
+  truth.fps = fps;
+  truth.camera = camera;
+  truth.noise_sigma = o.noise;
+  truth.noise_seed = o.seed;
+  for (const Parameter& p : params) truth.names.push_back(p.name);
   std::vector<Vec3> landmarks(data.uv.size());
   ProgressBar progress("adm animate", static_cast<int>(n));
   const auto t0 = std::chrono::steady_clock::now();
@@ -200,17 +202,14 @@ int run(const Options& o) {
         const Vec2 x = vision::project(camera, X);
         if (x.x() >= 0 && x.y() >= 0 && x.x() < size[0] && x.y() < size[1]) ++inside;
       }
-      nlohmann::json f;
-      f["index"] = i;
-      f["time"] = t;
-      nlohmann::json q = nlohmann::json::object();
-      for (std::size_t k = 0; k < params.size(); ++k) q[params[k].name] = s.q[k];
-      f["parameters"] = q;
-      f["pose"] = {{"yaw", s.angles.yaw}, {"pitch", s.angles.pitch}, {"roll", s.angles.roll},
-                   {"rotation", matrix_json(pose.rotation)},
-                   {"translation", {s.translation.x(), s.translation.y(), s.translation.z()}}};
-      f["in_frame"] = static_cast<double>(inside) / static_cast<double>(landmarks.size());
-      frames.push_back(std::move(f));
+      video::TruthFrame f;
+      f.index = i;
+      f.time = t;
+      f.q = s.q;
+      f.angles = s.angles;
+      f.pose = pose;
+      f.in_frame = static_cast<double>(inside) / static_cast<double>(landmarks.size());
+      truth.frames.push_back(std::move(f));
     }
     progress.update(static_cast<int>(i + 1), "frame " + std::to_string(i));
   }
@@ -218,25 +217,8 @@ int run(const Options& o) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   progress.finish();
   if (!o.truth.empty()) {
-    nlohmann::json j;
-    j["format"] = "adm-animation-truth";
-    j["version"] = 1;
-    j["model"] = o.model;
-    j["path"] = o.path;
-    j["video"] = o.out;
-    j["fps"] = fps;
-    j["frames_count"] = n;
-    j["width"] = size[0];
-    j["height"] = size[1];
-    j["camera"] = {{"focal", camera.focal}, {"cx", camera.cx}, {"cy", camera.cy}, {"width", camera.width},
-                   {"height", camera.height}, {"vertical_fov_degrees", camera.vertical_fov_degrees()}};
-    j["noise"] = {{"sigma", o.noise}, {"seed", o.seed}};
-    nlohmann::json names = nlohmann::json::array();
-    for (const Parameter& p : params) names.push_back(p.name);
-    j["parameters"] = names;
-    j["frames"] = std::move(frames);
-    const std::string text = j.dump(1);
-    io::write_atomically(o.truth, [&](std::ostream& os) { os << text << "\n"; });
+    const std::string text = video::format_truth(truth);
+    io::write_atomically(o.truth, [&](std::ostream& os) { os << text; });
   }
   const double rate = seconds > 0 ? static_cast<double>(n) / seconds : 0;
   if (o.json) {

@@ -224,4 +224,94 @@ std::int64_t PathSampler::frame_count(double fps) const {
   return static_cast<std::int64_t>(std::floor(duration() * fps + 1e-9)) + 1;
 }
 
+std::string format_truth(const AnimationTruth& t) {
+  json j;
+  j["format"] = "adm-animation-truth";
+  j["version"] = 1;
+  j["model"] = t.model;
+  j["path"] = t.path;
+  j["video"] = t.video;
+  j["fps"] = t.fps;
+  j["frames_count"] = t.frames.size();
+  j["width"] = t.camera.width;
+  j["height"] = t.camera.height;
+  j["camera"] = {{"focal", t.camera.focal}, {"cx", t.camera.cx}, {"cy", t.camera.cy}, {"width", t.camera.width},
+                 {"height", t.camera.height}, {"vertical_fov_degrees", t.camera.vertical_fov_degrees()}};
+  j["noise"] = {{"sigma", t.noise_sigma}, {"seed", t.noise_seed}};
+  j["parameters"] = t.names;
+  json frames = json::array();
+  for (const TruthFrame& f : t.frames) {
+    json q = json::object();
+    for (std::size_t k = 0; k < t.names.size() && k < f.q.size(); ++k) q[t.names[k]] = f.q[k];
+    json R = json::array();
+    for (int r = 0; r < 3; ++r) R.push_back({f.pose.rotation(r, 0), f.pose.rotation(r, 1), f.pose.rotation(r, 2)});
+    frames.push_back({{"index", f.index},
+                      {"time", f.time},
+                      {"parameters", q},
+                      {"pose",
+                       {{"yaw", f.angles.yaw},
+                        {"pitch", f.angles.pitch},
+                        {"roll", f.angles.roll},
+                        {"rotation", R},
+                        {"translation", {f.pose.translation.x(), f.pose.translation.y(), f.pose.translation.z()}}}},
+                      {"in_frame", f.in_frame}});
+  }
+  j["frames"] = std::move(frames);
+  return j.dump(1) + "\n";
+}
+
+AnimationTruth read_truth(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) throw IOError(file.string() + ": cannot open the truth file");
+  const std::string source = file.string();
+  AnimationTruth t;
+  try {
+    const json j = json::parse(in);
+    if (!j.is_object() || j.value("format", "") != "adm-animation-truth" || j.value("version", 0) != 1)
+      fail(source, "", "not an adm-animation-truth v1 file");
+    t.model = j.value("model", "");
+    t.path = j.value("path", "");
+    t.video = j.value("video", "");
+    t.fps = j.at("fps").get<double>();
+    const json& c = j.at("camera");
+    t.camera.focal = c.at("focal").get<double>();
+    t.camera.cx = c.at("cx").get<double>();
+    t.camera.cy = c.at("cy").get<double>();
+    t.camera.width = c.at("width").get<int>();
+    t.camera.height = c.at("height").get<int>();
+    if (j.contains("noise")) {
+      t.noise_sigma = j["noise"].value("sigma", 0.0);
+      t.noise_seed = j["noise"].value("seed", std::uint64_t{0});
+    }
+    t.names = j.at("parameters").get<std::vector<std::string>>();
+    const json& frames = j.at("frames");
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      const json& f = frames[i];
+      TruthFrame x;
+      x.index = f.at("index").get<std::int64_t>();
+      x.time = f.at("time").get<double>();
+      const json& q = f.at("parameters");
+      if (q.size() != t.names.size()) fail(source, "frame " + std::to_string(i), "its parameters are not the listed ones");
+      for (const std::string& n : t.names) x.q.push_back(q.at(n).get<double>());
+      const json& p = f.at("pose");
+      x.angles = {p.at("yaw").get<double>(), p.at("pitch").get<double>(), p.at("roll").get<double>()};
+      const json& R = p.at("rotation");
+      if (!R.is_array() || R.size() != 3) fail(source, "frame " + std::to_string(i), "the rotation is not 3 x 3");
+      for (int r = 0; r < 3; ++r) {
+        const json& row = R[static_cast<std::size_t>(r)];
+        if (!row.is_array() || row.size() != 3) fail(source, "frame " + std::to_string(i), "the rotation is not 3 x 3");
+        for (int c2 = 0; c2 < 3; ++c2) x.pose.rotation(r, c2) = row[static_cast<std::size_t>(c2)].get<double>();
+      }
+      const auto tr = p.at("translation").get<std::vector<double>>();
+      if (tr.size() != 3) fail(source, "frame " + std::to_string(i), "the translation is not [x, y, z]");
+      x.pose.translation = Vec3(tr[0], tr[1], tr[2]);
+      x.in_frame = f.value("in_frame", 1.0);
+      t.frames.push_back(std::move(x));
+    }
+  } catch (const json::exception& e) {
+    fail(source, "", std::string("not a valid truth file: ") + e.what());
+  }
+  return t;
+}
+
 }  // namespace adm::video

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "adm/core/error.h"
+#include "adm/video/animation.h"
 #include "adm/video/video.h"
 #include "support/run_command.h"
 
@@ -129,6 +132,23 @@ TEST_F(Animate, WritesAVideoTheReaderReadsAndTheTruth) {
   }
   EXPECT_EQ(fr[0]["in_frame"], 1.0);
   EXPECT_EQ(listing(), (std::vector<std::string>{"a.mp4", "a.truth.json", "p.json"}));
+
+  // adm::video::read_truth gives the same, with each frame's rotation made from its angles.
+  const adm::video::AnimationTruth rt = adm::video::read_truth(truth);
+  ASSERT_EQ(rt.frames.size(), static_cast<std::size_t>(n));
+  EXPECT_EQ(rt.camera.width, 128);
+  EXPECT_EQ(rt.camera.focal, t["camera"]["focal"].get<double>());
+  const auto smile = static_cast<std::size_t>(
+      std::find(rt.names.begin(), rt.names.end(), "smile_left") - rt.names.begin());
+  ASSERT_LT(smile, rt.names.size());
+  for (int i = 0; i < n; ++i) {
+    const adm::video::TruthFrame& x = rt.frames[std::size_t(i)];
+    EXPECT_EQ(x.index, i);
+    EXPECT_EQ(x.q[smile], param(i, "smile_left"));
+    EXPECT_TRUE(x.pose.rotation.isApprox(adm::vision::rotation_from_angles(x.angles), 1e-12)) << "frame " << i;
+    EXPECT_EQ(x.pose.translation.z(), tr(i, 2));
+  }
+  EXPECT_THROW((void)adm::video::read_truth(path), adm::InvalidInput);  // a path is not a truth
 }
 
 TEST_F(Animate, AFaceOutOfTheFrameLeavesTheBackground) {

@@ -102,4 +102,37 @@ class PathSampler {
   std::vector<PathState> keys_;
 };
 
+/// One frame of `adm animate --truth`: what the frame shows.
+struct TruthFrame {
+  std::int64_t index = 0;
+  double time = 0;                 ///< seconds, index / fps
+  std::vector<double> q;           ///< every parameter, in AnimationTruth::names' order
+  vision::YawPitchRoll angles;     ///< degrees
+  vision::Pose pose;               ///< R = rotation_from_angles(angles), t (cm)
+  double in_frame = 1;             ///< the share of the 468 landmarks in front of the camera and in the image
+};
+
+/// The ground truth of a rendered path (docs/cli.md, `adm animate --truth`):
+///   {"format": "adm-animation-truth", "version": 1, "model", "path", "video", "fps", "frames_count",
+///    "width", "height", "camera": {"focal", "cx", "cy", "width", "height", "vertical_fov_degrees"},
+///    "noise": {"sigma", "seed"}, "parameters": [names],
+///    "frames": [{"index", "time", "parameters": {name: value}, "pose": {"yaw", "pitch", "roll",
+///                "rotation": [[3 x 3]], "translation": [x, y, z]}, "in_frame"}]}
+struct AnimationTruth {
+  std::string model, path, video;  ///< as given to adm animate
+  double fps = 30;
+  vision::Camera camera;           ///< with the frames' width and height
+  double noise_sigma = 0;
+  std::uint64_t noise_seed = 0;
+  std::vector<std::string> names;  ///< the model's parameters, in order
+  std::vector<TruthFrame> frames;
+};
+
+/// The JSON text of a truth (one document, indented by one space).
+[[nodiscard]] std::string format_truth(const AnimationTruth& truth);
+/// Reads a truth file. \throws IOError if it cannot be read, InvalidInput "FILE: ..." if it is not
+///   an adm-animation-truth v1 document (a missing key, a frame whose parameters are not the
+///   listed names, a rotation that is not 3 x 3).
+[[nodiscard]] AnimationTruth read_truth(const std::filesystem::path& file);
+
 }  // namespace adm::video
