@@ -102,7 +102,8 @@ int main(int argc, char** argv) {
       "  adm rbmt face.obj --method matching --out face-rbmt.obj\n"
       "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj\n"
       "  adm refine examples/models/bumps.json --strategy contour --avg-error 1e-3 --out bumps.obj\n"
-      "  adm detect data/face/photos/grace_hopper.jpg   468 face landmarks -> grace_hopper.landmarks.json");
+      "  adm detect data/face/photos/grace_hopper.jpg   468 face landmarks -> grace_hopper.landmarks.json\n"
+      "  adm animate hopper --path data/paths/tracking.json --out tracking.mp4 --truth tracking.truth.json");
   app.set_version_flag("--version", "adm 0.1.0");
   std::map<CLI::App*, Command> commands;
   Command info = add_info(app);
