@@ -4,6 +4,8 @@
 // path (adm/video/animation.h, docs/vision.md "Animation paths") to a video, textured, through the
 // path's pinhole camera, and with --truth writes what each frame shows: the ground truth that
 // tracking is measured against.
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +15,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "adm/core/check.h"
 #include "adm/face/face_model.h"
@@ -76,22 +79,48 @@ LoadedModel load_model(const std::string& name, const face::FaceData& data) {
   }
 }
 
-// Additive Gaussian noise on R, G, B, in 8-bit levels, rounded and clamped; the generator seeded
-// with seed + frame index, so each frame's noise is the same whatever frames come before.
-void add_noise(render::Image& im, double sigma, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> n(0, sigma);
-  for (std::size_t k = 0; k < im.rgba.size(); ++k) {
-    if (k % 4 == 3) continue;
-    const double v = std::round(im.rgba[k] + n(rng));
-    im.rgba[k] = static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0));
-  }
+// The standard normal distribution's quantiles at the 65,536 levels (k + 0.5) / 65536 of a 16-bit
+// uniform variable (by bisection on erfc): a sample is one table look-up, and the noise is the
+// same with any standard library. Its tails end at +-4.33 standard deviations.
+const std::vector<float>& normal_quantiles() {
+  static const std::vector<float> table = [] {
+    std::vector<float> t(65536);
+    for (std::size_t k = 0; k < 32768; ++k) {
+      const double p = (static_cast<double>(k) + 0.5) / 65536.0;  // below 1/2: a negative quantile
+      double lo = -10, hi = 0;
+      for (int it = 0; it < 64; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+      }
+      t[k] = static_cast<float>(0.5 * (lo + hi));
+      t[65535 - k] = -t[k];
+    }
+    return t;
+  }();
+  return table;
 }
 
-nlohmann::json matrix_json(const Eigen::Matrix3d& R) {
-  nlohmann::json m = nlohmann::json::array();
-  for (int r = 0; r < 3; ++r) m.push_back({R(r, 0), R(r, 1), R(r, 2)});
-  return m;
+// Additive Gaussian noise on R, G, B, in 8-bit levels, rounded and clamped: each channel's sample
+// is sigma times normal_quantiles() at the next 16 bits of std::mt19937_64(seed) (four samples
+// per 64-bit draw, low bits first). The seed is --seed + the frame's index, so each frame's
+// noise is the same whatever frames come before.
+void add_noise(render::Image& im, double sigma, std::uint64_t seed) {
+  const std::vector<float>& z = normal_quantiles();
+  std::mt19937_64 rng(seed);
+  std::uint64_t bits = 0;
+  int left = 0;
+  for (std::size_t k = 0; k < im.rgba.size(); ++k) {
+    if (k % 4 == 3) continue;
+    if (left == 0) {
+      bits = rng();
+      left = 4;
+    }
+    const double n = sigma * z[static_cast<std::size_t>(bits & 0xFFFF)];
+    bits >>= 16;
+    --left;
+    const double v = std::round(im.rgba[k] + n);
+    im.rgba[k] = static_cast<std::uint8_t>(std::clamp(v, 0.0, 255.0));
+  }
 }
 
 int run(const Options& o) {
@@ -144,7 +173,15 @@ int run(const Options& o) {
 
   const std::int64_t n = sampler.frame_count(fps);
   const std::vector<Parameter>& params = loaded.model->parameters();
-  nlohmann::json frames = nlohmann::json::array();
+  video::AnimationTruth truth;
+  truth.model = o.model;
+  truth.path = o.path;
+  truth.video = o.out;
+  truth.fps = fps;
+  truth.camera = camera;
+  truth.noise_sigma = o.noise;
+  truth.noise_seed = o.seed;
+  for (const Parameter& p : params) truth.names.push_back(p.name);
   std::vector<Vec3> landmarks(data.uv.size());
   ProgressBar progress("adm animate", static_cast<int>(n));
   const auto t0 = std::chrono::steady_clock::now();
@@ -165,17 +202,14 @@ int run(const Options& o) {
         const Vec2 x = vision::project(camera, X);
         if (x.x() >= 0 && x.y() >= 0 && x.x() < size[0] && x.y() < size[1]) ++inside;
       }
-      nlohmann::json f;
-      f["index"] = i;
-      f["time"] = t;
-      nlohmann::json q = nlohmann::json::object();
-      for (std::size_t k = 0; k < params.size(); ++k) q[params[k].name] = s.q[k];
-      f["parameters"] = q;
-      f["pose"] = {{"yaw", s.angles.yaw}, {"pitch", s.angles.pitch}, {"roll", s.angles.roll},
-                   {"rotation", matrix_json(pose.rotation)},
-                   {"translation", {s.translation.x(), s.translation.y(), s.translation.z()}}};
-      f["in_frame"] = static_cast<double>(inside) / static_cast<double>(landmarks.size());
-      frames.push_back(std::move(f));
+      video::TruthFrame f;
+      f.index = i;
+      f.time = t;
+      f.q = s.q;
+      f.angles = s.angles;
+      f.pose = pose;
+      f.in_frame = static_cast<double>(inside) / static_cast<double>(landmarks.size());
+      truth.frames.push_back(std::move(f));
     }
     progress.update(static_cast<int>(i + 1), "frame " + std::to_string(i));
   }
@@ -183,25 +217,8 @@ int run(const Options& o) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   progress.finish();
   if (!o.truth.empty()) {
-    nlohmann::json j;
-    j["format"] = "adm-animation-truth";
-    j["version"] = 1;
-    j["model"] = o.model;
-    j["path"] = o.path;
-    j["video"] = o.out;
-    j["fps"] = fps;
-    j["frames_count"] = n;
-    j["width"] = size[0];
-    j["height"] = size[1];
-    j["camera"] = {{"focal", camera.focal}, {"cx", camera.cx}, {"cy", camera.cy}, {"width", camera.width},
-                   {"height", camera.height}, {"vertical_fov_degrees", camera.vertical_fov_degrees()}};
-    j["noise"] = {{"sigma", o.noise}, {"seed", o.seed}};
-    nlohmann::json names = nlohmann::json::array();
-    for (const Parameter& p : params) names.push_back(p.name);
-    j["parameters"] = names;
-    j["frames"] = std::move(frames);
-    const std::string text = j.dump(1);
-    io::write_atomically(o.truth, [&](std::ostream& os) { os << text << "\n"; });
+    const std::string text = video::format_truth(truth);
+    io::write_atomically(o.truth, [&](std::ostream& os) { os << text; });
   }
   const double rate = seconds > 0 ? static_cast<double>(n) / seconds : 0;
   if (o.json) {
