@@ -26,6 +26,7 @@
 #include "adm/video/face_render.h"
 #include "adm/video/video.h"
 #include "commands.h"
+#include "vision_common.h"
 #include "progress.h"
 
 namespace adm::cli {
@@ -56,27 +57,6 @@ std::array<int, 2> parse_size(const std::string& s) {
   ADM_CHECK(w >= 1 && h >= 1 && w <= render::kMaxImageSide && h <= render::kMaxImageSide, "--size ", s,
             ": width and height must be within 1 .. ", render::kMaxImageSide);
   return {w, h};
-}
-
-struct LoadedModel {
-  std::shared_ptr<const Model> model;
-  std::filesystem::path texture;
-};
-
-LoadedModel load_model(const std::string& name, const face::FaceData& data) {
-  static const std::vector<std::string> variants = {"canonical", "astronaut", "hopper", "pca"};
-  if (std::find(variants.begin(), variants.end(), name) != variants.end()) {
-    const face::FaceModels models = face::build_face_models(data);
-    const face::FaceVariant& v = models.variant(name);
-    return {v.model, v.texture};
-  }
-  ADM_CHECK(std::filesystem::path(name).extension() == ".json", "MODEL ", name,
-            ": expected canonical, astronaut, hopper, pca or a face model file (.json)");
-  try {
-    return {std::make_shared<const Model>(io::load_model(name)), {}};
-  } catch (const IOError& e) {
-    throw InvalidInput(e.what());
-  }
 }
 
 // The standard normal distribution's quantiles at the 65,536 levels (k + 0.5) / 65536 of a 16-bit
@@ -153,7 +133,7 @@ int run(const Options& o) {
     ADM_CHECK(!same(o.truth, o.path), "--truth ", o.truth, " is the path file");
   }
   const face::FaceData data = face::load_face_data(face_data_dir());
-  const LoadedModel loaded = load_model(o.model, data);
+  const LoadedModel loaded = load_fit_model(o.model, data, "MODEL");
   const video::PathSampler sampler(path, *loaded.model);
   const vision::Camera camera = path.camera.camera(size[0], size[1]);
   std::optional<render::Image> texture;

@@ -174,23 +174,7 @@ int refine_model(const RefineCmd& o) {
 
 }  // namespace
 
-Mesh unit_square_base() {
-  constexpr int n = 4;
-  std::vector<Vec3> p;
-  std::vector<std::array<std::uint32_t, 3>> t;
-  for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
-  auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  Mesh m = build_mesh(p, t);
-  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
-  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
-  return m;
-}
+Mesh unit_square_base() { return unit_square_mesh(4); }
 
 Mesh model_base(const Model& model, std::span<const double> q, const std::string& model_file,
                 const std::string& base_option) {

@@ -10,15 +10,15 @@
 
 namespace adm::cli {
 
-LoadedModel load_fit_model(const std::string& name, const face::FaceData& data) {
+LoadedModel load_fit_model(const std::string& name, const face::FaceData& data, const std::string& option) {
   static const std::vector<std::string> variants = {"canonical", "astronaut", "hopper", "pca"};
   if (std::find(variants.begin(), variants.end(), name) != variants.end()) {
     const face::FaceModels models = face::build_face_models(data);
     const face::FaceVariant& v = models.variant(name);
     return {v.model, v.texture};
   }
-  ADM_CHECK(std::filesystem::path(name).extension() == ".json", "--model ", name,
-            ": expected canonical, astronaut, hopper, pca or a model file (.json)");
+  ADM_CHECK(std::filesystem::path(name).extension() == ".json", option, " ", name,
+            ": expected canonical, astronaut, hopper, pca or a face model file (.json)");
   try {
     return {std::make_shared<const Model>(io::load_model(name)), {}};
   } catch (const IOError& e) {

@@ -26,8 +26,9 @@ struct LoadedModel {
 };
 
 /// canonical, astronaut, hopper, pca (the shipped face models) or a model file (.json).
-/// \throws InvalidInput naming --model for anything else or a file that cannot be read.
-LoadedModel load_fit_model(const std::string& name, const face::FaceData& data);
+/// \throws InvalidInput naming `option` (how the command line gave it) for anything else or a
+///   file that cannot be read.
+LoadedModel load_fit_model(const std::string& name, const face::FaceData& data, const std::string& option = "--model");
 
 /// Alpha-blends colour c into pixel (x, y) (nothing outside the image).
 void blend(render::Image& im, int x, int y, const std::array<std::uint8_t, 3>& c, double alpha);

@@ -55,24 +55,6 @@ Model::NodeId node_arg(const Model& model, std::int64_t node, const char* what) 
   return static_cast<Model::NodeId>(node);
 }
 
-// The unit square as a 4 x 4-cell grid with (u,v) = (x, y): adm refine's default base.
-Mesh unit_square_base() {
-  constexpr int n = 4;
-  std::vector<Vec3> p;
-  std::vector<std::array<std::uint32_t, 3>> t;
-  for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
-  auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  Mesh m = build_mesh(p, t);
-  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
-  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
-  return m;
-}
 
 template <class T>
 T kwarg(py::dict& kw, const char* name, T fallback, std::set<std::string>& used) {
@@ -497,7 +479,7 @@ their own, so different AdaptiveModels run in parallel threads.)doc")
              const bool given = !base.is_none();
              if (given) base_mesh = base.cast<const Mesh&>();
              py::gil_scoped_release release;
-             if (!given) base_mesh = out->model->base().empty() ? unit_square_base() : io::read_mesh(out->model->base());
+             if (!given) base_mesh = out->model->base().empty() ? unit_square_mesh(4) : io::read_mesh(out->model->base());
              out->am = std::make_unique<AdaptiveModel>(out->model, std::move(base_mesh), std::move(criterion), limits, q);
              return out;
            }),

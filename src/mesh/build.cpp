@@ -213,4 +213,22 @@ Mesh build_mesh(std::span<const Vec3> points, std::span<const std::array<std::ui
   return MeshBuilder::build(points, triangles, options, report);
 }
 
+Mesh unit_square_mesh(int n) {
+  if (n < 1 || n > 1024) throw InvalidInput(detail::concat("unit square: ", n, " cells per side is not in 1 .. 1024"));
+  std::vector<Vec3> p;
+  std::vector<std::array<std::uint32_t, 3>> t;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
+  const auto id = [n](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+  Mesh m = build_mesh(p, t);
+  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
+  for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+  return m;
+}
+
 }  // namespace adm

@@ -8,6 +8,41 @@
 
 namespace adm::vision {
 
+namespace {
+
+// The start both filters share, while stage < 2 (\pre z is finite, variance > 0): the first
+// measurement is the position (velocity 0, unknown: its variance is not tracked until the
+// second); a second one at the same instant is averaged in by the variances; the first at a
+// later time gives the velocity by two-point differencing, with its exact covariance, and
+// stage 2. k: the gains on z of position and velocity, for KalmanFilter::gain().
+void start_step(int& stage, double x[2], double p[3], double k[2], double z, double variance, double dt) {
+  if (stage == 0) {
+    x[0] = z;
+    x[1] = 0;
+    p[0] = variance;
+    p[1] = p[2] = 0;
+    k[0] = 1;
+    stage = 1;
+  } else if (dt == 0) {  // a second measurement of the same instant: their weighted mean
+    const double w = p[0] / (p[0] + variance);
+    x[0] += w * (z - x[0]);
+    p[0] = w * variance;
+    k[0] = w;
+  } else {  // two-point differencing: position z, velocity (z - z0) / dt
+    const double r0 = p[0];
+    x[1] = (z - x[0]) / dt;
+    x[0] = z;
+    p[0] = variance;
+    p[1] = variance / dt;
+    p[2] = (variance + r0) / (dt * dt);
+    k[0] = 1;
+    k[1] = 1 / dt;
+    stage = 2;
+  }
+}
+
+}  // namespace
+
 KalmanFilter::KalmanFilter(double acceleration) : acceleration_(acceleration) {
   ADM_CHECK(std::isfinite(acceleration) && acceleration >= 0, "Kalman filter: the acceleration s.d. ", acceleration,
             " is not finite and >= 0");
@@ -26,36 +61,8 @@ double KalmanFilter::update(double z, double variance, double dt) {
   ADM_CHECK(!measured || (std::isfinite(variance) && variance > 0), "Kalman filter: the measurement variance ",
             variance, " is not finite and > 0");
   k_[0] = k_[1] = 0;
-  if (stage_ == 0) {
-    if (measured) {
-      x_[0] = z;
-      x_[1] = 0;
-      p_[0] = variance;
-      p_[1] = p_[2] = 0;
-      k_[0] = 1;
-      stage_ = 1;
-    }
-    return x_[0];
-  }
-  if (stage_ == 1) {
-    if (!measured) return x_[0];
-    if (dt == 0) {  // a second measurement of the same instant: their weighted mean
-      const double w = p_[0] / (p_[0] + variance);
-      x_[0] += w * (z - x_[0]);
-      p_[0] = w * variance;
-      k_[0] = w;
-      return x_[0];
-    }
-    // Two-point differencing: position z, velocity (z - z0) / dt.
-    const double r0 = p_[0];
-    x_[1] = (z - x_[0]) / dt;
-    x_[0] = z;
-    p_[0] = variance;
-    p_[1] = variance / dt;
-    p_[2] = (variance + r0) / (dt * dt);
-    k_[0] = 1;
-    k_[1] = 1 / dt;
-    stage_ = 2;
+  if (stage_ < 2) {
+    if (measured) start_step(stage_, x_, p_, k_, z, variance, dt);
     return x_[0];
   }
   // Predict: x = F x, P = F P F^T + Q.
@@ -106,31 +113,15 @@ double ImmFilter::update(double z, double variance, double dt) {
   ADM_CHECK(!measured || (std::isfinite(variance) && variance > 0), "IMM filter: the measurement variance ",
             variance, " is not finite and > 0");
   if (stage_ < 2) {
-    // The start as KalmanFilter's: a position, then two-point differencing; both models alike.
+    // The start as KalmanFilter's; both models alike from then on.
     if (!measured) return x_[0];
-    if (stage_ == 0 || dt == 0) {
-      if (stage_ == 0) {
-        x_[0] = z;
-        p_[0] = variance;
-        stage_ = 1;
-      } else {
-        const double w = p_[0] / (p_[0] + variance);
-        x_[0] += w * (z - x_[0]);
-        p_[0] = w * variance;
-      }
-    } else {
-      const double r0 = p_[0];
-      x_[1] = (z - x_[0]) / dt;
-      x_[0] = z;
-      p_[0] = variance;
-      p_[1] = variance / dt;
-      p_[2] = (variance + r0) / (dt * dt);
-      stage_ = 2;
+    double gains[2] = {0, 0};
+    start_step(stage_, x_, p_, gains, z, variance, dt);
+    if (stage_ == 2)
       for (int j = 0; j < 2; ++j) {
         std::copy(x_, x_ + 2, xm_[j]);
         std::copy(p_, p_ + 3, pm_[j]);
       }
-    }
     return x_[0];
   }
   // Mixing: c_j = sum_i pi_ij mu_i, mu_{i|j} = pi_ij mu_i / c_j, with pi_ij the probability of

@@ -162,5 +162,37 @@ TEST(BuildMesh, EmptyInputGivesAnEmptyMesh) {
   ADM_EXPECT_VALID(m);
 }
 
+// The unit square grid: (n + 1)^2 vertices, 2 n^2 counter-clockwise triangles covering area 1,
+// (u,v) = (x, y), a disc (one boundary loop of 4 n edges).
+TEST(UnitSquareMesh, IsTheGridItDescribes) {
+  for (int n : {1, 4, 7}) {
+    SCOPED_TRACE(n);
+    const Mesh m = unit_square_mesh(n);
+    ADM_EXPECT_VALID(m);
+    EXPECT_EQ(m.vertices_size(), static_cast<std::size_t>((n + 1) * (n + 1)));
+    EXPECT_EQ(m.faces_size(), static_cast<std::size_t>(2 * n * n));
+    const auto uv = m.find_attribute<Vertex, Vec2>("v:uv");
+    ASSERT_TRUE(uv.has_value());
+    double area = 0;
+    for (Face f : m.faces()) {
+      const auto t = m.vertices(f);
+      const Vec3 a = m.point(t[1]) - m.point(t[0]), b = m.point(t[2]) - m.point(t[0]);
+      EXPECT_GT(a.cross(b).z(), 0);
+      area += a.cross(b).z() / 2;
+    }
+    EXPECT_NEAR(area, 1.0, 1e-12);
+    std::size_t boundary = 0;
+    for (Vertex v : m.vertices()) {
+      EXPECT_EQ((*uv)[v], m.point(v).head<2>());
+      EXPECT_EQ(m.point(v).z(), 0);
+      const Vec3& p = m.point(v);
+      if (p.x() == 0 || p.y() == 0 || p.x() == 1 || p.y() == 1) ++boundary;
+    }
+    EXPECT_EQ(boundary, static_cast<std::size_t>(4 * n));
+  }
+  EXPECT_THROW((void)unit_square_mesh(0), InvalidInput);
+  EXPECT_THROW((void)unit_square_mesh(1025), InvalidInput);
+}
+
 }  // namespace
 }  // namespace adm

@@ -57,4 +57,10 @@ class MeshInputError : public InvalidInput {
                               std::span<const std::array<std::uint32_t, 3>> triangles,
                               const BuildOptions& options = {}, BuildReport* report = nullptr);
 
+/// The unit square [0, 1]^2 in the plane z = 0 as an n x n-cell grid, each cell split along its
+/// diagonal from (i, j) to (i + 1, j + 1) into two counter-clockwise triangles, with "v:uv" =
+/// (x, y): the default base polyhedron of a model that names none (adm refine, adm serve, the
+/// Python module). \throws InvalidInput unless 1 <= n <= 1024.
+[[nodiscard]] Mesh unit_square_mesh(int n = 4);
+
 }  // namespace adm
