@@ -88,9 +88,9 @@ if(TARGET adm)
   add_test(NAME demo COMMAND adm_demo_tests)
   set_tests_properties(demo PROPERTIES LABELS demo TIMEOUT 900)
 
-  # Writes under faults: injected write/fsync failures, kill -9 of refine and demo.
+  # Writes under faults: injected write/fsync failures, kill -9 of refine, demo and track.
   add_executable(adm_fault_tests cli/faults_test.cpp)
-  target_link_libraries(adm_fault_tests PRIVATE adm::io adm::render GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_link_libraries(adm_fault_tests PRIVATE adm::io adm::render adm::video GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(adm_fault_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adm_fault_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
                              ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")

@@ -446,10 +446,10 @@ int run(const Options& o) {
 
     if (o.overlay) {
       render::Image im = frame.image;
-      if (camera && !rec.frame.q.empty()) draw_wireframe(im, *camera, posed);
+      if (camera && !rec.frame.q.empty()) draw_wireframe(im, *camera, posed, 0.3);
       if (det)
         for (const vision::Landmark& l : det->landmarks.points)
-          if (l.present) dot(im, l.position.head<2>(), {30, 90, 255}, 1.2);
+          if (l.present) dot(im, l.position.head<2>(), {30, 90, 255}, 0.9);
       if (!rec.frame.tracked) line(im, {8, 8}, {40, 8}, {235, 40, 40}, 6);  // a red bar: lost
       if (!writer) writer.emplace(out / "overlay.mp4", im.width & ~1, im.height & ~1, wo);
       if ((im.width | im.height) & 1) im = even_crop(im);  // H.264's 4:2:0 needs an even size

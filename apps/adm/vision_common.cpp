@@ -60,7 +60,7 @@ void dot(render::Image& im, const Vec2& p, const std::array<std::uint8_t, 3>& c,
   line(im, p, p, c, 2 * radius);
 }
 
-void draw_wireframe(render::Image& photo, const vision::Camera& camera, const Mesh& posed) {
+void draw_wireframe(render::Image& photo, const vision::Camera& camera, const Mesh& posed, double alpha) {
   const double scale = std::max(1.0, std::min(photo.width, photo.height) / 512.0);
   // The fitted mesh's edges, projected (front-facing triangles only, so the wireframe reads).
   std::vector<Vec2> px(posed.vertices_size(), Vec2::Constant(std::nan("")));
@@ -75,9 +75,9 @@ void draw_wireframe(render::Image& photo, const vision::Camera& camera, const Me
     // Image y points down: a front face (counter-clockwise seen from the camera) is clockwise here.
     const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
     if (area > 0) continue;
-    line(photo, a, b, {40, 220, 90}, 0.8 * scale, 0.55);
-    line(photo, b, c, {40, 220, 90}, 0.8 * scale, 0.55);
-    line(photo, c, a, {40, 220, 90}, 0.8 * scale, 0.55);
+    line(photo, a, b, {40, 220, 90}, 0.8 * scale, alpha);
+    line(photo, b, c, {40, 220, 90}, 0.8 * scale, alpha);
+    line(photo, c, a, {40, 220, 90}, 0.8 * scale, alpha);
   }
 }
 

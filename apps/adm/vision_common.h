@@ -37,8 +37,9 @@ void line(render::Image& im, Vec2 a, Vec2 b, const std::array<std::uint8_t, 3>& 
 /// A filled anti-aliased disc.
 void dot(render::Image& im, const Vec2& p, const std::array<std::uint8_t, 3>& c, double radius);
 
-/// The front-facing triangles' edges of `posed` (camera coordinates) seen by `camera`, in green.
-void draw_wireframe(render::Image& im, const vision::Camera& camera, const Mesh& posed);
+/// The front-facing triangles' edges of `posed` (camera coordinates) seen by `camera`, in green
+/// blended at `alpha`.
+void draw_wireframe(render::Image& im, const vision::Camera& camera, const Mesh& posed, double alpha = 0.55);
 
 /// The fit drawn over its image: the posed mesh's wireframe (green), each present landmark
 /// (blue) with a line to its fitted point (red).

@@ -2,7 +2,7 @@
 //   - a write or an fsync that fails (ADM_TEST_WRITE_FAULT, the hook of io::write_atomically)
 //     leaves the previous file intact and no temporary file, and adm exits 1 naming the path
 //     and the system's error;
-//   - adm refine and adm demo killed with SIGKILL at random moments, 20 times each: every
+//   - adm refine, adm demo and adm track killed with SIGKILL at random moments, 20 times each: every
 //     output that exists afterwards reads back complete and valid, and is one the command
 //     writes; the rest are absent (a killed write leaves at most its hidden temporary file).
 #include <gtest/gtest.h>
@@ -29,6 +29,7 @@
 #include "adm/io/gltf.h"
 #include "adm/io/mesh_io.h"
 #include "adm/render/image.h"
+#include "adm/video/video.h"
 #include "support/run_command.h"
 
 extern char** environ;
@@ -76,6 +77,13 @@ std::string check_output(const fs::path& file) {
     else if (ext == ".png") (void)adm::render::read_png(file);
     else if (ext == ".glb" || ext == ".gltf") (void)adm::io::read_gltf(file);
     else if (ext == ".exr") (void)adm::io::read_grid_field_exr(file);
+    else if (ext == ".mp4") {
+      adm::video::VideoReader video(file);
+      adm::video::Frame frame;
+      while (video.read(frame)) {
+      }
+      if (!video.warning().empty()) return video.warning();
+    }
     else if (ext == ".json") {
       const nlohmann::json j = nlohmann::json::parse(read_text(file));
       (void)j;
@@ -225,6 +233,22 @@ TEST(KillTrials, AdmDemoKilledAtRandomMomentsLeavesCompleteOutputsOrNone) {
         return std::vector<std::string>{ADM_CLI, "demo", "--out", out.string(), "--size", "96", "--frames", "2"};
       },
       15);
+}
+
+TEST(KillTrials, AdmTrackKilledAtRandomMomentsLeavesCompleteOutputsOrNone) {
+  // A short video of a face for the tracker: adm animate, 0.6 s at 192 x 144.
+  TempDir input("track-input");
+  const fs::path path = input.path / "path.json", video = input.path / "face.mp4";
+  std::ofstream(path) << R"({"fps": 30, "size": [192, 144], "keyframes": [
+    {"time": 0.0, "parameters": {"jaw_open": 0.0}, "pose": {"yaw": 0, "translation": [0, 0, -20]}},
+    {"time": 0.6, "parameters": {"jaw_open": 0.8}, "pose": {"yaw": 10}}]})";
+  ASSERT_EQ(run_to_end({ADM_CLI, "animate", "hopper", "--path", path.string(), "--out", video.string()}).first, 0);
+  kill_trials(
+      "track",
+      [&](const fs::path& out) {
+        return std::vector<std::string>{ADM_CLI, "track", video.string(), "--model", "hopper", "--out", out.string()};
+      },
+      20);
 }
 
 }  // namespace
