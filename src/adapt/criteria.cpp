@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <numeric>
 
 #include <omp.h>
 
 #include "adm/core/check.h"
+#include "adm/field/falloff_field.h"
 
 namespace adm {
 
@@ -267,6 +269,50 @@ TriangleError errors(const Rule& q, const Vec3* s, const std::array<Vec3, 3>& p)
   return t;
 }
 
+/// A closed box in (u,v); empty when lo > hi.
+struct UVBox {
+  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::infinity());
+  Vec2 hi = Vec2::Constant(-std::numeric_limits<double>::infinity());
+  void extend(const UVBox& b) {
+    lo = lo.cwiseMin(b.lo);
+    hi = hi.cwiseMax(b.hi);
+  }
+  static UVBox everywhere() { return {-UVBox{}.lo, -UVBox{}.hi}; }
+};
+
+/// A box outside which the field is exactly zero (everywhere when it cannot tell).
+UVBox support(const VectorField& f) {
+  if (const auto* g = dynamic_cast<const FalloffField*>(&f)) return {g->support_lo(), g->support_hi()};
+  if (const auto* g = dynamic_cast<const ScaledField*>(&f)) return support(*g->field());
+  if (const auto* g = dynamic_cast<const SumField*>(&f)) {
+    UVBox b;
+    for (const FieldPtr& x : g->fields()) b.extend(support(*x));
+    return b;
+  }
+  if (const auto* g = dynamic_cast<const ConstantField*>(&f); g && (g->value().array() == 0).all()) return {};
+  return UVBox::everywhere();
+}
+
+/// Per parameter k, a box outside which changing q_k leaves F(q; u,v) bit for bit as it was:
+/// there every field k scales is exactly 0, so an AddVector / LinearCombination term adds q_k 0
+/// (a zero) and a WeightedRotation turns by q_k 0 = 0 (cos 0 = 1, sin 0 = 0: the identity),
+/// and every later node sees the same input. A rigid transform's parameters move everything.
+std::vector<UVBox> parameter_supports(const Model& model) {
+  std::vector<UVBox> out(model.parameters().size());
+  for (const Model::Node& n : model.nodes()) switch (n.kind) {
+      case Model::Kind::kConstant: break;
+      case Model::Kind::kAddVector:
+      case Model::Kind::kLinear:
+        for (std::size_t m = 0; m < n.ks.size(); ++m) out[n.ks[m]].extend(support(*n.fields[m]));
+        break;
+      case Model::Kind::kRigid:
+        for (std::size_t k : n.ks) out[k] = UVBox::everywhere();
+        break;
+      case Model::Kind::kWeightedRotation: out[n.ks[0]].extend(support(*n.fields[0])); break;
+    }
+  return out;
+}
+
 /// A triangle by its corners (the mesh's vertices and their (u,v)), which with q determine it.
 struct Corners {
   std::array<Vertex, 3> v;
@@ -299,8 +345,21 @@ class Contour final : public Criterion {
 
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
     refresh_if_stale(s, h);
+    const Mesh& m = h.mesh();
+    // The block's faces: those not cached yet (a split's new faces) sampled in one batch.
+    std::array<Face, 2> faces;
+    std::size_t nf = 0;
+    for_each_block_face(m, e, [&](Face f) { faces[nf++] = f; });
+    for (std::size_t i = 0; i < nf; ++i)
+      if (faces[i].idx() >= face_tri_.size()) face_tri_.resize(std::size_t(faces[i].idx()) + 1, kNone);
+    Wanted want;
+    for (std::size_t i = 0; i < nf; ++i) {
+      const auto v = m.vertices(faces[i]);
+      want.add(face_tri_[faces[i].idx()], {v, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])}});
+    }
+    ensure(s, m, want);
     double r = 0;
-    for_each_block_face(h.mesh(), e, [&](Face f) { r = std::max(r, ratio(s, face_error(s, h, f), 1.0)); });
+    for (std::size_t i = 0; i < nf; ++i) r = std::max(r, ratio(s, tris_[face_tri_[faces[i].idx()]].error, 1.0));
     return r;
   }
 
@@ -309,12 +368,14 @@ class Contour final : public Criterion {
     const Mesh& m = h.mesh();
     const CoarseFaces c = coarse_faces(m, w);
     if (w.idx() >= weld_tri_.size()) weld_tri_.resize(std::size_t(w.idx()) + 1, {kNone, kNone});
-    double r = 0;
+    Wanted want;
     for (std::size_t i = 0; i < c.n_faces; ++i) {
       const auto& t = c.faces[i];
-      const Corners k{t, {h.uv(t[0]), h.uv(t[1]), h.uv(t[2])}};
-      r = std::max(r, ratio(s, lookup(s, m, weld_tri_[w.idx()][i], k), 1 - o_.hysteresis));
+      want.add(weld_tri_[w.idx()][i], {t, {h.uv(t[0]), h.uv(t[1]), h.uv(t[2])}});
     }
+    ensure(s, m, want);
+    double r = 0;
+    for (std::size_t i = 0; i < c.n_faces; ++i) r = std::max(r, ratio(s, tris_[weld_tri_[w.idx()][i]].error, 1 - o_.hysteresis));
     return 1 / std::max(r, 1e-30);
   }
 
@@ -336,64 +397,79 @@ class Contour final : public Criterion {
     return r;
   }
 
-  TriangleError face_error(const DeformableSurface& s, const Hierarchy& h, Face f) {
-    const Mesh& m = h.mesh();
-    const auto v = m.vertices(f);
-    if (f.idx() >= face_tri_.size()) face_tri_.resize(std::size_t(f.idx()) + 1, kNone);
-    return lookup(s, m, face_tri_[f.idx()], {v, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])}});
-  }
-
-  /// The errors of the triangle `k`, kept in `id`: cached while id holds the same corners
-  /// (positions only change with q, i.e. at a refresh), else sampled anew.
-  const TriangleError& lookup(const DeformableSurface& s, const Mesh& m, std::uint32_t& id, const Corners& k) {
-    if (id != kNone) {
-      if (tris_[id].corners == k) return tris_[id].error;
-      release(id);
+  /// Up to two triangles a rank needs, each kept in its index entry `id`.
+  struct Wanted {
+    std::array<std::uint32_t*, 2> id{};
+    std::array<Corners, 2> corners{};
+    std::size_t n = 0;
+    void add(std::uint32_t& i, const Corners& k) {
+      id[n] = &i;
+      corners[n++] = k;
     }
-    id = acquire(s, m, k);
-    return tris_[id].error;
-  }
+  };
 
-  std::span<const double> q(const DeformableSurface& s) const { return s.parameters(); }
-
-  /// A new triangle: its samples taken (one insertion of the rule's points), its errors at
-  /// the current q and positions.
-  std::uint32_t acquire(const DeformableSurface& s, const Mesh& m, const Corners& k) {
+  /// Makes every wanted entry hold its triangle: kept while it holds the same corners
+  /// (positions only change with q, i.e. at a refresh), else sampled anew — the new ones
+  /// together, in one insertion of all their rule points (56 at k = 2 for a split's two
+  /// faces), on the calling thread.
+  void ensure(const DeformableSurface& s, const Mesh& m, Wanted& want) {
+    std::array<std::size_t, 2> fresh{};
+    std::size_t nf = 0;
+    for (std::size_t i = 0; i < want.n; ++i) {
+      std::uint32_t& id = *want.id[i];
+      if (id != kNone) {
+        if (tris_[id].corners == want.corners[i]) continue;
+        release(id);
+        id = kNone;
+      }
+      fresh[nf++] = i;
+    }
+    if (nf == 0) return;
     if (!samples_) {
       samples_ = std::make_unique<SampledModel>(s.model(), SampledModelOptions{o_.threads});
       model_ = &s.model();
+      supports_ = parameter_supports(s.model());
+      last_q_.assign(q(s).begin(), q(s).end());
     }
     ADM_ASSERT(model_ == &s.model());
     const std::size_t n = rule_->size();
-    std::uint32_t id;
-    if (free_.empty()) {
-      id = static_cast<std::uint32_t>(tris_.size());
-      tris_.emplace_back();
-    } else {
-      id = free_.back();
-      free_.pop_back();
+    std::array<std::uint32_t, 2> ids{};
+    for (std::size_t j = 0; j < nf; ++j) {
+      if (free_.empty()) {
+        ids[j] = static_cast<std::uint32_t>(tris_.size());
+        tris_.emplace_back();
+      } else {
+        ids[j] = free_.back();
+        free_.pop_back();
+      }
     }
-    slots_.resize(n);
-    uvs_.resize(n);
-    for (std::size_t i = 0; i < n; ++i) {
-      slots_[i] = static_cast<SampledModel::Slot>(std::size_t{id} * n + i);
-      uvs_[i] = at(rule_->weights[i], k.uv);
-    }
+    slots_.resize(nf * n);
+    uvs_.resize(nf * n);
+    for (std::size_t j = 0; j < nf; ++j)
+      for (std::size_t i = 0; i < n; ++i) {
+        slots_[j * n + i] = static_cast<SampledModel::Slot>(std::size_t{ids[j]} * n + i);
+        uvs_[j * n + i] = at(rule_->weights[i], want.corners[fresh[j]].uv);
+      }
     try {
       samples_->insert(slots_, uvs_);
     } catch (...) {
-      free_.push_back(id);
+      for (std::size_t j = 0; j < nf; ++j) free_.push_back(ids[j]);
       throw;
     }
-    s.count_field_evaluations(n);
+    s.count_field_evaluations(nf * n);
     values_.resize(n);
-    samples_->eval_range(q(s), std::size_t{id} * n, values_);
-    Triangle& t = tris_[id];
-    t.corners = k;
-    t.error = errors(*rule_, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
-    t.live = true;
-    return id;
+    for (std::size_t j = 0; j < nf; ++j) {
+      const Corners& k = want.corners[fresh[j]];
+      samples_->eval_range(q(s), std::size_t{ids[j]} * n, values_);
+      Triangle& t = tris_[ids[j]];
+      t.corners = k;
+      t.error = errors(*rule_, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+      t.live = true;
+      *want.id[fresh[j]] = ids[j];
+    }
   }
+
+  std::span<const double> q(const DeformableSurface& s) const { return s.parameters(); }
 
   void release(std::uint32_t id) {
     const std::size_t n = rule_->size();
@@ -404,9 +480,12 @@ class Contour final : public Criterion {
   }
 
   /// After a new q (invalidate()), before the first rank: drops the triangles that are gone,
-  /// then re-evaluates every kept one from its samples — one pass over them, in parallel over
+  /// then re-evaluates the kept ones from their samples — one pass over them, in parallel over
   /// ranges of whole blocks, each triangle's errors computed from its own samples (the same
-  /// result for any thread count).
+  /// result for any thread count). With skip_unchanged, only the triangles whose (u,v)
+  /// bounding box meets the support of a parameter that changed: outside every such support
+  /// each changed term is exactly zero, so S at its samples and at its corners is what it was
+  /// and so are its errors (bit for bit; see parameter_supports()).
   void refresh_if_stale(const DeformableSurface& s, const Hierarchy& h) {
     if (!stale_) return;
     stale_ = false;
@@ -419,32 +498,60 @@ class Contour final : public Criterion {
     const std::size_t n_chunks = (n_tris + chunk_ - 1) / chunk_;
     const std::size_t nv = m.vertices_size();
     const std::span<const double> qs = q(s);
-    std::size_t live = 0;
-    for (const Triangle& t : tris_) live += t.live ? 1 : 0;
-    s.count_field_evaluations(live * n);
+    // The supports of the parameters that moved since the errors were computed.
+    changed_.clear();
+    for (std::size_t k = 0; k < qs.size(); ++k)
+      if (!o_.skip_unchanged || k >= last_q_.size() || qs[k] != last_q_[k]) changed_.push_back(supports_[k]);
+    last_q_.assign(qs.begin(), qs.end());
+    need_.assign(n_tris, 0);
+    std::size_t needed = 0;
+    for (std::size_t t = 0; t < n_tris; ++t) {
+      if (!tris_[t].live) continue;
+      const auto& uv = tris_[t].corners.uv;
+      const Vec2 lo = uv[0].cwiseMin(uv[1]).cwiseMin(uv[2]), hi = uv[0].cwiseMax(uv[1]).cwiseMax(uv[2]);
+      for (const UVBox& b : changed_)
+        if (!(hi.x() < b.lo.x() || lo.x() > b.hi.x() || hi.y() < b.lo.y() || lo.y() > b.hi.y())) {
+          need_[t] = 1;
+          ++needed;
+          break;
+        }
+    }
+    s.count_field_evaluations(needed * n);
     // Returns whether a triangle's corners are past the mesh's vertices (renumbered): such
     // orphans are dropped below.
     auto run = [&](std::size_t c, std::vector<Vec3>& buffer) {
       bool orphans = false;
       const std::size_t t0 = c * chunk_, t1 = std::min(n_tris, t0 + chunk_);
-      buffer.resize((t1 - t0) * n);
-      samples_->eval_range(qs, t0 * n, buffer);
       for (std::size_t t = t0; t < t1; ++t) {
         Triangle& tri = tris_[t];
-        if (!tri.live) continue;
         const Corners& k = tri.corners;
-        if (k.v[0].idx() >= nv || k.v[1].idx() >= nv || k.v[2].idx() >= nv) {
+        if (tri.live && (k.v[0].idx() >= nv || k.v[1].idx() >= nv || k.v[2].idx() >= nv)) {
           tri.orphan = true;
           orphans = true;
+          need_[t] = 0;
+        }
+      }
+      // Each run of consecutive triangles to re-evaluate in one pass over its blocks.
+      for (std::size_t a = t0; a < t1;) {
+        if (!need_[a]) {
+          ++a;
           continue;
         }
-        tri.error = errors(*rule_, buffer.data() + (t - t0) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+        std::size_t b = a + 1;
+        while (b < t1 && need_[b]) ++b;
+        buffer.resize((b - a) * n);
+        samples_->eval_range(qs, a * n, buffer);
+        for (std::size_t t = a; t < b; ++t) {
+          const Corners& k = tris_[t].corners;
+          tris_[t].error = errors(*rule_, buffer.data() + (t - a) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+        }
+        a = b;
       }
       return orphans;
     };
     bool orphans = false;
     const int threads = o_.threads > 0 ? o_.threads : omp_get_max_threads();
-    if (threads > 1 && n_chunks > 1) {
+    if (threads > 1 && n_chunks > 1 && needed > chunk_) {
 #pragma omp parallel num_threads(threads) reduction(|| : orphans)
       {
         std::vector<Vec3> buffer;
@@ -502,6 +609,10 @@ class Contour final : public Criterion {
   std::vector<SampledModel::Slot> slots_;
   std::vector<Vec2> uvs_;
   std::vector<Vec3> values_;
+  std::vector<UVBox> supports_;   // per parameter (parameter_supports)
+  std::vector<double> last_q_;    // the q of the kept errors
+  std::vector<UVBox> changed_;    // the supports of the parameters that changed
+  std::vector<std::uint8_t> need_;  // per triangle: re-evaluate at this refresh
 };
 
 }  // namespace

@@ -74,6 +74,13 @@ void FalloffField::init() {
   }
   support_lo_.array() -= radius_;
   support_hi_.array() += radius_;
+  // Dividing by the scale rounds; the margin keeps every (u,v) whose scaled point the box
+  // test in weight() would pass inside the (u,v) box.
+  const auto grow = [](double x, double sign) { return x + sign * 1e-12 * (std::abs(x) + 1); };
+  for (Eigen::Index a = 0; a < 2; ++a) {
+    support_uv_lo_[a] = grow(support_lo_[a] / s[a], -1);
+    support_uv_hi_[a] = grow(support_hi_[a] / s[a], 1);
+  }
   for (std::size_t b = 0; b < options_.barriers.size(); ++b) {
     const auto& wall = options_.barriers[b];
     ADM_CHECK(wall.size() >= 2, "falloff field: barrier ", b, " needs at least 2 points, got ", wall.size());
@@ -163,6 +170,24 @@ Vec3 FalloffField::eval(const Vec2& uv) const {
   const double w = weight(uv);
   if (w == 0) return Vec3::Zero();
   return w * (direction_field_ ? direction_field_->eval(uv) : direction_);
+}
+
+void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
+  ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
+  // Whether every scaled point lies on or beyond one side of the support box: then weight()
+  // returns 0 at each of them by its first test.
+  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+  for (const Vec2& p : uv) {
+    ADM_CHECK(std::isfinite(p.x()) && std::isfinite(p.y()), "falloff field evaluated at a non-finite (u,v)");
+    const Vec2 ps = p.cwiseProduct(options_.scale);
+    lo = lo.cwiseMin(ps);
+    hi = hi.cwiseMax(ps);
+  }
+  if ((hi.array() <= support_lo_.array()).any() || (lo.array() >= support_hi_.array()).any()) {
+    std::fill(out.begin(), out.end(), Vec3::Zero());
+    return;
+  }
+  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = eval(uv[i]);
 }
 
 }  // namespace adm

@@ -1,10 +1,16 @@
 #include "adm/field/grid_field.h"
 
+#include <array>
 #include <algorithm>
 #include <exception>
 #include <cmath>
 
 #include "adm/core/check.h"
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define ADM_GRID_AVX2 1
+#include <immintrin.h>
+#endif
 
 namespace adm {
 
@@ -22,6 +28,48 @@ void cell(double x, int n, int& i, double& t) {
   i = std::min(static_cast<int>(std::floor(s)), n - 2);
   t = s - i;
 }
+
+// The 4 x 4 stencil from its first sample (row i - 1, column j - 1), rows w apart:
+// v = sum_a wi[a] (sum_b wj[b] r_a[b]), each sum from zero in the order of a and b.
+Vec3 stencil(const Vec3* first, std::size_t w, const std::array<double, 4>& wi, const std::array<double, 4>& wj) {
+  Vec3 v = Vec3::Zero();
+  for (std::size_t a = 0; a < 4; ++a) {
+    const Vec3* r = first + a * w;
+    Vec3 row = Vec3::Zero();
+    for (std::size_t b = 0; b < 4; ++b) row += wj[b] * r[b];
+    v += wi[a] * row;
+  }
+  return v;
+}
+
+#if defined(ADM_GRID_AVX2)
+static_assert(sizeof(Vec3) == 3 * sizeof(double));
+// The same sums with (x, y, z) in the first three lanes of a vector: per lane the same
+// multiplications and additions in the same order as stencil() (no FMA: none is enabled here
+// and adm_field is built with -ffp-contract=off), so the results are bit-identical. The masked
+// loads never touch the double after a sample's z (it may be past the grid's end).
+__attribute__((target("avx2"))) void stencil_avx2(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
+                                                  const std::array<double, 4>& wj, Vec3& out) {
+  const __m256i xyz = _mm256_setr_epi64x(-1, -1, -1, 0);
+  __m256d v = _mm256_setzero_pd();
+  for (std::size_t a = 0; a < 4; ++a) {
+    const double* r = first[a * w].data();
+    __m256d row = _mm256_setzero_pd();
+    for (std::size_t b = 0; b < 4; ++b)
+      row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[b]), _mm256_maskload_pd(r + 3 * b, xyz)));
+    v = _mm256_add_pd(v, _mm256_mul_pd(_mm256_set1_pd(wi[a]), row));
+  }
+  _mm256_maskstore_pd(out.data(), xyz, v);
+}
+
+bool has_avx2() {
+  static const bool yes = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return yes;
+}
+#endif
 
 }  // namespace
 
@@ -105,15 +153,7 @@ Vec3 GridField::eval(const Vec2& uv) const {
         for (std::size_t b = 0; b < 4; ++b) all &= mask_[first + a * w + b] != 0;
       ADM_CHECK(all, "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
     }
-    const auto wi = catmull_rom(t), wj = catmull_rom(s);
-    Vec3 v = Vec3::Zero();
-    for (std::size_t a = 0; a < 4; ++a) {
-      const Vec3* r = s_.data() + first + a * w;
-      Vec3 row = Vec3::Zero();
-      for (std::size_t b = 0; b < 4; ++b) row += wj[b] * r[b];
-      v += wi[a] * row;
-    }
-    return v;
+    return stencil(s_.data() + first, w, catmull_rom(t), catmull_rom(s));
   }
   if (!mask_.empty()) ADM_CHECK(is_valid(uv), "grid field: no data at (u,v) = (", uv.x(), ", ", uv.y(), ") (masked)");
   if (interp_ == Interpolation::kBilinear) {
@@ -127,6 +167,41 @@ Vec3 GridField::eval(const Vec2& uv) const {
     v += wi[static_cast<std::size_t>(a)] * row;
   }
   return v;
+}
+
+void GridField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
+  ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
+#if defined(ADM_GRID_AVX2)
+  const bool avx2 = has_avx2();
+#endif
+  const auto w = static_cast<std::size_t>(w_);
+  for (std::size_t k = 0; k < uv.size(); ++k) {
+    const Vec2& p = uv[k];
+    int i = 0, j = 0;
+    double s = 0, t = 0;
+    if (interp_ == Interpolation::kBicubic && std::isfinite(p.x()) && std::isfinite(p.y())) {
+      cell(p.y(), h_, i, t);
+      cell(p.x(), w_, j, s);
+      if (i >= 1 && i + 2 < h_ && j >= 1 && j + 2 < w_) {
+        const std::size_t first = static_cast<std::size_t>(i - 1) * w + static_cast<std::size_t>(j - 1);
+        bool all = true;
+        if (!mask_.empty())
+          for (std::size_t a = 0; a < 4; ++a)
+            for (std::size_t b = 0; b < 4; ++b) all &= mask_[first + a * w + b] != 0;
+        if (all) {
+#if defined(ADM_GRID_AVX2)
+          if (avx2) {
+            stencil_avx2(s_.data() + first, w, catmull_rom(t), catmull_rom(s), out[k]);
+            continue;
+          }
+#endif
+          out[k] = stencil(s_.data() + first, w, catmull_rom(t), catmull_rom(s));
+          continue;
+        }
+      }
+    }
+    out[k] = eval(p);  // the border, the mask, bilinear grids and the errors
+  }
 }
 
 std::shared_ptr<const GridField> GridField::bake(const VectorField& field, int height, int width,

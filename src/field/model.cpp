@@ -1,5 +1,6 @@
 #include "adm/field/model.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -178,7 +179,60 @@ Vec3 Model::eval(std::span<const double> q, const Vec2& uv, Jacobian& jacobian) 
 
 void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "model: ", uv.size(), " points but room for ", out.size(), " values");
-  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = run(q, uv[i], nullptr);
+  ADM_CHECK(!nodes_.empty(), "model: no nodes");
+  check_q(q);
+  if (uv.empty()) return;
+  // Node by node over the whole batch, each field evaluated once over all the points (its
+  // eval_batch), each point's arithmetic the expressions and order of run(): bit-identical.
+  const std::size_t n = uv.size();
+  const NodeId last = output();
+  std::vector<std::vector<Vec3>> value(last + 1);
+  std::vector<Vec3> field(n);
+  // A node's value is only kept while a later node may read it.
+  std::vector<NodeId> last_use(last + 1, 0);
+  for (NodeId i = 0; i <= last; ++i)
+    if (nodes_[i].kind != Kind::kConstant) last_use[nodes_[i].input] = i;
+  for (NodeId i = 0; i <= last; ++i) {
+    const Node& nd = nodes_[i];
+    std::vector<Vec3>& v = value[i];
+    if (nd.kind != Kind::kConstant) {
+      if (last_use[nd.input] == i) v = std::move(value[nd.input]);  // the input's last reader
+      else v = value[nd.input];
+    }
+    switch (nd.kind) {
+      case Kind::kConstant:
+        v.resize(n);
+        nd.fields[0]->eval_batch(uv, v);
+        break;
+      case Kind::kAddVector:
+      case Kind::kLinear:
+        for (std::size_t m = 0; m < nd.ks.size(); ++m) {
+          nd.fields[m]->eval_batch(uv, field);
+          const double qk = q[nd.ks[m]];
+          for (std::size_t p = 0; p < n; ++p) v[p] += qk * field[p];
+        }
+        break;
+      case Kind::kRigid: {
+        const double rx = q[nd.ks[0]], ry = q[nd.ks[1]], rz = q[nd.ks[2]];
+        const Eigen::Matrix3d R = detail::rot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx);
+        const Vec3 t(q[nd.ks[3]], q[nd.ks[4]], q[nd.ks[5]]);
+        for (std::size_t p = 0; p < n; ++p) v[p] = R * v[p] + t;
+        break;
+      }
+      case Kind::kWeightedRotation: {
+        nd.fields[0]->eval_batch(uv, field);
+        const double qk = q[nd.ks[0]];
+        for (std::size_t p = 0; p < n; ++p) {
+          const double angle = qk * field[p].x();
+          v[p] = nd.centre + detail::rotate(v[p] - nd.centre, nd.axis, angle);
+        }
+        break;
+      }
+    }
+    for (std::size_t p = 0; p < n; ++p)
+      ADM_CHECK(v[p].allFinite(), "model: node ", i, " is not finite at (u,v) = (", uv[p].x(), ", ", uv[p].y(), ")");
+  }
+  std::copy(value[last].begin(), value[last].end(), out.begin());
 }
 
 }  // namespace adm

@@ -7,6 +7,7 @@
 #endif
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <exception>
 #include <numeric>
@@ -262,6 +263,34 @@ void SampledModel::sample(Slot s, const Vec2& uv) {
   }
 }
 
+void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec2> uv) {
+  const std::size_t n = slots.size();
+  std::array<Vec3, kSampleChunk> v;
+  const std::span<Vec3> values(v.data(), n);
+  bool finite = true;
+  for (std::size_t c = 0; c < fields_.size(); ++c) {
+    fields_[c]->eval_batch(uv, values);
+    for (std::size_t i = 0; i < n; ++i) {
+      float* lane = samples_.data() + slots[i] / kL * block_floats() + slots[i] % kL + c * kColumn;
+      for (std::size_t a = 0; a < 3; ++a) {
+        const auto f = static_cast<float>(values[i][static_cast<Eigen::Index>(a)]);
+        finite &= std::isfinite(f);
+        lane[a * kL] = f;
+      }
+    }
+  }
+  const std::size_t nw = weight_fields_.size();
+  for (std::size_t w = 0; w < nw; ++w) {
+    weight_fields_[w]->eval_batch(uv, values);
+    for (std::size_t i = 0; i < n; ++i) {
+      finite &= std::isfinite(values[i].x());
+      weights_[slots[i] * nw + w] = values[i].x();
+    }
+  }
+  // The point-by-point path names the culprit.
+  ADM_CHECK(finite, "sampled model: a sample is not finite in float");
+}
+
 void SampledModel::clear(Slot s) {
   float* lane = samples_.data() + s / kL * block_floats() + s % kL;
   for (std::size_t i = 0; i < 3 * fields_.size(); ++i) lane[i * kL] = 0;
@@ -296,14 +325,26 @@ void SampledModel::insert(std::span<const Slot> slots, std::span<const Vec2> uv)
   }
   std::size_t failed = slots.size();
   std::exception_ptr error;
-  for_each_index(slots.size(), slots.size() >= kMinParallelPoints ? threads() : 1, [&](std::size_t i) {
+  // Chunks of points, each field evaluated over a whole chunk (VectorField::eval_batch, the
+  // same values as eval()); a chunk that throws is sampled again point by point, so the error
+  // is the first failing point's, as one point at a time would give.
+  const std::size_t n_chunks = (slots.size() + kSampleChunk - 1) / kSampleChunk;
+  for_each_index(n_chunks, slots.size() >= kMinParallelPoints && n_chunks > 1 ? threads() : 1, [&](std::size_t c) {
+    const std::size_t i0 = c * kSampleChunk, i1 = std::min(slots.size(), i0 + kSampleChunk);
     try {
-      sample(slots[i], uv[i]);
+      sample_chunk(slots.subspan(i0, i1 - i0), uv.subspan(i0, i1 - i0));
     } catch (...) {
+      for (std::size_t i = i0; i < i1; ++i) {
+        try {
+          sample(slots[i], uv[i]);
+        } catch (...) {
 #pragma omp critical(adm_sampled_model_insert)
-      if (i < failed) {
-        failed = i;
-        error = std::current_exception();
+          if (i < failed) {
+            failed = i;
+            error = std::current_exception();
+          }
+          break;
+        }
       }
     }
   });

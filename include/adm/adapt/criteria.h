@@ -48,6 +48,9 @@ struct ContourOptions {
   /// Threads for re-evaluating the cached samples after a new q (0: OpenMP's default, all
   /// cores; 1: serial). The results are the same for any number.
   int threads = 0;
+  /// After a new q, re-evaluate only the triangles whose (u,v) box meets the support of a
+  /// parameter that changed (the others' errors are unchanged bit for bit); false: all.
+  bool skip_unchanged = true;
 };
 /// [GVV §5.2.3] For triangle T with (u,v) corners u_i and 3D corners P_i, the error at
 /// (u,v) = Σ λ_i u_i is e = |S(u,v) - Σ λ_i P_i|. ē (eq. 6, the integral over the (u,v)
@@ -62,7 +65,10 @@ struct ContourOptions {
 /// coarse faces of each weld candidate) keeps the model's field samples at its rule points
 /// (a SampledModel, one slot per point, taken when the triangle is first ranked, freed when
 /// it is gone) and its errors. A new q (invalidate()) re-evaluates S at every kept point in
-/// one streaming pass, in parallel, before the next rank: no field is evaluated again. S then
+/// one streaming pass, in parallel, before the next rank: no field is evaluated again, and
+/// (skip_unchanged) a triangle outside the supports of the parameters that changed keeps its
+/// errors. The triangles a rank needs anew (a split's new faces, a weld's coarse faces) are
+/// sampled together, each field over all their points (VectorField::eval_batch). S then
 /// comes from the float samples instead of Model::eval, so the errors differ from
 /// triangle_error() by the SampledModel's float bound (about 1e-7 of the surface's size);
 /// non-linear nodes (rigid, weighted rotations) are applied per point in double, as in

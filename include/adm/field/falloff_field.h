@@ -49,7 +49,16 @@ class FalloffField final : public VectorField {
   FalloffField(FalloffRegion region, double radius, FieldPtr direction, const FalloffOptions& options = {});
 
   [[nodiscard]] Vec3 eval(const Vec2& uv) const override;
+  /// eval() at every point, bit-identical to it; a batch whose bounding box misses the support
+  /// box (support_lo(), support_hi()) is zero without a distance computed.
+  /// \throws InvalidInput for a non-finite uv (as eval()).
+  void eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const override;
   [[nodiscard]] std::string kind() const override { return "falloff"; }
+  /// A box in (u,v) outside which the weight (and the value) is exactly 0: the region's
+  /// bounding box grown by the radius in the options' metric, and by a relative 1e-12 so that
+  /// a point the box leaves out is left out of the scaled box eval() tests too.
+  [[nodiscard]] Vec2 support_lo() const noexcept { return support_uv_lo_; }
+  [[nodiscard]] Vec2 support_hi() const noexcept { return support_uv_hi_; }
   /// The weight in [0, 1] at uv.
   [[nodiscard]] double weight(const Vec2& uv) const;
   /// Distance from uv to the region (0 inside a polygon), in the options' metric and around
@@ -85,6 +94,7 @@ class FalloffField final : public VectorField {
   // The region's bounding box grown by the radius: the weight is 0 outside it (every path is
   // at least the straight distance, which is at least the distance to the box).
   Vec2 support_lo_, support_hi_;
+  Vec2 support_uv_lo_, support_uv_hi_;  // the same box in (u,v), grown slightly
 };
 
 /// The falloff profile: 1 at t <= 0, 0 at t >= 1, smootherstep in between (C2, monotone).

@@ -28,6 +28,11 @@ class GridField final : public VectorField {
             std::vector<std::uint8_t> mask = {});
 
   [[nodiscard]] Vec3 eval(const Vec2& uv) const override;
+  /// eval() at every point, bit-identical to it (the same operations in the same order, no
+  /// fused multiply-adds). A bicubic stencil inside the grid is summed with AVX2 on a CPU that
+  /// has it (chosen at the first call), a scalar loop otherwise; points near the border or
+  /// the mask go through eval(). \throws as eval() at the first point where it throws.
+  void eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const override;
   [[nodiscard]] std::string kind() const override { return "grid"; }
 
   /// True where eval() is defined (the stencil has only valid samples).

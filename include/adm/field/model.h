@@ -87,7 +87,12 @@ class Model {
   [[nodiscard]] Vec3 eval(std::span<const double> q, const Vec2& uv) const;
   /// p and dp/dq (3 x P).
   [[nodiscard]] Vec3 eval(std::span<const double> q, const Vec2& uv, Jacobian& jacobian) const;
-  /// eval() at every point (out.size() == uv.size()).
+  /// eval() at every point (out.size() == uv.size()), bit-identical to it: evaluated node by
+  /// node over the whole batch, each field once over all the points (VectorField::eval_batch:
+  /// the grid's stencils vectorised, a falloff field whose support box misses the batch
+  /// skipped), with eval()'s expressions in eval()'s order per point. q is checked once.
+  /// \throws InvalidInput as eval() would at some point of the batch (the message names one).
+  /// Cost: per node one pass over the points; memory O(points x nodes alive at once).
   void eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const;
 
  public:

@@ -91,7 +91,9 @@ class SampledModel {
   ///   at uv or a sample is beyond float's range; then nothing changed.
   /// Cost: one evaluation of each sampled field (n + 1 + weights); amortised O(1) growth.
   void insert(Slot s, const Vec2& uv);
-  /// insert() for each (slots[i], uv[i]), sampling in parallel.
+  /// insert() for each (slots[i], uv[i]): each field evaluated over chunks of the points at
+  /// once (VectorField::eval_batch, the same values), the chunks in parallel for 64 points
+  /// or more.
   /// \pre slots.size() == uv.size(); the slots are distinct and none is live.
   /// \throws as insert(), for the first failing i; then nothing changed.
   void insert(std::span<const Slot> slots, std::span<const Vec2> uv);
@@ -154,6 +156,10 @@ class SampledModel {
   [[nodiscard]] Prepared prepare(std::span<const double> q) const;
   void resize_slots(std::size_t slots);
   void sample(Slot s, const Vec2& uv);
+  // sample() for up to kSampleChunk points, each field over all of them (its eval_batch).
+  // \throws InvalidInput if any sample fails (without naming which: sample() again does).
+  static constexpr std::size_t kSampleChunk = 128;
+  void sample_chunk(std::span<const Slot> slots, std::span<const Vec2> uv);
   void clear(Slot s);
   // jacobian: nullptr, or 3 x P storage (column-major) that point() overwrites.
   [[nodiscard]] Vec3 point(const Prepared& pre, std::span<const double> q, Slot s, Eigen::Map<Jacobian>* jacobian) const;
