@@ -6,6 +6,12 @@
 //       depth 4, normals 25 degrees, contour 1e-3 of the diagonal; max level 6).
 //   ReadaptFace/{normals,contour}  the face adapted to about 15,000-25,000 faces, then the
 //       muscles moving along a smooth path (jaw, smile, brows), one set_parameters() per frame.
+//   ReadaptFaceTracking/{normals,contour}  the same mesh, every parameter (all six muscles and
+//       the jaw) moving a little each frame, as a tracker's fits do.
+//   EvalFace/{single,batch}  the face model at fresh points, as the contour criterion meets
+//       them: groups of 56 points inside one small triangle (a split's two new faces), over
+//       the whole face; Model::eval one point at a time against Model::eval_batch per group.
+//       Points per second on one core.
 // Same counters as adapt_bench.cpp (faces, field and rank evaluations, thread CPU time).
 #include <benchmark/benchmark.h>
 
@@ -14,6 +20,8 @@
 #include <cmath>
 #include <ctime>
 #include <numbers>
+#include <random>
+#include <span>
 
 #include "adm/adapt/criteria.h"
 #include "adm/face/base_mesh.h"
@@ -84,10 +92,82 @@ void readapt_face(benchmark::State& state, Strategy strategy) {
   });
 }
 
+void readapt_face_tracking(benchmark::State& state, Strategy strategy) {
+  const adm::Model& m = *face().model;
+  adm::AdaptiveModel am(face().model, face().base, criterion(strategy, true), limits(strategy, true));
+  const std::size_t P = m.parameters().size();
+  adm::bench::time_readapt(state, am, [&](double t) {
+    // Each parameter around 0.3 of its range, by +-0.1, at its own frequency and phase.
+    std::vector<double> q = m.defaults();
+    for (std::size_t k = 0; k < P; ++k) {
+      const adm::Parameter& p = m.parameters()[k];
+      const double x = 0.3 + 0.1 * std::sin((1.3 + 0.37 * double(k)) * t + double(k));
+      q[k] = p.min + x * (p.max - p.min);
+    }
+    return q;
+  });
+}
+
+/// Groups of kGroup points, each inside one small triangle of a base face (the rule's spread
+/// at the adapted size), from every base face in turn.
+constexpr std::size_t kGroup = 56;
+const std::vector<adm::Vec2>& eval_points() {
+  static const std::vector<adm::Vec2> pts = [] {
+    const adm::Mesh& base = face().base;
+    const auto uv = base.find_attribute<adm::Vertex, adm::Vec2>("v:uv");
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<double> d(0, 1);
+    std::vector<adm::Vec2> out;
+    for (int round = 0; round < 16; ++round)
+      for (adm::Face f : base.faces()) {
+        const auto v = base.vertices(f);
+        // A triangle of 1/8 the face's size around a random point of it.
+        double a = d(rng), b = d(rng);
+        if (a + b > 1) a = 1 - a, b = 1 - b;
+        a *= 7.0 / 8, b *= 7.0 / 8;
+        for (std::size_t i = 0; i < kGroup; ++i) {
+          double x = d(rng), y = d(rng);
+          if (x + y > 1) x = 1 - x, y = 1 - y;
+          const double s = a + x / 8, t = b + y / 8;
+          out.push_back((1 - s - t) * (*uv)[v[0]] + s * (*uv)[v[1]] + t * (*uv)[v[2]]);
+        }
+      }
+    return out;
+  }();
+  return pts;
+}
+
+void eval_face(benchmark::State& state, bool batch) {
+  const adm::Model& m = *face().model;
+  const std::vector<adm::Vec2>& uv = eval_points();
+  std::vector<double> q = m.defaults();
+  for (std::size_t k = 0; k < q.size(); ++k) q[k] = 0.3 * m.parameters()[k].max;
+  std::vector<adm::Vec3> out(uv.size());
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (batch) {
+      for (std::size_t i = 0; i < uv.size(); i += kGroup)
+        m.eval_batch(q, std::span(uv).subspan(i, kGroup), std::span(out).subspan(i, kGroup));
+    } else {
+      for (std::size_t i = 0; i < uv.size(); ++i) out[i] = m.eval(q, uv[i]);
+    }
+    benchmark::DoNotOptimize(out.data());
+    state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()) * static_cast<std::int64_t>(uv.size()));
+  state.counters["ns_per_point"] = benchmark::Counter(double(uv.size()) * 1e-9,
+                                                      benchmark::Counter::kIsIterationInvariantRate |
+                                                          benchmark::Counter::kInvert);
+}
+
 BENCHMARK_CAPTURE(paper_scale_face, uniform, kUniform)->Name("AdaptPaperScaleFace/uniform")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(paper_scale_face, normals, kNormals)->Name("AdaptPaperScaleFace/normals")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(paper_scale_face, contour, kContour)->Name("AdaptPaperScaleFace/contour")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(readapt_face, normals, kNormals)->Name("ReadaptFace/normals")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
 BENCHMARK_CAPTURE(readapt_face, contour, kContour)->Name("ReadaptFace/contour")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(readapt_face_tracking, normals, kNormals)->Name("ReadaptFaceTracking/normals")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(readapt_face_tracking, contour, kContour)->Name("ReadaptFaceTracking/contour")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(eval_face, single, false)->Name("EvalFace/single")->UseManualTime()->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(eval_face, batch, true)->Name("EvalFace/batch")->UseManualTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace

@@ -11,7 +11,7 @@ add_executable(adm_tests
   mesh/build_test.cpp mesh/queries_test.cpp mesh/operators_test.cpp mesh/attributes_test.cpp
   mesh/property_test.cpp io/obj_test.cpp io/ply_test.cpp io/atomic_file_test.cpp
   hierarchy/hierarchy_test.cpp hierarchy/adaptive_test.cpp hierarchy/queue_test.cpp field/field_test.cpp field/model_test.cpp
-  field/sampled_model_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp io/gltf_test.cpp io/caps_test.cpp adapt/adapt_test.cpp
+  field/sampled_model_test.cpp field/batch_eval_test.cpp field/pca_test.cpp io/field_io_test.cpp io/model_io_test.cpp io/gltf_test.cpp io/caps_test.cpp adapt/adapt_test.cpp
   face/face_test.cpp render/render_test.cpp)
 # OpenEXR, libpng, nlohmann-json: the I/O tests write malformed files and read PNGs back;
 # OSMesa: the render tests check no context is left current.

@@ -2,10 +2,12 @@
 // against what each criterion promises, with independent measurements of the result.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
 #include "adm/adapt/criteria.h"
+#include "adm/field/falloff_field.h"
 #include "support/shapes.h"
 
 namespace adm {
@@ -409,6 +411,71 @@ TEST(Contour, AResetToBaseDropsNoCacheItStillNeedsAndKeepsNoneItDoesNot) {
       ASSERT_EQ(live.surface.criterion().refine_rank(live.surface, h, e), fresh->refine_rank(live.surface, h, e)) << e;
     }
   EXPECT_NEAR(double(h.mesh().n_faces()), double(faces), 0.1 * double(faces));
+}
+
+}  // namespace
+}  // namespace adm
+
+namespace adm {
+namespace {
+
+/// A sheet with three local muscles (falloff fields, whose supports the contour criterion
+/// knows) and one global term.
+std::shared_ptr<const Model> muscles_model() {
+  auto m = std::make_shared<Model>();
+  auto n = m->add_constant(analytic_field([](const Vec2& uv) {
+    return Vec3(uv.x(), uv.y(), 0.05 * std::sin(2 * uv.x()) * std::cos(1.5 * uv.y()));
+  }));
+  const auto muscle = [&](const char* name, Vec2 c, double r) {
+    const std::size_t k = m->add_parameter({name, 0, 0, 1, ""});
+    n = m->add_vector(n, k, std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {c}}, r,
+                                                            Vec3(0, 0, 0.15)));
+  };
+  muscle("a", Vec2(0.25, 0.3), 0.18);
+  muscle("b", Vec2(0.7, 0.7), 0.15);
+  muscle("c", Vec2(0.75, 0.2), 0.12);
+  const std::size_t g = m->add_parameter({"global", 0, -1, 1, ""});
+  n = m->add_vector(n, g, analytic_field([](const Vec2& uv) { return Vec3(0, 0, 0.02 * uv.x() * uv.y()); }));
+  return m;
+}
+
+TEST(Contour, SkippingTrianglesOutsideTheChangedSupportsGivesTheMeshesOfFullReevaluation) {
+  const auto run = [](bool skip, std::vector<std::size_t>* evaluations) {
+    ContourOptions o;
+    o.avg_error = 2e-4;
+    o.skip_unchanged = skip;
+    AdaptOptions a;
+    a.max_level = 9;
+    AdaptiveModel am(muscles_model(), base(), contour_criterion(o), a);
+    am.adapt();
+    std::vector<double> trace;
+    std::vector<double> q(4, 0.0);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> d(0.0, 1.0);
+    for (int frame = 0; frame < 24; ++frame) {
+      if (frame < 12) q[std::size_t(frame % 3)] = d(rng);  // one muscle at a time
+      else if (frame < 20)
+        for (std::size_t k = 0; k < 3; ++k) q[k] = std::clamp(q[k] + 0.1 * (d(rng) - 0.5), 0.0, 1.0);  // all of them
+      else q[3] = d(rng) - 0.5;  // the global term: everything is re-evaluated
+      const AdaptiveStats s = am.set_parameters(q);
+      if (evaluations) evaluations->push_back(s.field_evaluations);
+      trace.push_back(double(s.adapt.splits));
+      trace.push_back(double(s.adapt.welds));
+      for (Vertex v : am.mesh().vertices()) {
+        trace.push_back(am.hierarchy().uv(v).x());
+        trace.push_back(am.hierarchy().uv(v).y());
+        for (int c = 0; c < 3; ++c) trace.push_back(am.mesh().point(v)[c]);
+      }
+    }
+    return trace;
+  };
+  std::vector<std::size_t> skipped, full;
+  EXPECT_EQ(run(true, &skipped), run(false, &full));
+  // One local muscle moving re-evaluates less than everything.
+  ASSERT_EQ(skipped.size(), full.size());
+  std::size_t fewer = 0;
+  for (std::size_t i = 0; i < 12; ++i) fewer += skipped[i] < full[i] ? 1u : 0u;
+  EXPECT_GE(fewer, 10u);
 }
 
 }  // namespace

@@ -1,0 +1,195 @@
+// Batched evaluation (VectorField::eval_batch, Model::eval_batch): the same values as one
+// point at a time. The stated bound is zero — bit-identical — since the batch performs eval()'s
+// operations in eval()'s order with no fused multiply-adds; any kernel that reorders or drops
+// a term (e.g. a wrong stencil row, a wrong weight, a support box too small) fails these.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include "adm/core/error.h"
+#include "adm/field/falloff_field.h"
+#include "adm/field/grid_field.h"
+#include "adm/field/model.h"
+#include "adm/field/sampled_model.h"
+
+namespace adm {
+namespace {
+
+std::vector<Vec3> random_samples(int h, int w, std::mt19937& rng) {
+  std::uniform_real_distribution<double> d(-2, 2);
+  std::vector<Vec3> s(static_cast<std::size_t>(h * w));
+  for (Vec3& p : s) p = Vec3(d(rng), d(rng), d(rng));
+  return s;
+}
+
+/// Points all over the square, on its edges and corners, on the grid's nodes and outside.
+std::vector<Vec2> points(std::mt19937& rng, int h, int w, std::size_t n) {
+  std::uniform_real_distribution<double> d(-0.1, 1.1);
+  std::vector<Vec2> uv;
+  for (std::size_t i = 0; i < n; ++i) uv.emplace_back(d(rng), d(rng));
+  for (double x : {0.0, 1.0, 0.5})
+    for (double y : {0.0, 1.0, 0.5}) uv.emplace_back(x, y);
+  for (int i = 0; i < h; i += 3)
+    for (int j = 0; j < w; j += 2) uv.emplace_back(double(j) / (w - 1), double(i) / (h - 1));
+  return uv;
+}
+
+TEST(BatchEval, GridFieldBatchIsEvalBitForBit) {
+  std::mt19937 rng(7);
+  for (const auto interp : {Interpolation::kBicubic, Interpolation::kBilinear})
+    for (const auto& [h, w] : {std::pair{2, 2}, std::pair{3, 5}, std::pair{17, 23}}) {
+      const GridField g(h, w, random_samples(h, w, rng), interp);
+      const std::vector<Vec2> uv = points(rng, h, w, 500);
+      std::vector<Vec3> out(uv.size());
+      g.eval_batch(uv, out);
+      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], g.eval(uv[i])) << h << "x" << w << " at " << uv[i].transpose();
+    }
+}
+
+TEST(BatchEval, GridFieldBatchReproducesTheSamplesAtTheNodes) {
+  // The grid's contract, checked through the batch path independently of eval().
+  std::mt19937 rng(3);
+  const int h = 12, w = 9;
+  const GridField g(h, w, random_samples(h, w, rng));
+  std::vector<Vec2> uv;
+  for (int i = 0; i < h; ++i)
+    for (int j = 0; j < w; ++j) uv.emplace_back(double(j) / (w - 1), double(i) / (h - 1));
+  std::vector<Vec3> out(uv.size());
+  g.eval_batch(uv, out);
+  for (int i = 0; i < h; ++i)
+    for (int j = 0; j < w; ++j) {
+      const Vec3& v = out[static_cast<std::size_t>(i * w + j)];
+      EXPECT_LT((v - g.sample(i, j)).norm(), 1e-14 * (1 + g.sample(i, j).norm())) << i << ", " << j;
+    }
+}
+
+TEST(BatchEval, GridFieldBatchThrowsWhereEvalThrows) {
+  std::mt19937 rng(5);
+  const int h = 10, w = 10;
+  std::vector<std::uint8_t> mask(100, 1);
+  mask[55] = 0;
+  const GridField g(h, w, random_samples(h, w, rng), Interpolation::kBicubic, mask);
+  std::vector<Vec2> ok{{0.1, 0.1}, {0.9, 0.15}};
+  std::vector<Vec3> out(ok.size());
+  g.eval_batch(ok, out);
+  for (std::size_t i = 0; i < ok.size(); ++i) EXPECT_EQ(out[i], g.eval(ok[i]));
+  std::vector<Vec2> bad{{0.1, 0.1}, {5.0 / 9, 5.0 / 9}};
+  EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
+  bad[1] = Vec2(std::numeric_limits<double>::quiet_NaN(), 0.5);
+  EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
+}
+
+std::shared_ptr<const FalloffField> jaw_like() {
+  // A polygon with a barrier and a per-axis metric: every path of weight().
+  const FalloffRegion region{FalloffRegion::Kind::kPolygon, {{0.4, 0.2}, {0.6, 0.2}, {0.55, 0.35}, {0.45, 0.35}}};
+  return std::make_shared<FalloffField>(region, 0.15, Vec3(0.3, -1, 0.2),
+                                        FalloffOptions{Vec2(1.5, 2.0), {{{0.35, 0.4}, {0.5, 0.38}, {0.65, 0.4}}}});
+}
+
+TEST(BatchEval, FalloffBatchIsEvalBitForBitAndZeroOutsideItsSupport) {
+  const auto field = jaw_like();
+  const FalloffField& f = *field;
+  std::mt19937 rng(11);
+  // Batches inside, straddling and outside the support box, and the support box's own edges.
+  const Vec2 lo = f.support_lo(), hi = f.support_hi();
+  for (const auto& [a, b] : {std::pair{Vec2(0, 0), Vec2(1, 1)}, std::pair{lo, hi}, std::pair{Vec2(0.8, 0.8), Vec2(1, 1)},
+                             std::pair{Vec2(0, 0), Vec2(lo.x(), 1)}, std::pair{Vec2(hi.x(), 0), Vec2(1, 1)}}) {
+    std::vector<Vec2> uv;
+    for (int i = 0; i < 300; ++i) {
+      std::uniform_real_distribution<double> x(a.x(), b.x()), y(a.y(), b.y());
+      uv.emplace_back(x(rng), y(rng));
+    }
+    uv.push_back(a);
+    uv.push_back(b);
+    std::vector<Vec3> out(uv.size());
+    f.eval_batch(uv, out);
+    for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], f.eval(uv[i])) << uv[i].transpose();
+  }
+  // The support box's contract: zero outside it, by eval() itself.
+  for (int i = 0; i < 2000; ++i) {
+    std::uniform_real_distribution<double> d(-0.2, 1.2);
+    const Vec2 p(d(rng), d(rng));
+    if (p.x() <= lo.x() || p.y() <= lo.y() || p.x() >= hi.x() || p.y() >= hi.y()) {
+      ASSERT_EQ(f.eval(p), Vec3::Zero());
+    }
+  }
+  std::vector<Vec2> bad{{0.5, 0.3}, {std::numeric_limits<double>::infinity(), 0.2}};
+  std::vector<Vec3> out(2);
+  EXPECT_THROW(f.eval_batch(bad, out), InvalidInput);
+}
+
+/// A face-like model: a bicubic rest grid, local muscles (falloffs), a linear combination, a
+/// jaw (weighted rotation) and a head pose.
+Model face_like(std::mt19937& rng) {
+  Model m;
+  const int h = 33, w = 29;
+  std::vector<Vec3> rest(static_cast<std::size_t>(h * w));
+  for (int i = 0; i < h; ++i)
+    for (int j = 0; j < w; ++j) {
+      const double u = double(j) / (w - 1), v = double(i) / (h - 1);
+      rest[static_cast<std::size_t>(i * w + j)] = Vec3(u, v, 0.2 * std::sin(3 * u) * std::cos(2 * v));
+    }
+  auto n = m.add_constant(std::make_shared<GridField>(h, w, std::move(rest)));
+  const auto muscle = [](Vec2 c, double r, Vec3 d) {
+    return std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {c}}, r, d);
+  };
+  n = m.add_vector(n, m.add_parameter({"a", 0, -1, 1, ""}), muscle({0.2, 0.7}, 0.15, {0, 0, 1}));
+  n = m.add_vector(n, m.add_parameter({"b", 0, -1, 1, ""}), muscle({0.8, 0.7}, 0.15, {0, 1, 0}));
+  n = m.add_linear_combination(n, {m.add_parameter({"c", 0, -1, 1, ""}), m.add_parameter({"d", 0, -1, 1, ""})},
+                               {std::make_shared<GridField>(5, 7, random_samples(5, 7, rng)),
+                                muscle({0.5, 0.9}, 0.1, {1, 0, 0})});
+  n = m.add_weighted_rotation(n, m.add_parameter({"jaw", 0, 0, 1, ""}), jaw_like(),
+                              Vec3(0.5, 0.5, -1), Vec3(1, 0, 0));
+  std::array<std::size_t, 3> r{}, t{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    r[i] = m.add_parameter({"r" + std::to_string(i), 0, -1, 1, ""});
+    t[i] = m.add_parameter({"t" + std::to_string(i), 0, -1, 1, ""});
+  }
+  m.add_rigid_transform(n, r, t);
+  return m;
+}
+
+TEST(BatchEval, ModelBatchIsEvalBitForBit) {
+  std::mt19937 rng(13);
+  const Model m = face_like(rng);
+  std::uniform_real_distribution<double> d(0, 1), dq(-0.9, 0.9);
+  for (int trial = 0; trial < 5; ++trial) {
+    std::vector<double> q(m.parameters().size());
+    for (std::size_t k = 0; k < q.size(); ++k) q[k] = m.parameters()[k].min == 0 ? std::abs(dq(rng)) : dq(rng);
+    // Whole-square batches and small local ones (inside or outside a muscle's support).
+    std::vector<std::vector<Vec2>> batches(3);
+    for (int i = 0; i < 400; ++i) batches[0].emplace_back(d(rng), d(rng));
+    for (int i = 0; i < 56; ++i) batches[1].emplace_back(0.2 + 0.05 * d(rng), 0.7 + 0.05 * d(rng));
+    for (int i = 0; i < 28; ++i) batches[2].emplace_back(0.05 * d(rng), 0.05 * d(rng));
+    for (const auto& uv : batches) {
+      std::vector<Vec3> out(uv.size());
+      m.eval_batch(q, uv, out);
+      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], m.eval(q, uv[i])) << uv[i].transpose();
+    }
+  }
+  std::vector<Vec3> out(1);
+  EXPECT_THROW(m.eval_batch(std::vector<double>(m.parameters().size(), 5.0), std::vector<Vec2>{{0.5, 0.5}}, out),
+               InvalidInput);
+}
+
+TEST(BatchEval, SampledModelBatchInsertIsPointByPointInsert) {
+  std::mt19937 rng(17);
+  const Model m = face_like(rng);
+  std::uniform_real_distribution<double> d(0, 1);
+  std::vector<Vec2> uv;
+  for (int i = 0; i < 300; ++i) uv.emplace_back(d(rng), d(rng));
+  SampledModel batch(m, uv, {1});
+  SampledModel single(m, {1});
+  for (std::size_t i = 0; i < uv.size(); ++i) single.insert(static_cast<SampledModel::Slot>(i), uv[i]);
+  std::vector<double> q(m.parameters().size(), 0.3);
+  std::vector<Vec3> a(uv.size()), b(uv.size());
+  batch.eval(q, a);
+  single.eval(q, b);
+  EXPECT_EQ(a, b);
+}
+
+}  // namespace
+}  // namespace adm
