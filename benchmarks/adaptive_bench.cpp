@@ -1,6 +1,10 @@
 // adm's side of the adaptive 4-8 workloads (adaptive_workload.h; baselines in baselines/):
 //
 //   AdaptiveRefine1M/adm    heap-driven restricted refinement of the 100,352-face grid to 1M faces
+//   AdaptiveRefine1MCheapRank/adm  the same ranked by the edges' squared (u,v) length (almost
+//                           free), so that the mesh's own speed shows apart from the field
+//   (the baselines also have AdaptiveRefine1MRekey: re-validating every popped key, as they did
+//   before; the fair AdaptiveRefine1M gives them adm's kEdge rule: no re-validation)
 //   AdaptiveRefineInCache/adm  the same from the 968-face grid to 20,000 faces (fits in cache)
 //   SimplifyAll/adm         weld the result back to the base, then garbage_collection()
 //   UniformPaperScale/adm   the 392-face grid refined uniformly to depth 4 (6,272 faces)
@@ -46,11 +50,17 @@ adm::Mesh grid_base(int cells) {
 
 class FieldSurface final : public adm::Surface {
  public:
-  explicit FieldSurface(int cells) : cells_(cells) {}
+  /// cheap: rank by the edge's squared (u,v) length (a key as cheap as a stored one) rather
+  /// than the field's midpoint error.
+  explicit FieldSurface(int cells, bool cheap = false) : cells_(cells), cheap_(cheap) {}
   adm::Mesh base_mesh() override { return grid_base(cells_); }
   adm::Vec3 sample(adm::Vertex, const adm::Vec2& uv) override { return {uv.x(), uv.y(), adm::bench::height(uv.x(), uv.y())}; }
   double refine_rank(const adm::Hierarchy& h, adm::Edge e) override {
     const auto [a, b] = h.mesh().vertices(e);
+    if (cheap_) {
+      const adm::Vec2 &ua = h.uv(a), &ub = h.uv(b);
+      return static_cast<float>((ua.x() - ub.x()) * (ua.x() - ub.x()) + (ua.y() - ub.y()) * (ua.y() - ub.y()));
+    }
     const adm::Vec3 &pa = h.mesh().point(a), &pb = h.mesh().point(b);
     return adm::bench::midpoint_error(pa.x(), pa.y(), pa.z(), pb.x(), pb.y(), pb.z());
   }
@@ -59,6 +69,7 @@ class FieldSurface final : public adm::Surface {
 
  private:
   int cells_;
+  bool cheap_;
 };
 
 constexpr double kEverything = -std::numeric_limits<double>::infinity();
@@ -70,10 +81,10 @@ adm::AdaptOptions budget() {
   return o;
 }
 
-void adaptive_refine(benchmark::State& state) {
+void adaptive_refine(benchmark::State& state, bool cheap) {
   double bytes = 0, splits = 0, max_level = 0, faces = 0, refinements = 0, ranks = 0;
   for (auto _ : state) {
-    FieldSurface surface(adm::bench::kGridCells);
+    FieldSurface surface(adm::bench::kGridCells, cheap);
     const std::size_t heap_before = adm::bench::live_heap_bytes();
     adm::AdaptiveMesh am(surface, budget());
     const auto start = Clock::now();
@@ -174,7 +185,8 @@ void adaptive_refine_in_cache(benchmark::State& state) {
   state.counters["splits"] = splits;
 }
 
-BENCHMARK(adaptive_refine)->Name("AdaptiveRefine1M/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, field, false)->Name("AdaptiveRefine1M/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, cheap, true)->Name("AdaptiveRefine1MCheapRank/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(adaptive_refine_in_cache)->Name("AdaptiveRefineInCache/adm")->Unit(benchmark::kMicrosecond)->UseManualTime();
 BENCHMARK(simplify_all)->Name("SimplifyAll/adm")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(uniform_paper_scale)->Name("UniformPaperScale/adm")->Unit(benchmark::kMicrosecond)->UseManualTime();

@@ -122,6 +122,16 @@ class Adaptive {
   Adaptive(Mesh& mesh, const Props& props, EdgeFront* front, std::vector<SplitRecord>* records)
       : mesh_(mesh), p_(props), front_(front), records_(records) {}
 
+  /// The front's rules: `rekey` re-validates every popped key (needless here: a key depends
+  /// only on its edge's endpoints, which never move while the edge is in the front, so adm's
+  /// RankScope::kEdge skips it, and so would any user of this library); `cheap` ranks by the
+  /// squared (u,v) length instead of the field's midpoint error (a key as cheap as a stored
+  /// one, so that the mesh's own speed shows).
+  void set_rules(bool rekey, bool cheap) {
+    rekey_ = rekey;
+    cheap_ = cheap;
+  }
+
   Level level(Vertex v) const { return p_.level[v]; }
   Halfedge he0(Face f) const { return p_.he0[f]; }
 
@@ -138,6 +148,7 @@ class Adaptive {
     const Vertex a = mesh_.source(h), b = mesh_.target(h);
     const UV& ua = p_.uv[a];
     const UV& ub = p_.uv[b];
+    if (cheap_) return static_cast<float>((ua[0] - ub[0]) * (ua[0] - ub[0]) + (ua[1] - ub[1]) * (ua[1] - ub[1]));
     return static_cast<float>(adm::bench::midpoint_error(ua[0], ua[1], mesh_.point(a).z(), ub[0], ub[1], mesh_.point(b).z()));
   }
 
@@ -157,7 +168,7 @@ class Adaptive {
   }
 
   /// The front's best edge, validated lazily: entries that are no longer live subdivision
-  /// edges are dropped, and an entry whose key changed is re-keyed. Null if empty.
+  /// edges are dropped, and (rekey) an entry whose key changed is re-keyed. Null if empty.
   Edge next_edge() {
     while (!front_->empty()) {
       const std::uint32_t i = front_->top().id;
@@ -167,6 +178,7 @@ class Adaptive {
         front_->remove(i);
         continue;
       }
+      if (!rekey_) return e;
       const float k = key(e);
       if (k != front_->top().key) {
         front_->insert(i, k);
@@ -258,6 +270,7 @@ class Adaptive {
   std::size_t splits_ = 0;
   mutable std::size_t keys_ = 0;
   int max_level_ = 0;
+  bool rekey_ = false, cheap_ = false;
 };
 
 /// Refines by the front until the mesh has kTargetFaces faces.
@@ -290,7 +303,7 @@ const char* check_hierarchy(const Mesh& mesh, const Props& p, const Adaptive& ad
 
 // ---------------------------------------------------------------------------------------------
 
-void adaptive_refine(benchmark::State& state) {
+void adaptive_refine(benchmark::State& state, bool rekey, bool cheap) {
   static_cast<void>(grid(adm::bench::kGridCells));  // the shared input exists before any heap baseline
   double bytes = 0.0, ranks = 0.0;
   std::size_t splits = 0, faces = 0;
@@ -303,6 +316,7 @@ void adaptive_refine(benchmark::State& state) {
     const Props props = build_base(mesh, adm::bench::kGridCells);
     EdgeFront front;
     Adaptive adaptive(mesh, props, &front, nullptr);
+    adaptive.set_rules(rekey, cheap);
     adaptive.fill_front();
     const std::size_t keys_before = adaptive.rank_evaluations();
 
@@ -476,6 +490,8 @@ void uniform_paper_scale(benchmark::State& state) {
 }  // namespace
 
 // Registration (static initializers).
-BENCHMARK(adaptive_refine)->Name("AdaptiveRefine1M/cgal")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, fair, false, false)->Name("AdaptiveRefine1M/cgal")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, rekey, true, false)->Name("AdaptiveRefine1MRekey/cgal")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, cheap, false, true)->Name("AdaptiveRefine1MCheapRank/cgal")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(simplify_all)->Name("SimplifyAll/cgal")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(uniform_paper_scale)->Name("UniformPaperScale/cgal")->Unit(benchmark::kMicrosecond)->UseManualTime();

@@ -124,6 +124,16 @@ class Adaptive {
   Adaptive(Mesh& mesh, const Props& props, EdgeFront* front, std::vector<SplitRecord>* records)
       : mesh_(mesh), p_(props), front_(front), records_(records) {}
 
+  /// The front's rules: `rekey` re-validates every popped key (needless here: a key depends
+  /// only on its edge's endpoints, which never move while the edge is in the front, so adm's
+  /// RankScope::kEdge skips it, and so would any user of this library); `cheap` ranks by the
+  /// squared (u,v) length instead of the field's midpoint error (a key as cheap as a stored
+  /// one, so that the mesh's own speed shows).
+  void set_rules(bool rekey, bool cheap) {
+    rekey_ = rekey;
+    cheap_ = cheap;
+  }
+
   Level level(VH v) const { return mesh_.property(p_.level, v); }
   HH he0(FH f) const { return mesh_.property(p_.he0, f); }
 
@@ -142,6 +152,7 @@ class Adaptive {
     const VH a = mesh_.from_vertex_handle(h), b = mesh_.to_vertex_handle(h);
     const UV& ua = mesh_.property(p_.uv, a);
     const UV& ub = mesh_.property(p_.uv, b);
+    if (cheap_) return static_cast<float>((ua[0] - ub[0]) * (ua[0] - ub[0]) + (ua[1] - ub[1]) * (ua[1] - ub[1]));
     return static_cast<float>(adm::bench::midpoint_error(ua[0], ua[1], mesh_.point(a)[2], ub[0], ub[1], mesh_.point(b)[2]));
   }
 
@@ -161,7 +172,7 @@ class Adaptive {
   }
 
   /// The front's best edge, validated lazily: entries that are no longer live subdivision
-  /// edges are dropped, and an entry whose key changed is re-keyed. Invalid if empty.
+  /// edges are dropped, and (rekey) an entry whose key changed is re-keyed. Invalid if empty.
   EH next_edge() {
     while (!front_->empty()) {
       const std::uint32_t i = front_->top().id;
@@ -171,6 +182,7 @@ class Adaptive {
         front_->remove(i);
         continue;
       }
+      if (!rekey_) return e;
       const float k = key(e);
       if (k != front_->top().key) {
         front_->insert(i, k);
@@ -255,6 +267,7 @@ class Adaptive {
   std::size_t splits_ = 0;
   mutable std::size_t keys_ = 0;
   int max_level_ = 0;
+  bool rekey_ = false, cheap_ = false;
 };
 
 /// Refines by the front until the mesh has kTargetFaces faces.
@@ -286,7 +299,7 @@ const char* check_hierarchy(const Mesh& mesh, const Props& p, const Adaptive& ad
 
 // ---------------------------------------------------------------------------------------------
 
-void adaptive_refine(benchmark::State& state) {
+void adaptive_refine(benchmark::State& state, bool rekey, bool cheap) {
   static_cast<void>(grid(adm::bench::kGridCells));  // the shared input exists before any heap baseline
   double bytes = 0.0, ranks = 0.0;
   std::size_t splits = 0, faces = 0;
@@ -299,6 +312,7 @@ void adaptive_refine(benchmark::State& state) {
     const Props props = build_base(mesh, adm::bench::kGridCells);
     EdgeFront front;
     Adaptive adaptive(mesh, props, &front, nullptr);
+    adaptive.set_rules(rekey, cheap);
     adaptive.fill_front();
     const std::size_t keys_before = adaptive.rank_evaluations();
 
@@ -461,6 +475,8 @@ void uniform_paper_scale(benchmark::State& state) {
 }  // namespace
 
 // Registration (static initializers).
-BENCHMARK(adaptive_refine)->Name("AdaptiveRefine1M/openmesh")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, fair, false, false)->Name("AdaptiveRefine1M/openmesh")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, rekey, true, false)->Name("AdaptiveRefine1MRekey/openmesh")->Unit(benchmark::kMillisecond)->UseManualTime();
+BENCHMARK_CAPTURE(adaptive_refine, cheap, false, true)->Name("AdaptiveRefine1MCheapRank/openmesh")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(simplify_all)->Name("SimplifyAll/openmesh")->Unit(benchmark::kMillisecond)->UseManualTime();
 BENCHMARK(uniform_paper_scale)->Name("UniformPaperScale/openmesh")->Unit(benchmark::kMicrosecond)->UseManualTime();
