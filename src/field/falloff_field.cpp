@@ -187,7 +187,12 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
     std::fill(out.begin(), out.end(), Vec3::Zero());
     return;
   }
-  for (std::size_t i = 0; i < uv.size(); ++i) out[i] = eval(uv[i]);
+  for (std::size_t i = 0; i < uv.size(); ++i) {
+    const Vec2 p = uv[i].cwiseProduct(options_.scale);
+    // weight()'s first test, without its checks (done above).
+    if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) out[i] = Vec3::Zero();
+    else out[i] = eval(uv[i]);
+  }
 }
 
 }  // namespace adm

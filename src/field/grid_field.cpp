@@ -84,6 +84,16 @@ GridField::GridField(int height, int width, std::vector<Vec3> samples, Interpola
     for (int j = 0; j < w_; ++j)
       ADM_CHECK(!sample_valid(i, j) || sample(i, j).allFinite(), "grid field: sample (row ", i, ", column ", j,
                 ") is not finite");
+  if (!mask_.empty() && interp_ == Interpolation::kBicubic) {
+    stencil_valid_.assign(n, 0);
+    for (int i = 1; i + 2 < h_; ++i)
+      for (int j = 1; j + 2 < w_; ++j) {
+        bool all = true;
+        for (int a = i - 1; a <= i + 2; ++a)
+          for (int b = j - 1; b <= j + 2; ++b) all = all && sample_valid(a, b);
+        stencil_valid_[static_cast<std::size_t>(i) * static_cast<std::size_t>(w_) + static_cast<std::size_t>(j)] = all ? 1 : 0;
+      }
+  }
 }
 
 bool GridField::sample_valid(int i, int j) const {
@@ -184,11 +194,7 @@ void GridField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const 
       cell(p.x(), w_, j, s);
       if (i >= 1 && i + 2 < h_ && j >= 1 && j + 2 < w_) {
         const std::size_t first = static_cast<std::size_t>(i - 1) * w + static_cast<std::size_t>(j - 1);
-        bool all = true;
-        if (!mask_.empty())
-          for (std::size_t a = 0; a < 4; ++a)
-            for (std::size_t b = 0; b < 4; ++b) all &= mask_[first + a * w + b] != 0;
-        if (all) {
+        if (mask_.empty() || stencil_valid_[first + w + 1] != 0) {
 #if defined(ADM_GRID_AVX2)
           if (avx2) {
             stencil_avx2(s_.data() + first, w, catmull_rom(t), catmull_rom(s), out[k]);

@@ -224,14 +224,22 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
         const double qk = q[nd.ks[0]];
         for (std::size_t p = 0; p < n; ++p) {
           const double angle = qk * field[p].x();
-          v[p] = nd.centre + detail::rotate(v[p] - nd.centre, nd.axis, angle);
+          // cos 0 and sin 0 are exactly 1 and 0: the same rotate() without the sincos.
+          v[p] = nd.centre + (angle == 0 ? detail::rotate(v[p] - nd.centre, nd.axis, 1.0, 0.0)
+                                         : detail::rotate(v[p] - nd.centre, nd.axis, angle));
         }
         break;
       }
     }
-    for (std::size_t p = 0; p < n; ++p)
-      ADM_CHECK(v[p].allFinite(), "model: node ", i, " is not finite at (u,v) = (", uv[p].x(), ", ", uv[p].y(), ")");
   }
+  // A node that is not finite leaves the output not finite (these nodes turn an infinity or a
+  // NaN into an infinity or a NaN, never into a number), so only the output is tested; eval()
+  // then names the node.
+  for (std::size_t p = 0; p < n; ++p)
+    if (!value[last][p].allFinite()) {
+      (void)run(q, uv[p], nullptr);
+      ADM_CHECK(false, "model: not finite at (u,v) = (", uv[p].x(), ", ", uv[p].y(), ")");
+    }
   std::copy(value[last].begin(), value[last].end(), out.begin());
 }
 

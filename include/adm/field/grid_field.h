@@ -57,6 +57,9 @@ class GridField final : public VectorField {
   std::vector<Vec3> s_;
   Interpolation interp_;
   std::vector<std::uint8_t> mask_;
+  // With a mask: per cell (i, j) (row-major, h x w), 1 when its whole 4 x 4 bicubic stencil
+  // is valid samples, so that eval_batch() tests one byte instead of sixteen.
+  std::vector<std::uint8_t> stencil_valid_;
 };
 
 }  // namespace adm
