@@ -187,6 +187,18 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
     std::fill(out.begin(), out.end(), Vec3::Zero());
     return;
   }
+  // The straight distance is 1-Lipschitz, so every point is at least d(c) - r from the region
+  // (c the batch box's centre, r its half-diagonal), and a way around a barrier is never
+  // shorter. With a margin far above the rounding of straight(), a batch beyond the radius
+  // by that bound is zero, as weight()'s second test would find at each point.
+  if (!uv.empty()) {
+    const Vec2 c = (lo + hi) / 2;
+    Vec2 nearest;
+    if (straight(c, nearest) - (hi - lo).norm() / 2 >= radius_ * (1 + 1e-9) + 1e-12) {
+      std::fill(out.begin(), out.end(), Vec3::Zero());
+      return;
+    }
+  }
   for (std::size_t i = 0; i < uv.size(); ++i) {
     const Vec2 p = uv[i].cwiseProduct(options_.scale);
     // weight()'s first test, without its checks (done above).

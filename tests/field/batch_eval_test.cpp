@@ -93,10 +93,12 @@ TEST(BatchEval, FalloffBatchIsEvalBitForBitAndZeroOutsideItsSupport) {
   const auto field = jaw_like();
   const FalloffField& f = *field;
   std::mt19937 rng(11);
-  // Batches inside, straddling and outside the support box, and the support box's own edges.
+  // Batches inside, straddling and outside the support box, its own edges and its corners.
   const Vec2 lo = f.support_lo(), hi = f.support_hi();
   for (const auto& [a, b] : {std::pair{Vec2(0, 0), Vec2(1, 1)}, std::pair{lo, hi}, std::pair{Vec2(0.8, 0.8), Vec2(1, 1)},
-                             std::pair{Vec2(0, 0), Vec2(lo.x(), 1)}, std::pair{Vec2(hi.x(), 0), Vec2(1, 1)}}) {
+                             std::pair{Vec2(0, 0), Vec2(lo.x(), 1)}, std::pair{Vec2(hi.x(), 0), Vec2(1, 1)},
+                             // inside the box, beyond the radius (its corners): the distance bound
+                             std::pair{lo, Vec2(lo + Vec2(0.01, 0.01))}, std::pair{Vec2(hi - Vec2(0.01, 0.01)), hi}}) {
     std::vector<Vec2> uv;
     for (int i = 0; i < 300; ++i) {
       std::uniform_real_distribution<double> x(a.x(), b.x()), y(a.y(), b.y());
