@@ -531,17 +531,20 @@ class Contour final : public Criterion {
           need_[t] = 0;
         }
       }
-      // Each run of consecutive triangles to re-evaluate in one pass over its blocks.
+      // Each run of triangles to re-evaluate in one pass over its blocks; free triangles do not
+      // break a run (eval_range skips their slots), so a chunk without skips is one pass.
+      const auto in_run = [&](std::size_t t) { return need_[t] != 0 || !tris_[t].live; };
       for (std::size_t a = t0; a < t1;) {
         if (!need_[a]) {
           ++a;
           continue;
         }
         std::size_t b = a + 1;
-        while (b < t1 && need_[b]) ++b;
+        while (b < t1 && in_run(b)) ++b;
         buffer.resize((b - a) * n);
         samples_->eval_range(qs, a * n, buffer);
         for (std::size_t t = a; t < b; ++t) {
+          if (!need_[t]) continue;
           const Corners& k = tris_[t].corners;
           tris_[t].error = errors(*rule_, buffer.data() + (t - a) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
         }
