@@ -127,13 +127,16 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
     out.has_fit = true;
     const double bound =
         rms_.empty() ? std::numeric_limits<double>::infinity() : std::max(o_.lost_factor * median(rms_), o_.lost_floor_px);
-    if (!out.fit.converged) {
-      out.status = "lost: the fit did not converge (" + out.fit.termination + ")";
+    // A fit that ran out of iterations is still the best estimate found from its start: kept
+    // when its residual is normal (the next frame goes on from it), unlike one that failed.
+    const bool at_limit = !out.fit.converged && out.fit.termination.rfind("NO_CONVERGENCE", 0) == 0;
+    if (!out.fit.converged && !at_limit) {
+      out.status = "lost: the fit failed (" + out.fit.termination + ")";
     } else if (!(out.fit.rms <= bound)) {
       out.status = "lost: residual RMS " + std::to_string(out.fit.rms) + " above " + std::to_string(bound);
     } else {
       out.tracked = true;
-      out.status = "tracked";
+      out.status = at_limit ? "tracked (the fit stopped at its iteration limit)" : "tracked";
     }
   }
 

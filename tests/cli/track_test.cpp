@@ -83,7 +83,7 @@ TEST_F(Track, TrackJsonFollowsItsSchema) {
     EXPECT_TRUE(f["status"].is_string());
     if (f["tracked"].get<bool>()) ++tracked;
     if (f["tracked"].get<bool>()) {
-      EXPECT_EQ(f["status"], "tracked");
+      EXPECT_EQ(f["status"].get<std::string>().rfind("tracked", 0), 0u);
       ASSERT_TRUE(f["parameters"].is_object());
       for (const auto& [name, value] : truth["frames"][i]["parameters"].items()) {
         ASSERT_TRUE(f["parameters"].contains(name)) << name;

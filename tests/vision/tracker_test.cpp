@@ -165,6 +165,27 @@ TEST(Tracker, LosesTrackOnAResidualFarAboveNormal) {
   EXPECT_TRUE(tracker.track(&good, 21 / 30.0).tracked);
 }
 
+// A fit cut short by its iteration limit is kept while its residual is normal: with two
+// iterations per frame the warm-started fits still track a still head, and say they stopped.
+TEST(Tracker, KeepsAFitStoppedAtItsIterationLimit) {
+  std::mt19937_64 rng(5);
+  const SyntheticCase truth = start(rng);
+  TrackerOptions o;
+  o.fit.max_iterations = 2;
+  Tracker tracker(pca(), o);
+  std::size_t at_limit = 0;
+  for (int f = 0; f < 20; ++f) {
+    const Landmarks l = frame(truth, truth.q, truth.pose, rng);
+    const TrackedFrame t = tracker.track(&l, f / 30.0);
+    ASSERT_TRUE(t.tracked) << f << ": " << t.status;
+    if (!t.fit.converged) {
+      ++at_limit;
+      EXPECT_EQ(t.status, "tracked (the fit stopped at its iteration limit)");
+    }
+  }
+  EXPECT_GT(at_limit, 0u) << "two iterations must stop some fits short";
+}
+
 TEST(Tracker, RefusesBadInput) {
   TrackerOptions o;
   o.lost_factor = 0.5;

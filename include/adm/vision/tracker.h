@@ -14,7 +14,8 @@
 //     camera) is pooled over the same frames and held with it: the focal length and the depth
 //     trade off in one frame, not over many.
 //   - Loss of track is reported per frame: no landmarks (nullptr, or fewer than half present),
-//     a fit that did not converge, or a residual RMS above lost_factor times the median of the
+//     a fit that failed (not one that stopped at its iteration limit: that one is kept when its
+//     residual is normal), or a residual RMS above lost_factor times the median of the
 //     last 300 tracked frames (and above lost_floor_px). The filters predict through a loss;
 //     after reset_seconds of loss they restart, and the next frame with landmarks is fitted
 //     from the closed-form start (a new detection).
@@ -55,7 +56,7 @@ struct TrackerOptions {
 struct TrackedFrame {
   double time = 0;
   bool tracked = false;     ///< the fit was accepted
-  std::string status;       ///< "tracked", or why the frame was lost
+  std::string status;       ///< "tracked" (or "tracked (the fit stopped at its iteration limit)"), or why lost
   FitResult fit;            ///< this frame's raw fit (empty where there was none)
   bool has_fit = false;
   /// The filtered estimate (defined once the track has started; predicted through a loss):
