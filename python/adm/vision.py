@@ -20,7 +20,7 @@ import time
 from typing import Any, Dict, Iterable, List, Optional, Union
 
 from . import face as _face
-from ._adm import Detector, FitResult, LandmarkModel, Landmarks, Model, load_model
+from ._adm import Detector, FitResult, LandmarkModel, Landmarks, Model, Tracker, load_model
 from ._adm import fit as _native_fit
 from ._adm import synthesize as _native_synthesize
 
@@ -34,6 +34,9 @@ __all__ = [
     "fit_many",
     "landmark_model",
     "synthesize",
+    "track",
+    "tracker",
+    "Tracker",
 ]
 
 _PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -117,6 +120,29 @@ def fit(landmarks, model="pca", free: str = "pose,camera,expression,identity", *
     ValueError for bad landmarks or options (named); OSError for unreadable files. The fit
     itself releases the GIL."""
     return _native_fit(landmark_model(model), _landmarks(landmarks), free=free, **options)
+
+
+def tracker(model="pca", **options) -> Tracker:
+    """A Tracker (adm/vision/tracker.h) of a face model: its track(landmarks_or_None, time)
+    returns a dict per frame. model as fit()'s; options: filter ("imm", "kalman", "one-euro",
+    "none"), free, focal, identity_frames, expression_acceleration, angle_acceleration,
+    translation_acceleration, lost_factor, reset_seconds (docs/vision.md, "Tracking")."""
+    return Tracker(landmark_model(model), **options)
+
+
+def track(frames, times=None, model="pca", fps: float = 30.0, **options) -> List[Dict[str, Any]]:
+    """Tracks a face through a sequence of frames and returns one dict per frame (Tracker.track's).
+
+    frames   Landmarks, landmarks files, photos (the detector runs on each) or None (no face)
+    times    their times in seconds (increasing); default i / fps
+    options  as tracker()'s
+    Each fit releases the GIL."""
+    t = tracker(model, **options)
+    out = []
+    for i, f in enumerate(frames):
+        at = float(times[i]) if times is not None else i / fps
+        out.append(t.track(None if f is None else _landmarks(f), at))
+    return out
 
 
 def synthesize(model="pca", seed: int = 0, **options):

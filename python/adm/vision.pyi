@@ -1,7 +1,8 @@
 import os
-from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 from ._adm import Detector as Detector
+from ._adm import Tracker as Tracker
 from ._adm import FitResult as FitResult
 from ._adm import LandmarkModel as LandmarkModel
 from ._adm import Landmarks as Landmarks
@@ -18,3 +19,7 @@ def synthesize(model: _ModelArg = "pca", seed: int = 0, **options: Any) -> Tuple
 def fit_many(paths: Iterable[_Path], client: Any = None, model: str = "pca",
              free: str = "pose,camera,expression,identity", chunk_size: Optional[int] = None,
              as_dataframe: bool = True, **options: Any) -> Any: ...
+
+def tracker(model: _ModelArg = "pca", **options: Any) -> Tracker: ...
+def track(frames: Iterable[Any], times: Optional[Sequence[float]] = None, model: _ModelArg = "pca", fps: float = 30.0,
+          **options: Any) -> List[Dict[str, Any]]: ...

@@ -11,6 +11,7 @@
 #include "adm/vision/fit_io.h"
 #include "adm/vision/landmarks.h"
 #include "adm/vision/synthetic.h"
+#include "adm/vision/tracker.h"
 #include "bindings.h"
 #include "convert.h"
 
@@ -79,6 +80,21 @@ vision::FitOptions fit_options(const std::string& free, std::optional<double> fo
     f.weights.assign(w.data(), w.data() + w.shape(0));
   }
   return f;
+}
+
+// A Tracker with the LandmarkModel it refers to kept alive.
+struct PyTracker {
+  std::shared_ptr<LandmarkModel> model;
+  std::unique_ptr<vision::Tracker> tracker;
+  std::mutex mutex;  // one frame at a time
+};
+
+vision::TrackFilter parse_filter(const std::string& s) {
+  if (s == "imm") return vision::TrackFilter::kImm;
+  if (s == "kalman") return vision::TrackFilter::kKalman;
+  if (s == "one-euro") return vision::TrackFilter::kOneEuro;
+  if (s == "none") return vision::TrackFilter::kNone;
+  throw InvalidInput(detail::concat("filter '", s, "': expected imm, kalman, one-euro or none"));
 }
 
 }  // namespace
@@ -333,6 +349,92 @@ scale_std (3D fits; 1 for pixels).)doc")
       py::arg("fixed") = std::map<std::string, double>{}, py::arg("sigma") = 0.0, py::arg("max_iterations") = 100,
       py::arg("covariance") = true, py::arg("weights") = py::none(),
       "vision::fit on a LandmarkModel and Landmarks (see adm.vision.fit). Releases the GIL.");
+
+  py::class_<PyTracker>(m, "Tracker", R"doc(
+Tracks a face through a sequence of landmark frames (adm/vision/tracker.h, docs/vision.md
+"Tracking"): per frame a fit warm-started from the previous one, then a temporal filter of every
+parameter and of the pose; the identity (and an estimated focal length) pooled over the first
+identity_frames tracked frames, then held. track() returns a dict per frame.)doc")
+      .def(py::init([](const std::shared_ptr<LandmarkModel>& lm, const std::string& filter, const std::string& free,
+                       std::optional<double> focal, int identity_frames, double expression_acceleration,
+                       double angle_acceleration, double translation_acceleration, double lost_factor,
+                       double reset_seconds) {
+             ADM_CHECK(lm != nullptr, "Tracker: expected a LandmarkModel");
+             vision::TrackerOptions o;
+             o.fit = fit_options(free, focal, "huber", "dense", {}, 0.0, 100, true, py::none());
+             o.filter = parse_filter(filter);
+             o.identity_frames = identity_frames;
+             o.expression_acceleration = expression_acceleration;
+             o.angle_acceleration = angle_acceleration;
+             o.translation_acceleration = translation_acceleration;
+             o.lost_factor = lost_factor;
+             o.reset_seconds = reset_seconds;
+             auto t = std::make_unique<PyTracker>();
+             t->model = lm;
+             t->tracker = std::make_unique<vision::Tracker>(*lm, o);
+             return t;
+           }),
+           py::arg("model"), py::kw_only(), py::arg("filter") = "imm", py::arg("free") = "pose,camera,expression,identity",
+           py::arg("focal") = py::none(), py::arg("identity_frames") = 30, py::arg("expression_acceleration") = 20.0,
+           py::arg("angle_acceleration") = 200.0, py::arg("translation_acceleration") = 50.0,
+           py::arg("lost_factor") = 4.0, py::arg("reset_seconds") = 0.5)
+      .def(
+          "track",
+          [](PyTracker& t, const std::shared_ptr<Landmarks>& landmarks, double time) {
+            vision::TrackedFrame f;
+            {
+              py::gil_scoped_release release;
+              const std::lock_guard<std::mutex> lock(t.mutex);
+              f = t.tracker->track(landmarks.get(), time);
+            }
+            const Model& model = t.model->model();
+            py::dict d;
+            d["time"] = f.time;
+            d["tracked"] = f.tracked;
+            d["status"] = f.status;
+            d["identity_held"] = f.identity_held;
+            if (f.q.empty()) {
+              d["parameters"] = py::none();
+              d["std"] = py::none();
+              d["pose"] = py::none();
+            } else {
+              d["parameters"] = parameters_dict(model, f.q);
+              d["std"] = parameters_dict(model, f.q_std);
+              py::dict pose;
+              std::vector<double> R(9);
+              for (int i = 0; i < 3; ++i)
+                for (int j = 0; j < 3; ++j) R[static_cast<std::size_t>(3 * i + j)] = f.pose.rotation(i, j);
+              pose["rotation"] = owned(std::move(R), {3, 3});
+              pose["translation"] = points_array({f.pose.translation}, true);
+              pose["translation_std"] = points_array({f.translation_std}, true);
+              pose["yaw"] = f.angles.yaw;
+              pose["pitch"] = f.angles.pitch;
+              pose["roll"] = f.angles.roll;
+              pose["yaw_std"] = f.angles_std.yaw;
+              pose["pitch_std"] = f.angles_std.pitch;
+              pose["roll_std"] = f.angles_std.roll;
+              d["pose"] = pose;
+            }
+            d["fit"] = f.has_fit ? py::cast(std::make_shared<FitResult>(std::move(f.fit))) : py::none();
+            return d;
+          },
+          py::arg("landmarks"), py::arg("time"), R"doc(
+The frame at `time` (seconds, increasing): its Landmarks, or None where no face was found. Returns
+{time, tracked, status, identity_held, parameters, std ({name: value}, None before the track
+starts), pose (rotation (3, 3), translation (3,), translation_std, yaw, pitch, roll and their
+_std), fit (the frame's FitResult, or None)}. Releases the GIL.)doc")
+      .def_property_readonly("identity", [](const PyTracker& t) -> py::object {
+        const auto& id = t.tracker->identity();
+        if (!id) return py::none();
+        py::dict d;
+        const auto& ps = t.model->model().parameters();
+        for (std::size_t j = 0; j < id->size(); ++j) d[py::str(ps[t.model->identity_parameters()[j]].name)] = (*id)[j];
+        return d;
+      }, "The pooled identity {name: value} once held, else None.")
+      .def_property_readonly("focal", [](const PyTracker& t) -> py::object {
+        const auto& f = t.tracker->focal();
+        return f ? py::cast(*f) : py::none();
+      }, "The pooled focal length (px) once held, else None.");
 
   m.def(
       "synthesize",

@@ -115,3 +115,31 @@ def test_detect_a_photo_and_fit_it():
     assert r.converged and r.nme < 0.05
     with pytest.raises(ValueError):
         adm.vision.detect(DATA / "face" / "mesh_annotations.json")  # not an image
+
+
+def test_track_a_still_head_pools_the_identity_and_reports_loss(case):
+    """adm.vision.track over the same synthetic face seen 40 times, a gap of no face, then again:
+    every face frame is tracked, the identity is pooled after identity_frames and held, the gap
+    is reported lost, and the estimate stays near the truth (the same landmarks each frame)."""
+    landmarks, truth = case
+    frames = [landmarks] * 40 + [None] * 3 + [landmarks] * 5
+    out = adm.vision.track(frames, model="pca", identity_frames=10)
+    assert len(out) == len(frames)
+    assert [f["tracked"] for f in out] == [True] * 40 + [False] * 3 + [True] * 5
+    assert out[40]["status"] == "lost: no face"
+    assert not out[5]["identity_held"] and out[20]["identity_held"]
+    assert out[41]["parameters"] is not None  # predicted through the loss
+    last = out[39]
+    assert last["fit"] is not None and last["fit"].converged
+    for name in ("jaw_open", "smile_left", "brow_raise_right"):
+        assert abs(last["parameters"][name] - truth["parameters"][name]) < 0.1, name
+    assert abs(last["pose"]["yaw"] - truth["yaw"]) < 2
+    assert last["pose"]["rotation"].shape == (3, 3)
+    assert np.isfinite(last["std"]["jaw_open"]) and last["std"]["jaw_open"] > 0
+    # times: increasing only
+    t = adm.vision.tracker("pca")
+    t.track(landmarks, 1.0)
+    with pytest.raises(ValueError, match="not after"):
+        t.track(landmarks, 0.5)
+    with pytest.raises(ValueError, match="filter"):
+        adm.vision.tracker("pca", filter="kalmann")
