@@ -111,21 +111,8 @@ std::string os_error(int err) { return std::system_category().message(err); }
 }  // namespace
 
 void write_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write) {
-  static std::atomic<unsigned> counter{0};
-  std::filesystem::path dir = path.parent_path();
-  if (dir.empty()) dir = ".";
-  if (!std::filesystem::is_directory(dir))
-    throw IOError("cannot write '" + path.string() + "': directory '" + dir.string() + "' does not exist");
-  if (std::filesystem::is_directory(path))
-    throw IOError("cannot write '" + path.string() + "': it is a directory");
-  // Built with += : GCC 12 reports a false -Wrestrict for "literal" + std::string at -O3.
-  std::string name(".");
-  name += path.filename().string();
-  name += ".tmp-";
-  name += std::to_string(::getpid());
-  name += '-';
-  name += std::to_string(counter++);
-  const std::filesystem::path tmp = dir / name;
+  const std::filesystem::path tmp = temporary_path(path);  // checks the directory
+  const std::filesystem::path dir = tmp.parent_path();
   const Fault fault = fault_for_this_write();
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
   if (fd < 0) throw IOError("cannot create '" + tmp.string() + "': " + os_error(errno));
@@ -180,11 +167,12 @@ std::filesystem::path temporary_path(const std::filesystem::path& path) {
     throw IOError("cannot write '" + path.string() + "': directory '" + dir.string() + "' does not exist");
   if (std::filesystem::is_directory(path))
     throw IOError("cannot write '" + path.string() + "': it is a directory");
+  // Built with += : GCC 12 reports a false -Wrestrict for "literal" + std::string at -O3.
   std::string name(".");
   name += path.filename().string();
   name += ".tmp-";
   name += std::to_string(::getpid());
-  name += "-v";
+  name += '-';
   name += std::to_string(counter++);
   return dir / name;
 }

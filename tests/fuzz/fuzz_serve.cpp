@@ -24,23 +24,6 @@ namespace {
 std::unique_ptr<adm::serve::Viewer> viewer;
 std::unique_ptr<adm::serve::Api> api;
 
-adm::Mesh unit_square(int n) {
-  std::vector<adm::Vec3> p;
-  std::vector<std::array<std::uint32_t, 3>> t;
-  for (int j = 0; j <= n; ++j)
-    for (int i = 0; i <= n; ++i) p.emplace_back(double(i) / n, double(j) / n, 0);
-  const auto id = [n](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
-      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
-    }
-  adm::Mesh m = adm::build_mesh(p, t);
-  auto uv = m.add_attribute<adm::Vertex, adm::Vec2>("v:uv");
-  for (adm::Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
-  return m;
-}
-
 std::string_view next_line(std::string_view& rest) {
   const std::size_t end = rest.find('\n');
   std::string_view line = rest.substr(0, end);
@@ -56,7 +39,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
   v.name = "bumps";
   v.model = std::make_shared<const adm::Model>(
       adm::io::load_model(std::filesystem::path(ADM_EXAMPLES_DIR) / "models" / "bumps.json"));
-  v.base = unit_square(4);
+  v.base = adm::unit_square_mesh(4);
   std::vector<adm::serve::Variant> variants;
   variants.push_back(std::move(v));
   adm::serve::ViewerLimits limits;
