@@ -461,6 +461,11 @@ int run(const Options& o) {
         strip.push_back(file);
       }
     }
+    // Only the fit's summary is kept per frame (bounded memory on long videos).
+    vision::FitResult& fr = rec.frame.fit;
+    fr.residual = {};
+    fr.fitted = {};
+    fr.fitted_3d = {};
     records.push_back(std::move(rec));
   }
   if (!reader.warning().empty()) std::cerr << "adm track: " << reader.warning() << "\n";
