@@ -73,14 +73,6 @@ std::unique_ptr<Criterion> make_criterion(const std::string& strategy) {
   throw InvalidInput(detail::concat("--strategy ", strategy, ": expected contour, normals or uniform"));
 }
 
-vision::TrackFilter parse_filter(const std::string& s) {
-  if (s == "imm") return vision::TrackFilter::kImm;
-  if (s == "kalman") return vision::TrackFilter::kKalman;
-  if (s == "one-euro") return vision::TrackFilter::kOneEuro;
-  if (s == "none") return vision::TrackFilter::kNone;
-  throw InvalidInput(detail::concat("--filter ", s, ": expected imm, kalman, one-euro or none"));
-}
-
 // The image less its last column and row where they are odd.
 render::Image even_crop(const render::Image& im) {
   render::Image out;
@@ -345,7 +337,7 @@ int run(const Options& o) {
   ADM_CHECK(o.max_frames == -1 || o.max_frames >= 1, "--max-frames ", o.max_frames, " must be at least 1");
   (void)make_criterion(o.strategy);  // checks --strategy before anything is read
   vision::TrackerOptions topts;
-  topts.filter = parse_filter(o.filter);
+  topts.filter = vision::track_filter_from_name(o.filter, "--filter");
   topts.fit.solver = vision::FitSolver::kDense;
   if (o.focal != 0) {
     ADM_CHECK(std::isfinite(o.focal) && o.focal > 0, "--focal ", o.focal, " must be a positive number of pixels");

@@ -30,12 +30,17 @@ struct PyDetector {
   std::mutex mutex;  // a Detector serves one call at a time
 };
 
-py::dict pose_dict(const FitResult& r) {
-  py::dict d;
+// A rotation as a new (3, 3) array.
+py::array rotation_array(const Eigen::Matrix3d& rotation) {
   std::vector<double> R(9);
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) R[static_cast<std::size_t>(3 * i + j)] = r.pose.rotation(i, j);
-  d["rotation"] = owned(std::move(R), {3, 3});
+    for (int j = 0; j < 3; ++j) R[static_cast<std::size_t>(3 * i + j)] = rotation(i, j);
+  return owned(std::move(R), {3, 3});
+}
+
+py::dict pose_dict(const FitResult& r) {
+  py::dict d;
+  d["rotation"] = rotation_array(r.pose.rotation);
   d["translation"] = points_array({r.pose.translation}, true);
   d["yaw"] = r.angles.yaw;
   d["pitch"] = r.angles.pitch;
@@ -88,14 +93,6 @@ struct PyTracker {
   std::unique_ptr<vision::Tracker> tracker;
   std::mutex mutex;  // one frame at a time
 };
-
-vision::TrackFilter parse_filter(const std::string& s) {
-  if (s == "imm") return vision::TrackFilter::kImm;
-  if (s == "kalman") return vision::TrackFilter::kKalman;
-  if (s == "one-euro") return vision::TrackFilter::kOneEuro;
-  if (s == "none") return vision::TrackFilter::kNone;
-  throw InvalidInput(detail::concat("filter '", s, "': expected imm, kalman, one-euro or none"));
-}
 
 }  // namespace
 
@@ -362,7 +359,7 @@ identity_frames tracked frames, then held. track() returns a dict per frame.)doc
              ADM_CHECK(lm != nullptr, "Tracker: expected a LandmarkModel");
              vision::TrackerOptions o;
              o.fit = fit_options(free, focal, "huber", "dense", {}, 0.0, 100, true, py::none());
-             o.filter = parse_filter(filter);
+             o.filter = vision::track_filter_from_name(filter);
              o.identity_frames = identity_frames;
              o.expression_acceleration = expression_acceleration;
              o.angle_acceleration = angle_acceleration;
@@ -401,10 +398,7 @@ identity_frames tracked frames, then held. track() returns a dict per frame.)doc
               d["parameters"] = parameters_dict(model, f.q);
               d["std"] = parameters_dict(model, f.q_std);
               py::dict pose;
-              std::vector<double> R(9);
-              for (int i = 0; i < 3; ++i)
-                for (int j = 0; j < 3; ++j) R[static_cast<std::size_t>(3 * i + j)] = f.pose.rotation(i, j);
-              pose["rotation"] = owned(std::move(R), {3, 3});
+              pose["rotation"] = rotation_array(f.pose.rotation);
               pose["translation"] = points_array({f.pose.translation}, true);
               pose["translation_std"] = points_array({f.translation_std}, true);
               pose["yaw"] = f.angles.yaw;

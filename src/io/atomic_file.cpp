@@ -108,6 +108,16 @@ class FdBuffer final : public std::streambuf {
 
 std::string os_error(int err) { return std::system_category().message(err); }
 
+// fsync of `dir`, the directory holding `path`: a rename into it on disk.
+void sync_directory(const std::filesystem::path& dir, const std::filesystem::path& path) {
+  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir_fd < 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(errno));
+  const int synced = ::fsync(dir_fd);
+  const int err = errno;
+  ::close(dir_fd);
+  if (synced != 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(err));
+}
+
 }  // namespace
 
 void write_atomically(const std::filesystem::path& path, const std::function<void(std::ostream&)>& write) {
@@ -151,12 +161,7 @@ void write_atomically(const std::filesystem::path& path, const std::function<voi
   }
   // The rename itself on disk: the directory's entry. The new file is in place whatever
   // happens here; a failure means only that a crash now could still show the old one.
-  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dir_fd < 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(errno));
-  const int synced = ::fsync(dir_fd);
-  const int err = errno;
-  ::close(dir_fd);
-  if (synced != 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(err));
+  sync_directory(dir, path);
 }
 
 std::filesystem::path temporary_path(const std::filesystem::path& path) {
@@ -195,12 +200,7 @@ void commit_temporary(const std::filesystem::path& tmp, const std::filesystem::p
     std::filesystem::remove(tmp, ignored);
     throw;
   }
-  const int dir_fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dir_fd < 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(errno));
-  const int synced = ::fsync(dir_fd);
-  const int err = errno;
-  ::close(dir_fd);
-  if (synced != 0) throw IOError("cannot sync the directory of '" + path.string() + "': " + os_error(err));
+  sync_directory(dir, path);
 }
 
 }  // namespace adm::io

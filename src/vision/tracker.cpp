@@ -21,6 +21,14 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+TrackFilter track_filter_from_name(const std::string& name, const std::string& what) {
+  if (name == "imm") return TrackFilter::kImm;
+  if (name == "kalman") return TrackFilter::kKalman;
+  if (name == "one-euro") return TrackFilter::kOneEuro;
+  if (name == "none") return TrackFilter::kNone;
+  throw InvalidInput(adm::detail::concat(what, " '", name, "': expected imm, kalman, one-euro or none"));
+}
+
 Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model), o_(std::move(options)) {
   const auto positive = [](double v) { return std::isfinite(v) && v >= 0; };
   ADM_CHECK(positive(o_.expression_acceleration) && positive(o_.angle_acceleration) &&

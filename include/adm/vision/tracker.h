@@ -23,6 +23,7 @@
 
 #include <limits>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "adm/vision/filter.h"
@@ -31,6 +32,10 @@
 namespace adm::vision {
 
 enum class TrackFilter { kImm, kKalman, kOneEuro, kNone };
+
+/// "imm", "kalman", "one-euro" or "none". \throws InvalidInput naming `what` (how the caller
+/// got the name, e.g. "--filter") for anything else.
+[[nodiscard]] TrackFilter track_filter_from_name(const std::string& name, const std::string& what = "filter");
 
 struct TrackerOptions {
   FitOptions fit;  ///< the per-frame fit's options (warm_start is the tracker's)
