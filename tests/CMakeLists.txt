@@ -66,8 +66,7 @@ if(TARGET adm)
 
   # adm animate: its video read back, its truth against the path's specification, bad paths.
   # Named cli.* so `ctest -R cli` selects them.
-  # adm track on a short rendered video: its outputs against their documentation, bad input.
-  add_executable(adm_animate_tests cli/animate_test.cpp cli/track_test.cpp)
+  add_executable(adm_animate_tests cli/animate_test.cpp)
   target_link_libraries(adm_animate_tests PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(adm_animate_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adm_animate_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
@@ -77,6 +76,21 @@ if(TARGET adm)
     add_dependencies(adm_animate_tests adm_share)
   endif()
   gtest_discover_tests(adm_animate_tests TEST_PREFIX cli. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli TIMEOUT 300)
+
+  # adm track on a short rendered video: its outputs against their documentation, bad input.
+  # One ctest for the suite (like demo): the suite renders and tracks the video once, where a
+  # ctest per case would do it once per case (a minute each under ASan).
+  add_executable(adm_track_tests cli/track_test.cpp)
+  target_link_libraries(adm_track_tests PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_include_directories(adm_track_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(adm_track_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+  adm_target_defaults(adm_track_tests)
+  add_dependencies(adm_track_tests adm)
+  if(TARGET adm_share)
+    add_dependencies(adm_track_tests adm_share)
+  endif()
+  add_test(NAME cli.Track COMMAND adm_track_tests)
+  set_tests_properties(cli.Track PROPERTIES LABELS cli TIMEOUT 900)
 
   # adm demo end to end (one run for the suite: a few tens of seconds, longer under ASan).
   add_executable(adm_demo_tests demo/demo_test.cpp)
@@ -95,6 +109,11 @@ if(TARGET adm)
   target_compile_definitions(adm_fault_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
                              ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
   adm_target_defaults(adm_fault_tests)
+  if(ADM_SANITIZE)
+    # The kill trials test what a SIGKILL leaves on disk: 20 per command in the release build, 4
+    # under the sanitizers (where the 20 would take 8 of the test command's minutes).
+    target_compile_definitions(adm_fault_tests PRIVATE ADM_KILL_TRIALS=4)
+  endif()
   add_dependencies(adm_fault_tests adm)
   gtest_discover_tests(adm_fault_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS faults TIMEOUT 900)
 

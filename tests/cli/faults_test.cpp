@@ -5,6 +5,8 @@
 //   - adm refine, adm demo and adm track killed with SIGKILL at random moments, 20 times each: every
 //     output that exists afterwards reads back complete and valid, and is one the command
 //     writes; the rest are absent (a killed write leaves at most its hidden temporary file).
+//     The sanitizer build runs 4 trials each (ADM_KILL_TRIALS): the trials test what is on disk
+//     after a kill, which the release build's 20 establish; under ASan they cost 8 minutes.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -162,7 +164,13 @@ std::pair<int, double> run_to_end(const std::vector<std::string>& args) {
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, std::chrono::duration<double>(Clock::now() - t0).count()};
 }
 
-/// 20 trials: the command (writing under `out`) killed with SIGKILL at a random moment of its
+/// Kills per command: 20 (the sanitizer build sets 4).
+#ifndef ADM_KILL_TRIALS
+#define ADM_KILL_TRIALS 20
+#endif
+constexpr int kTrials = ADM_KILL_TRIALS;
+
+/// kTrials trials: the command (writing under `out`) killed with SIGKILL at a random moment of its
 /// running time (measured by a full run first, which also lists what it writes; half the
 /// moments uniform over the run, half over its last 40 %, where the outputs are written), at
 /// most `cap_seconds` in. After each, every file under `out` is one of the full
@@ -188,7 +196,7 @@ void kill_trials(const std::string& name, const std::function<std::vector<std::s
   std::uniform_real_distribution<double> anywhere(0, std::min(seconds, cap_seconds));
   std::uniform_real_distribution<double> late(std::min(0.6 * seconds, cap_seconds), std::min(1.05 * seconds, cap_seconds));
   std::size_t complete = 0, temporaries = 0, killed = 0;
-  for (int trial = 0; trial < 20; ++trial) {
+  for (int trial = 0; trial < kTrials; ++trial) {
     const fs::path out = dir.path / ("trial" + std::to_string(trial));
     fs::create_directories(out);
     const double at = trial % 2 == 0 ? anywhere(rng) : late(rng);
@@ -212,8 +220,8 @@ void kill_trials(const std::string& name, const std::function<std::vector<std::s
     }
     fs::remove_all(out);
   }
-  std::printf("%s: 20 kills (%zu before the end), %zu complete outputs checked, %zu temporaries left\n", name.c_str(),
-              killed, complete, temporaries);
+  std::printf("%s: %d kills (%zu before the end), %zu complete outputs checked, %zu temporaries left\n", name.c_str(),
+              kTrials, killed, complete, temporaries);
 }
 
 TEST(KillTrials, AdmRefineKilledAtRandomMomentsLeavesCompleteOutputsOrNone) {
