@@ -132,12 +132,14 @@ if(TARGET adm)
   if(NOT ADM_NODE)
     message(FATAL_ERROR "node not found: the browser tests need it (run scripts/setup)")
   endif()
-  foreach(name viewer api fit)
+  foreach(name viewer api fit webcam)
     add_test(NAME browser.${name}
       COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/browser/${name}.test.mjs)
     set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120
       ENVIRONMENT "ADM_CLI=$<TARGET_FILE:adm>;ADM_WEB_DIR=${PROJECT_SOURCE_DIR}/web;ADM_DATA_DIR=${PROJECT_SOURCE_DIR}/data;ADM_TEST_OUTPUT=${CMAKE_CURRENT_BINARY_DIR}/browser")
   endforeach()
+  # The webcam mode runs the page's detector on a fake camera for up to a minute.
+  set_tests_properties(browser.webcam PROPERTIES TIMEOUT 300)
 
   # adm serve under load and against slow and rude clients (tests/load/, docs/reliability.md).
   # The load test's short run (10 s; `node tests/load/load.mjs --seconds 60` is the long one)

@@ -2,7 +2,8 @@
 // the adapted mesh from POST /api/adapt drawn with three.js (served by adm serve itself).
 // State for tests and scripts: window.admViewer (docs/viewer.md).
 import * as THREE from './three.module.js';
-import { initFit } from './fit.js';
+import { initFit, loadDetector } from './fit.js';
+import { initWebcam } from './webcam.js';
 
 const $ = (id) => document.getElementById(id);
 
@@ -23,6 +24,7 @@ const viewer = {
   model: null,           // GET /api/model
   renders: 0,
   fit: null,             // the "Fit a photo" panel's state (fit.js)
+  webcam: null,          // the webcam mode's state (webcam.js)
   mesh: null,            // the last mesh decoded: {stats, positions, normals, uv, colors, indices, uvPositions}
   // The canvas pixel (x right, y down, in the canvas's own pixels) where the camera shows the
   // model point (x, y, z), as drawn in the last frame.
@@ -359,6 +361,18 @@ function setParameters(values) {
   return changed;
 }
 
+// Moves the sliders of the current variant to values (the webcam's tracked expression) without
+// a request: the mesh for them came with the values.
+function moveSliders(values) {
+  const variant = viewer.model.variants.find((v) => v.name === viewer.variant);
+  for (const p of variant.parameters) {
+    if (!(p.name in values) || !Number.isFinite(values[p.name])) continue;
+    const x = Math.min(p.max, Math.max(p.min, values[p.name]));
+    paramSetters[p.name](x);
+    viewer.params[p.name] = x;
+  }
+}
+
 function buildParameters() {
   const variant = viewer.model.variants.find((v) => v.name === viewer.variant);
   const box = $('params');
@@ -404,6 +418,7 @@ async function main() {
   viewer.strategy = model.default_strategy;
   $('strategy').value = viewer.strategy;
   const fit = initFit({ viewer, setParameters });
+  initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSliders });
   $('variant').addEventListener('change', () => {
     viewer.variant = $('variant').value;
     buildParameters();

@@ -30,8 +30,9 @@ async function fetchOk(url, what) {
 
 let detectorPromise = null;
 
-/// TensorFlow.js on the wasm backend, the detection pipeline and both models, loaded once.
-function loadDetector() {
+/// TensorFlow.js on the wasm backend, the detection pipeline and both models, loaded once
+/// (shared with the webcam mode).
+export function loadDetector() {
   if (!detectorPromise) {
     detectorPromise = (async () => {
       const t0 = performance.now();

@@ -98,10 +98,11 @@ else()
   message(WARNING "web/node_modules/three is missing (run scripts/setup, or `npm ci` in web/): "
                   "the viewer will have no three.js and the browser tests will fail")
 endif()
-# The viewer's "Fit a photo" panel (docs/viewer.md): its script, the detector's pipeline and
+# The viewer's "Fit a photo" panel and webcam mode (docs/viewer.md): their scripts, the detector's pipeline and
 # models, and TensorFlow.js's browser bundles with the wasm backend's binaries, all under the web
 # root (web/detector/, web/tfjs/), from web/ and web/node_modules: never from a CDN.
-list(APPEND share_files "${web_src}/fit.js|web/fit.js" "${web_src}/detector/facemesh.js|web/detector/facemesh.js")
+list(APPEND share_files "${web_src}/fit.js|web/fit.js" "${web_src}/webcam.js|web/webcam.js"
+  "${web_src}/detector/facemesh.js|web/detector/facemesh.js")
 set(viewer_fit_npm_files
   "${web_src}/node_modules/@vladmandic/human/models/blazeface.json|web/detector/models/blazeface.json"
   "${web_src}/node_modules/@vladmandic/human/models/blazeface.bin|web/detector/models/blazeface.bin"

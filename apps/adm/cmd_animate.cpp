@@ -1,5 +1,5 @@
 // adm animate MODEL --path PATH.json --out VIDEO [--size WxH] [--fps F] [--noise SIGMA] [--seed N]
-//             [--truth TRUTH.json] [--texture PNG] [--crf N] [--supersample N] [--json]
+//             [--truth TRUTH.json] [--texture PNG] [--crf N] [--pixel-format F] [--supersample N] [--json]
 // Renders the face MODEL (canonical, astronaut, hopper, pca or a model file) along a parameter
 // path (adm/video/animation.h, docs/vision.md "Animation paths") to a video, textured, through the
 // path's pinhole camera, and with --truth writes what each frame shows: the ground truth that
@@ -34,7 +34,7 @@ namespace adm::cli {
 namespace {
 
 struct Options {
-  std::string model, path, out, size, truth, texture;
+  std::string model, path, out, size, truth, texture, pixel_format;
   double fps = 0, noise = 0;
   std::uint64_t seed = 14;
   int crf = 20, supersample = 2;
@@ -143,6 +143,7 @@ int run(const Options& o) {
   video::WriterOptions wo;
   wo.fps = fps;
   wo.crf = o.crf;
+  wo.pixel_format = o.pixel_format;
   video::VideoWriter writer(o.out, size[0], size[1], wo);  // checks the extension and the size
 
   video::FaceRenderOptions ro;
@@ -234,6 +235,9 @@ Command add_animate(CLI::App& app) {
   sub->add_option("--truth", o->truth, "also write each frame's truth (parameters, pose, camera) to this .json");
   sub->add_option("--texture", o->texture, "a PNG or JPEG texture (default: the person's)");
   sub->add_option("--crf", o->crf, "video quality 0 (best) .. 51 (default 20)");
+  sub->add_option("--pixel-format", o->pixel_format,
+                  "an FFmpeg pixel format for the encoder, e.g. yuv420p for a .y4m Chromium's fake camera reads "
+                  "(default: by the encoder)");
   sub->add_option("--supersample", o->supersample, "samples per pixel side (default 2)");
   sub->add_flag("--json", o->json, "print a JSON summary");
   return [o] { return run(*o); };

@@ -328,7 +328,7 @@ Command add_fit(CLI::App& app) {
       "Examples:\n"
       "  adm fit data/face/photos/grace_hopper.jpg --out fit-hopper\n"
       "  adm fit --landmarks photo.landmarks.json --model canonical --free pose,expression --out fit\n"
-      "  adm fit photo.jpg --new-person ada --out ada   then: adm serve ada/ada.json --texture ada/ada.png\n"
+      "  adm fit photo.jpg --new-person ada --out ada   then: adm serve --person ada/ada.json\n"
       "Writes fit.json, overlay.png, mesh.obj and face.glb in --out. Exit 1 if the solver did not converge.");
   auto* image = sub->add_option("image", o->image, "a PNG or JPEG photo (landmarks by adm detect's detector)");
   auto* lmk = sub->add_option("--landmarks", o->landmarks, "an adm-landmarks v1 file instead of a photo");

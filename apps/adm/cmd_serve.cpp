@@ -1,10 +1,11 @@
 // adm serve [MODEL.json] [--host H] [--port P] [--web-root DIR] [--max-faces N] [--max-level L]
-//   [--texture PNG] [--base MESH]
+//   [--texture PNG] [--base MESH] [--person NAME.json ...]
 //   the interactive browser viewer (docs/viewer.md): an HTTP server adapting the model on
 //   request and serving the page. Without MODEL, the face (adm::face): the canonical face,
 //   the astronaut, Hopper and the PCA face as variants, over the face's RBMT base mesh, each
 //   with its landmarks (adm::vision) for POST /api/fit and its openings (the eyes closed and
-//   the mouth's cavity in every mesh sent), and the face data's photos.
+//   the mouth's cavity in every mesh sent), and the face data's photos; --person adds a person
+//   `adm fit --new-person` made as one more face variant (fitted, tracked, retargeted to).
 #include <malloc.h>
 #include <pthread.h>
 #include <unistd.h>
@@ -31,7 +32,7 @@ namespace {
 
 struct ServeCmd {
   std::string model, host = "127.0.0.1", web_root, texture, base, allow_origin;
-  std::vector<std::string> allow_hosts;
+  std::vector<std::string> allow_hosts, persons;
   int port = 8080;
   std::size_t max_faces = 250'000;
   int max_level = 24;
@@ -60,9 +61,18 @@ std::filesystem::path face_data_dir() {
 
 namespace {
 
+/// A model file adm serve shows; a file it cannot read is bad input (exit 2) like a bad one.
+std::shared_ptr<const Model> load_served_model(const std::filesystem::path& path) {
+  try {
+    return std::make_shared<const Model>(io::load_model(path));
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());
+  }
+}
+
 /// The bundled face: every person and the PCA face, the same muscles, one base mesh; each
 /// with its MediaPipe landmarks for POST /api/fit, sampled once here.
-std::vector<serve::Variant> face_variants() {
+std::vector<serve::Variant> face_variants(const std::vector<std::string>& persons) {
   const face::FaceData data = face::load_face_data(face_data_dir());
   const face::FaceModels models = face::build_face_models(data);
   const Mesh base = face::face_base_mesh(data).rbmt;
@@ -83,6 +93,37 @@ std::vector<serve::Variant> face_variants() {
   }
   // Hopper first: the page opens on a real, textured, neutral face.
   std::stable_partition(out.begin(), out.end(), [](const serve::Variant& v) { return v.name == "hopper"; });
+  // People made by `adm fit --new-person`: NAME.json (the face's muscles over their rest face,
+  // in the face's (u,v)), over the face's base, with NAME.png beside it as the texture.
+  for (const std::string& file : persons) {
+    const std::filesystem::path path = file;
+    serve::Variant v;
+    v.name = path.stem().string();
+    v.model = load_served_model(path);
+    // A face: it has the face's muscles (the parameters every bundled person has), which the
+    // tracked expression retargets to.
+    for (const Parameter& muscle : models.variant("hopper").model->parameters()) {
+      const auto& ps = v.model->parameters();
+      if (std::none_of(ps.begin(), ps.end(), [&](const Parameter& p) { return p.name == muscle.name; }))
+        throw InvalidInput(detail::concat("--person ", file, " is not a face model: it has no parameter '",
+                                          muscle.name, "' (a person adm fit --new-person made has the face's muscles)"));
+    }
+    v.base = base;
+    std::filesystem::path texture = path;
+    texture.replace_extension(".png");
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(texture, ec)) v.texture = texture;
+    auto fit = std::make_shared<serve::FitTarget>();
+    try {
+      fit->landmarks = std::make_shared<const vision::LandmarkModel>(v.model, data);
+    } catch (const InvalidInput& e) {
+      throw InvalidInput(detail::concat("--person ", file, " is not a face model (", e.what(), ")"));
+    }
+    fit->triangles = data.open_triangles;
+    v.fit = std::move(fit);
+    v.openings = openings;
+    out.push_back(std::move(v));
+  }
   return out;
 }
 
@@ -90,7 +131,7 @@ std::filesystem::path default_web_root() {
   const std::filesystem::path shared = share_dir() / "web";
   std::error_code ec;
   if (std::filesystem::is_directory(shared, ec)) return shared;
-  throw InvalidInput(detail::concat("adm serve: no web root at ", shared.string(),
+  throw InvalidInput(detail::concat("no web root at ", shared.string(),
                                     " (build the adm target, or give --web-root DIR)"));
 }
 
@@ -116,18 +157,16 @@ int run_serve(const ServeCmd& o) {
   std::string what;
   if (o.model.empty()) {
     if (!o.base.empty() || !o.texture.empty())
-      throw InvalidInput("adm serve: --base and --texture go with a MODEL (the face has its own)");
-    variants = face_variants();
+      throw InvalidInput("--base and --texture go with a MODEL (the face has its own)");
+    variants = face_variants(o.persons);
     what = "the face (" + std::to_string(variants.size()) + " variants)";
   } else {
+    if (!o.persons.empty())
+      throw InvalidInput("--person adds a person to the bundled face: give it without a MODEL");
     const std::filesystem::path model_path = o.model;
     serve::Variant v;
     v.name = model_path.stem().string();
-    try {
-      v.model = std::make_shared<const Model>(io::load_model(model_path));
-    } catch (const IOError& e) {
-      throw InvalidInput(e.what());
-    }
+    v.model = load_served_model(model_path);
     v.base = model_base(*v.model, v.model->defaults(), o.model, o.base);
     v.texture = o.texture;
     variants.push_back(std::move(v));
@@ -197,6 +236,7 @@ Command add_serve(CLI::App& app) {
       "source tree's data/face/. The first line printed is\n"
       "'adm serve: listening on http://HOST:PORT/'. SIGINT or SIGTERM stop it cleanly.\nExamples:\n"
       "  adm serve\n"
+      "  adm serve --person ada/ada.json          (after adm fit photo.jpg --new-person ada --out ada)\n"
       "  adm serve examples/models/bumps.json --port 0 --max-faces 100000");
   sub->add_option("MODEL", o->model, "A model (.json); default: the bundled face");
   sub->add_option("--host", o->host, "Address to bind (loopback by default)")->default_str("127.0.0.1");
@@ -209,6 +249,9 @@ Command add_serve(CLI::App& app) {
       ->check(CLI::Range(0, int(kMaxLevel)))
       ->default_val(24);
   sub->add_option("--texture", o->texture, "A PNG texture over (u,v) for the model");
+  sub->add_option("--person", o->persons,
+                  "A person `adm fit --new-person` made (NAME.json, with NAME.png beside it as its texture), "
+                  "added to the face's variants; repeatable");
   sub->add_option("--allow-host", o->allow_hosts,
                   "A host name requests may give in their Host header besides the bound address and localhost "
                   "(repeatable); any other Host gets 403, against DNS rebinding");

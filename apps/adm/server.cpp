@@ -31,6 +31,7 @@
 #include "adm/vision/fit.h"
 #include "adm/vision/fit_io.h"
 #include "adm/vision/landmarks.h"
+#include "adm/vision/tracker.h"
 
 namespace adm::serve {
 
@@ -112,7 +113,7 @@ std::string names_of(const std::vector<std::string>& names) {
   return s;
 }
 
-/// The deepest JSON nesting of a request body (a request is 3 deep).
+/// The deepest JSON nesting of a request body (a request is at most 4 deep).
 constexpr int kMaxRequestDepth = 8;
 
 [[noreturn]] void bad(const std::string& field, const std::string& message) {
@@ -127,6 +128,22 @@ double number_in(const Json& j, const std::string& field, double min, double max
   if (integer && std::floor(x) != x) bad(field, detail::concat("expected an integer, got ", x));
   if (x < min || x > max) bad(field, detail::concat(x, " is outside [", min, ", ", max, "]"));
   return x;
+}
+
+/// A request's JSON body. A request is at most 4 deep (POST /api/track's landmarks: {"landmarks":
+/// {"points": [[x, y]]}}): deeper nesting is refused as the parser meets it, before a hostile
+/// body is built (or printed, recursively, in a message).
+Json parse_body(std::string_view body) {
+  try {
+    const Json::parser_callback_t depth_cap = [](int depth, Json::parse_event_t, Json&) {
+      if (depth > kMaxRequestDepth)
+        throw RequestError(400, "body", detail::concat("body: JSON nested deeper than ", kMaxRequestDepth, " levels"));
+      return true;
+    };
+    return Json::parse(body.begin(), body.end(), depth_cap);
+  } catch (const Json::exception& e) {  // a syntax error, or a number too large for a double
+    throw RequestError(400, "body", std::string("body: not valid JSON (") + e.what() + ")");
+  }
 }
 
 std::string key_number(double x) {
@@ -220,6 +237,14 @@ struct Viewer::State {
   std::uint64_t last_used = 0;  // under Viewer::states_mutex_
 };
 
+struct Viewer::Session {
+  std::mutex mutex;  // held while one frame is served; a second frame meanwhile gets 429
+  std::unique_ptr<vision::Tracker> tracker;
+  std::optional<double> last_time;
+  std::size_t frames = 0, tracked = 0;
+  std::uint64_t last_used = 0;  // under Viewer::sessions_mutex_
+};
+
 struct Viewer::Request {
   std::size_t variant = 0;
   std::vector<double> q;
@@ -237,6 +262,7 @@ Viewer::Viewer(std::vector<Variant> variants, const ViewerLimits& limits)
   ADM_CHECK(limits_.max_level >= 0 && limits_.max_level <= kMaxLevel, "adm serve: max_level must be in [0, ",
             kMaxLevel, "]");
   ADM_CHECK(limits_.max_states >= 1, "adm serve: max_states must be at least 1");
+  ADM_CHECK(limits_.max_sessions >= 1, "adm serve: max_sessions must be at least 1");
   std::set<std::string> names;
   for (Variant& v : variants_) {
     ADM_CHECK(!v.name.empty() && v.name.find('/') == std::string::npos, "adm serve: variant name '", v.name,
@@ -260,6 +286,13 @@ Viewer::Viewer(std::vector<Variant> variants, const ViewerLimits& limits)
                     "' names landmark ", i, " of ", v.fit->landmarks->size());
     }
   }
+  // The tracker fits the first face variant that has an identity (anyone's face), else the
+  // first face variant.
+  bool found = false;
+  for (std::size_t i = 0; i < variants_.size() && !found; ++i)
+    if (variants_[i].fit && !variants_[i].fit->landmarks->identity_parameters().empty()) track_variant_ = i, found = true;
+  for (std::size_t i = 0; i < variants_.size() && !found; ++i)
+    if (variants_[i].fit) track_variant_ = i, found = true;
 }
 
 Viewer::~Viewer() = default;
@@ -288,28 +321,22 @@ Json Viewer::describe() const {
           {"parameters", variants[0]["parameters"]},
           {"strategies", strategy_list},
           {"default_strategy", "contour"},
+          {"track_variant", can_fit() ? Json(variants_[track_variant_].name) : Json(nullptr)},
           {"caps", {{"max_faces", limits_.max_faces}, {"max_level", limits_.max_level}}},
           {"mesh_format", {{"magic", "ADMM"}, {"version", kMeshFormatVersion}}}};
 }
 
-Viewer::Request Viewer::parse(std::string_view body) const {
-  Json j;
-  try {
-    // A request is 3 deep ({"params": {"name": x}}): deeper nesting is refused as the parser
-    // meets it, before a hostile body is built (or printed, recursively, in a message).
-    const Json::parser_callback_t depth_cap = [](int depth, Json::parse_event_t, Json&) {
-      if (depth > kMaxRequestDepth)
-        throw RequestError(400, "body", detail::concat("body: JSON nested deeper than ", kMaxRequestDepth, " levels"));
-      return true;
-    };
-    j = Json::parse(body.begin(), body.end(), depth_cap);
-  } catch (const Json::exception& e) {  // a syntax error, or a number too large for a double
-    throw RequestError(400, "body", std::string("body: not valid JSON (") + e.what() + ")");
-  }
+Viewer::Request Viewer::parse(std::string_view body) const { return parse(parse_body(body), false); }
+
+Viewer::Request Viewer::parse(const Json& j, bool tracking) const {
   if (!j.is_object()) bad("body", "expected a JSON object, got " + std::string(j.type_name()));
   static const std::set<std::string> kKeys{"variant", "params", "strategy", "thresholds", "max_level", "max_faces"};
+  static const std::set<std::string> kTrackKeys{"session", "time", "landmarks", "reset"};
   for (const auto& [key, value] : j.items())
-    if (!kKeys.contains(key)) bad(key, "unknown field (expected variant, params, strategy, thresholds, max_level, max_faces)");
+    if (!kKeys.contains(key) && !(tracking && kTrackKeys.contains(key)))
+      bad(key, tracking ? "unknown field (expected session, time, landmarks, reset, variant, params, strategy, "
+                          "thresholds, max_level, max_faces)"
+                        : "unknown field (expected variant, params, strategy, thresholds, max_level, max_faces)");
 
   Request r;
   if (j.contains("variant")) {
@@ -415,7 +442,10 @@ std::size_t Viewer::n_states() const {
 
 std::string Viewer::adapt(std::string_view body) {
   const auto t0 = Clock::now();
-  const Request r = parse(body);
+  return adapt(parse(body), Json::object(), t0);
+}
+
+std::string Viewer::adapt(const Request& r, Json extra, Clock::time_point t0) {
   const Variant& variant = variants_[r.variant];
   const std::shared_ptr<State> state = state_for(r.key);
   const std::lock_guard lock(state->mutex);
@@ -458,6 +488,7 @@ std::string Viewer::adapt(std::string_view body) {
              {"stop", s.adapt.stop_reason()},
              {"incremental", incremental},
              {"caps", {{"max_faces", r.max_faces}, {"max_level", r.max_level}}}};
+  for (auto& [key, value] : extra.items()) stats[key] = std::move(value);
   stats["server_seconds"] = seconds_since(t0);  // up to the encoding
   return encode_mesh(am.mesh(), std::move(stats), variant.openings.get());
 }
@@ -525,6 +556,134 @@ std::string Viewer::fit(std::string_view body, const std::multimap<std::string, 
   j["triangles"] = variant.fit->triangles;
   j["server_seconds"] = seconds_since(t0);
   return j.dump();
+}
+
+// ---- webcam tracking ------------------------------------------------------------------------
+
+std::shared_ptr<Viewer::Session> Viewer::session_for(const std::string& id) {
+  const std::lock_guard lock(sessions_mutex_);
+  auto& slot = sessions_[id];
+  if (!slot) slot = std::make_shared<Session>();
+  slot->last_used = ++session_clock_;
+  std::shared_ptr<Session> session = slot;
+  while (sessions_.size() > limits_.max_sessions) {
+    auto oldest = sessions_.end();
+    for (auto it = sessions_.begin(); it != sessions_.end(); ++it)
+      if (it->second != session && (oldest == sessions_.end() || it->second->last_used < oldest->second->last_used))
+        oldest = it;
+    sessions_.erase(oldest);  // a session dropped while serving a frame lives until it ends
+  }
+  return session;
+}
+
+std::size_t Viewer::n_sessions() const {
+  const std::lock_guard lock(sessions_mutex_);
+  return sessions_.size();
+}
+
+std::string Viewer::track(std::string_view body) {
+  const auto t0 = Clock::now();
+  const Json j = parse_body(body);
+  const Request r = parse(j, true);
+  for (const char* key : {"session", "time", "landmarks"})
+    if (!j.contains(key)) bad(key, "missing (POST /api/track needs session, time and landmarks)");
+  const Json& sid = j["session"];
+  if (!sid.is_string()) bad("session", "expected a string");
+  const std::string id = sid.get<std::string>();
+  if (id.empty() || id.size() > 64 || !std::all_of(id.begin(), id.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-';
+      }))
+    bad("session", "expected 1 to 64 characters among A-Z a-z 0-9 _ -");
+  const double time = number_in(j["time"], "time", -1e9, 1e9, false);
+  bool reset = false;
+  if (j.contains("reset")) {
+    if (!j["reset"].is_boolean()) bad("reset", "expected true or false");
+    reset = j["reset"].get<bool>();
+  }
+  std::optional<vision::Landmarks> landmarks;
+  if (!j["landmarks"].is_null()) {
+    const std::string source = "landmarks";
+    try {
+      landmarks = vision::parse_landmarks(j["landmarks"].dump(), source);
+    } catch (const InvalidInput& e) {
+      // "landmarks: $.points[3][0]: what" names the field "landmarks.points[3][0]"
+      std::string field = landmarks_field(e.what(), source);
+      field.replace(0, 4, "landmarks");
+      throw RequestError(400, field, e.what());
+    }
+  }
+
+  if (!can_fit())
+    throw RequestError(409, "variant",
+                       "POST /api/track tracks the face's 468 MediaPipe landmarks, so it needs the face (adm serve "
+                       "without a MODEL)");
+  const Variant& tracked_variant = variants_[track_variant_];
+  const vision::LandmarkModel& lm = *tracked_variant.fit->landmarks;
+  const std::shared_ptr<Session> session = session_for(id);
+  const std::unique_lock lock(session->mutex, std::try_to_lock);
+  if (!lock.owns_lock())
+    throw RequestError(429, "session",
+                       "session: '" + id + "' is still being served its previous frame: send one frame at a time "
+                       "(drop frames while a request is in flight)");
+  if (reset || !session->tracker) {
+    session->tracker = std::make_unique<vision::Tracker>(lm);
+    session->last_time.reset();
+    session->frames = session->tracked = 0;
+  }
+  if (session->last_time && !(time > *session->last_time))
+    bad("time", detail::concat(time, " s does not follow the session's previous frame at ", *session->last_time,
+                               " s (times must increase; send \"reset\": true to start over)"));
+  const auto t_fit = Clock::now();
+  vision::TrackedFrame f;
+  try {
+    f = session->tracker->track(landmarks ? &*landmarks : nullptr, time);
+  } catch (const InvalidInput& e) {  // landmarks the fit cannot use (too few, a size of 0)
+    throw RequestError(400, "landmarks", e.what());
+  }
+  const double fit_seconds = seconds_since(t_fit);
+  session->last_time = time;
+  ++session->frames;
+  if (f.tracked) ++session->tracked;
+
+  // Retargeting: the filtered parameters the requested variant shares by name replace its own.
+  Request adapted = r;
+  Json filtered = Json::object(), applied = Json::object();
+  const auto& tracked_params = lm.model().parameters();
+  const auto& params = variants_[r.variant].model->parameters();
+  if (!f.q.empty()) {
+    for (std::size_t k = 0; k < tracked_params.size(); ++k) {
+      filtered[tracked_params[k].name] = f.q[k];
+      const auto it = std::find_if(params.begin(), params.end(),
+                                   [&](const Parameter& p) { return p.name == tracked_params[k].name; });
+      if (it == params.end()) continue;
+      const double x = std::clamp(f.q[k], it->min, it->max);
+      adapted.q[static_cast<std::size_t>(it - params.begin())] = x;
+      applied[it->name] = x;
+    }
+  }
+  Json track{{"session", id},
+             {"time", time},
+             {"status", f.status},
+             {"tracked", f.tracked},
+             {"started", !f.q.empty()},
+             {"frames", session->frames},
+             {"frames_tracked", session->tracked},
+             {"tracking_variant", tracked_variant.name},
+             {"parameters", filtered},
+             {"applied", applied},
+             {"identity_held", f.identity_held},
+             {"fit_seconds", fit_seconds}};
+  if (!f.q.empty()) {
+    track["pose"] = {{"yaw", f.angles.yaw},
+                     {"pitch", f.angles.pitch},
+                     {"roll", f.angles.roll},
+                     {"translation", {f.pose.translation.x(), f.pose.translation.y(), f.pose.translation.z()}}};
+  }
+  if (f.has_fit) {
+    track["residual_rms"] = f.fit.rms;
+    track["focal"] = f.fit.camera.focal;
+  }
+  return adapt(adapted, Json{{"track", std::move(track)}}, t0);
 }
 
 std::optional<std::filesystem::path> Viewer::texture(std::string_view variant) const {
@@ -799,6 +958,7 @@ ApiResponse Api::route(const ApiRequest& request) {
     // With a charset: cpp-httplib compresses exactly "application/json" with its slowest
     // brotli, which is slower than sending the answer's tens of kilobytes on a local link.
     if (path == "/api/fit") return {200, "application/json; charset=utf-8", viewer_.fit(request.body, request.query), {}};
+    if (path == "/api/track") return {200, "application/octet-stream", viewer_.track(request.body), {}};
     return error_response(404, "POST " + path + ": not found", "path");
   }
   if (!get) {
@@ -813,10 +973,12 @@ ApiResponse Api::route(const ApiRequest& request) {
     j["photos"] = photos_json();
     return {200, "application/json", j.dump(), {}};
   }
-  if (path == "/api/adapt" || path == "/api/fit") {
-    ApiResponse r = error_response(
-        405, path == "/api/fit" ? "POST /api/fit with an adm-landmarks JSON body" : "POST /api/adapt with a JSON body",
-        "method");
+  if (path == "/api/adapt" || path == "/api/fit" || path == "/api/track") {
+    ApiResponse r = error_response(405,
+                                   path == "/api/fit"     ? "POST /api/fit with an adm-landmarks JSON body"
+                                   : path == "/api/track" ? "POST /api/track with a JSON body"
+                                                          : "POST /api/adapt with a JSON body",
+                                   "method");
     r.headers.emplace_back("Allow", "POST");
     return r;
   }

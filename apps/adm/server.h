@@ -20,10 +20,15 @@
 // settings run in parallel. The map of states has its own mutex, held only to look up, insert
 // or drop an entry; an entry dropped while a request uses it lives until that request ends.
 // fit() touches no state: it reads the variant's LandmarkModel (const, shared by every
-// request), so fits run in parallel with each other and with adaptations.
+// request), so fits run in parallel with each other and with adaptations. track() keeps one
+// tracking session per client (a vision::Tracker), at most ViewerLimits::max_sessions, each
+// with its own mutex: a session's frames are served one at a time (a frame arriving while the
+// previous one is served is refused, 429, so a client cannot queue them), then its mesh comes
+// from the adaptive state of its setting, as adapt()'s.
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -82,6 +87,7 @@ struct ViewerLimits {
   std::size_t max_faces = 250'000;  ///< no request may ask for more (and the default)
   Level max_level = 24;             ///< no request may ask for more (and the default)
   std::size_t max_states = 8;       ///< adaptive states kept (see the file comment)
+  std::size_t max_sessions = 8;     ///< webcam tracking sessions kept (POST /api/track)
 };
 
 /// A request the viewer refuses: an HTTP status (4xx) and a message naming the field.
@@ -139,6 +145,26 @@ class Viewer {
   /// \throws RequestError: 400 naming the field (body.points[3][0], variant, free, ...) for
   /// bad landmarks or parameters, 409 for a variant that is not a face (no FitTarget).
   [[nodiscard]] std::string fit(std::string_view body, const std::multimap<std::string, std::string>& query = {}) const;
+  /// POST /api/track (docs/viewer.md, "Webcam"): one frame of a client's webcam. The body is
+  /// /api/adapt's (variant, params, strategy, thresholds, max_level, max_faces) plus
+  ///   "session"    the client's tracking session, [A-Za-z0-9_-]{1,64} (required);
+  ///   "time"       the frame's time in seconds, increasing within the session (required);
+  ///   "landmarks"  adm-landmarks v1 (mediapipe-468, px), or null where the page's detector
+  ///                found no face (required);
+  ///   "reset"      true: start the session's tracking over (optional).
+  /// The session's vision::Tracker (the tracking variant's landmarks: the first face variant
+  /// with identity parameters, so anyone's face can be tracked) fits, filters and pools the
+  /// identity; the filtered parameters the requested variant shares by name replace its own
+  /// (retargeting: the person tracked drives the variant's expressions), and the variant's
+  /// adaptive state re-adapts to them. Returns adapt()'s mesh, its stats with "track": the
+  /// frame's status, the filtered parameters, the pose and the fit's residual. At most
+  /// ViewerLimits::max_sessions sessions are kept (least recently used dropped).
+  /// \throws RequestError: 400 naming the field as adapt() and for the fields above (a time
+  /// that does not increase, bad landmarks: "landmarks.points[3][0]"), 409 when no variant can
+  /// be fitted, 429 "session" while the same session's previous frame is still being served.
+  [[nodiscard]] std::string track(std::string_view body);
+  /// Webcam tracking sessions currently kept.
+  [[nodiscard]] std::size_t n_sessions() const;
   /// Whether any variant can be fitted (POST /api/fit).
   [[nodiscard]] bool can_fit() const noexcept;
   /// The texture of a variant, or nullopt for an unknown variant or one without.
@@ -151,7 +177,12 @@ class Viewer {
  private:
   struct State;
   struct Request;
+  struct Session;
   [[nodiscard]] Request parse(std::string_view body) const;
+  [[nodiscard]] Request parse(const nlohmann::json& j, bool tracking) const;
+  /// Re-adapts the request's state to r.q and encodes the mesh; `extra` joins the stats.
+  [[nodiscard]] std::string adapt(const Request& r, nlohmann::json extra, std::chrono::steady_clock::time_point t0);
+  [[nodiscard]] std::shared_ptr<Session> session_for(const std::string& id);
   [[nodiscard]] std::shared_ptr<State> state_for(const std::string& key);
   [[nodiscard]] std::size_t find_variant(const std::string& name, const std::string& field) const;
 
@@ -160,6 +191,10 @@ class Viewer {
   mutable std::mutex states_mutex_;
   std::unordered_map<std::string, std::shared_ptr<State>> states_;
   std::uint64_t clock_ = 0;  // LRU stamps, under states_mutex_
+  std::size_t track_variant_ = 0;  // the variant whose landmarks the tracker fits
+  mutable std::mutex sessions_mutex_;
+  std::unordered_map<std::string, std::shared_ptr<Session>> sessions_;
+  std::uint64_t session_clock_ = 0;  // under sessions_mutex_
 };
 
 /// The file under `root` that URL path `path` (already percent-decoded, starting with '/')

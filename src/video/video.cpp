@@ -663,6 +663,11 @@ VideoWriter::VideoWriter(const std::filesystem::path& path, int width, int heigh
   else if (supports(AV_PIX_FMT_YUV420P)) pix = AV_PIX_FMT_YUV420P;
   else if (codec->pix_fmts != nullptr) pix = codec->pix_fmts[0];
   else pix = AV_PIX_FMT_YUV420P;
+  if (!options.pixel_format.empty()) {
+    pix = av_get_pix_fmt(options.pixel_format.c_str());
+    if (pix == AV_PIX_FMT_NONE) invalid(path, cat({"unknown pixel format '", options.pixel_format, "'"}));
+    if (!supports(pix)) invalid(path, cat({"encoder ", codec->name, " does not take pixel format ", options.pixel_format}));
+  }
   const AVPixFmtDescriptor* desc = av_pix_fmt_desc_get(pix);
   if (desc == nullptr) invalid(path, cat({"encoder ", codec->name, " has no usable pixel format"}));
   const int sub_w = 1 << desc->log2_chroma_w, sub_h = 1 << desc->log2_chroma_h;

@@ -11,29 +11,11 @@ import fs from 'node:fs';
 import path from 'node:path';
 import { after, before, describe, test } from 'node:test';
 
-import { env, launchBrowser, outputDir, request, startServer } from './support.mjs';
+import { canonicalLandmarks, env, launchBrowser, outputDir, postJson, request, startServer } from './support.mjs';
 
 const dataDir = env('ADM_DATA_DIR');
 
-function postFit(port, body, query = '') {
-  const text = typeof body === 'string' ? body : JSON.stringify(body);
-  return request(port, { method: 'POST', path: `/api/fit${query}`, body: text,
-                         headers: { 'Content-Type': 'application/json', 'Content-Length': Buffer.byteLength(text) } });
-}
-
-// Landmarks a detector would report for the canonical face itself: its 468 vertices seen from
-// 45 cm by a 512 x 512 camera with the default 63° vertical field of view (docs/vision.md).
-function canonicalLandmarks() {
-  const obj = fs.readFileSync(path.join(dataDir, 'face', 'canonical_face_468.obj'), 'utf8');
-  const vertices = obj.split('\n').filter((l) => l.startsWith('v ')).map((l) => l.trim().split(/\s+/).slice(1, 4).map(Number));
-  assert.equal(vertices.length, 468);
-  const f = 256 / Math.tan((63 / 2) * Math.PI / 180), d = 45;
-  return {
-    format: 'adm-landmarks', version: 1, scheme: 'mediapipe-468', units: 'px',
-    image: { width: 512, height: 512, file: 'canonical.png' },
-    points: vertices.map(([x, y, z]) => [256 + f * x / (d - z), 256 - f * y / (d - z)]),
-  };
-}
+const postFit = (port, body, query = '') => postJson(port, `/api/fit${query}`, body);
 
 // One face server for the API tests and the page (the page's requests change no state the API
 // tests look at).

@@ -111,3 +111,24 @@ export function launchBrowser() {
     args: ['--no-sandbox', '--use-angle=swiftshader', '--enable-unsafe-swiftshader', '--ignore-gpu-blocklist'],
   });
 }
+
+/// Landmarks a detector would report for the canonical face itself: its 468 vertices seen from
+/// 45 cm by a 512 x 512 camera with the default 63° vertical field of view (docs/vision.md).
+export function canonicalLandmarks() {
+  const obj = fs.readFileSync(path.join(env('ADM_DATA_DIR'), 'face', 'canonical_face_468.obj'), 'utf8');
+  const vertices = obj.split('\n').filter((l) => l.startsWith('v ')).map((l) => l.trim().split(/\s+/).slice(1, 4).map(Number));
+  if (vertices.length !== 468) throw new Error(`canonical_face_468.obj has ${vertices.length} vertices, not 468`);
+  const f = 256 / Math.tan((63 / 2) * Math.PI / 180), d = 45;
+  return {
+    format: 'adm-landmarks', version: 1, scheme: 'mediapipe-468', units: 'px',
+    image: { width: 512, height: 512, file: 'canonical.png' },
+    points: vertices.map(([x, y, z]) => [256 + f * x / (d - z), 256 - f * y / (d - z)]),
+  };
+}
+
+/// A JSON POST with a Content-Length (as browsers send) to an API path.
+export function postJson(port, target, body) {
+  const text = typeof body === 'string' ? body : JSON.stringify(body);
+  return request(port, { method: 'POST', path: target, body: text,
+                         headers: { 'Content-Type': 'application/json', 'Content-Length': Buffer.byteLength(text) } });
+}

@@ -440,7 +440,7 @@ struct FaceViewer {
   adm::face::FaceData data = adm::face::load_face_data(fs::path(ADM_DATA_DIR) / "face");
   adm::face::FaceModels models = adm::face::build_face_models(data);
   std::unique_ptr<Viewer> viewer;
-  std::shared_ptr<const adm::vision::LandmarkModel> canonical;
+  std::shared_ptr<const adm::vision::LandmarkModel> canonical, pca;
 
   FaceViewer() {
     std::vector<Variant> variants;
@@ -453,6 +453,7 @@ struct FaceViewer {
       fit->landmarks = std::make_shared<const adm::vision::LandmarkModel>(f.model, data);
       fit->triangles = data.open_triangles;
       if (f.name == "canonical") canonical = fit->landmarks;
+      if (f.name == "pca") pca = fit->landmarks;
       v.fit = std::move(fit);
       variants.push_back(std::move(v));
     }
@@ -519,6 +520,104 @@ adm::vision::SyntheticCase synthetic_case(std::uint64_t seed) {
   o.max_roll = 10;
   o.expression_max = 0.6;
   return adm::vision::synthesize(*FaceViewer::get().canonical, o, rng);
+}
+
+// ---- POST /api/track ---------------------------------------------------------------------------
+
+std::string track_body(const std::string& session, double time, const std::string& landmarks,
+                       const std::string& more = "") {
+  return R"({"session": ")" + session + R"(", "time": )" + std::to_string(time) + R"(, "landmarks": )" + landmarks +
+         more + "}";
+}
+
+/// The face's variants over the face's own base (tracking adapts the mesh, which the square
+/// base of FaceViewer cannot carry), with these limits.
+std::unique_ptr<Viewer> face_track_viewer(const adm::serve::ViewerLimits& limits = {}) {
+  FaceViewer& fv = FaceViewer::get();
+  static const adm::Mesh base = adm::face::face_base_mesh(fv.data).rbmt;
+  std::vector<Variant> variants;
+  for (const Variant& v : fv.viewer->variants()) {
+    if (!v.fit) continue;
+    variants.push_back(v);
+    variants.back().base = base;
+  }
+  return std::make_unique<Viewer>(std::move(variants), limits);
+}
+
+/// The status and field of a refused frame (0 and "" if it was served).
+std::pair<int, std::string> refused_track(Viewer& viewer, const std::string& body) {
+  try {
+    (void)viewer.track(body);
+  } catch (const RequestError& e) {
+    return {e.status(), e.field()};
+  }
+  return {0, ""};
+}
+
+TEST(ServeTrack, TracksAStillFaceToItsTruthAndRetargetsTheExpressionToTheVariantShown) {
+  FaceViewer& fv = FaceViewer::get();
+  ASSERT_NE(fv.pca, nullptr);
+  std::mt19937_64 rng(11);
+  adm::vision::SyntheticOptions o;
+  o.max_yaw = 15;
+  o.expression_max = 0.6;
+  const auto truth = adm::vision::synthesize(*fv.pca, o, rng);
+  const std::string landmarks = adm::vision::format_landmarks(truth.landmarks);
+  const std::unique_ptr<Viewer> viewer = face_track_viewer();
+  Decoded d;
+  for (int i = 0; i < 12; ++i)
+    d = decode(viewer->track(track_body("still", i / 30.0, landmarks,
+                                           R"(, "variant": "hopper", "strategy": "uniform", "thresholds": {"depth": 1})")));
+  const json& t = d.stats["track"];
+  EXPECT_EQ(t["tracking_variant"], "pca") << "the face with an identity tracks anyone";
+  EXPECT_EQ(t["frames"], 12);
+  EXPECT_EQ(t["frames_tracked"], 12);
+  EXPECT_EQ(d.stats["variant"], "hopper");
+  const adm::Model& tracking = fv.pca->model();
+  const adm::Model& hopper = *fv.models.variant("hopper").model;
+  std::size_t shared = 0;
+  for (std::size_t k = 0; k < tracking.parameters().size(); ++k) {
+    const std::string& name = tracking.parameters()[k].name;
+    // A noise-free, still face: the filtered estimate is the fit's, which is the truth.
+    EXPECT_NEAR(t["parameters"][name].get<double>(), truth.q[k], 0.05) << name;
+    const bool hopper_has = std::any_of(hopper.parameters().begin(), hopper.parameters().end(),
+                                        [&](const adm::Parameter& p) { return p.name == name; });
+    EXPECT_EQ(t["applied"].contains(name), hopper_has) << name;
+    if (!hopper_has) continue;
+    ++shared;
+    EXPECT_EQ(t["applied"][name], d.stats["parameters"][name]) << name << ": the mesh is the tracked expression's";
+  }
+  EXPECT_GE(shared, 5u);
+  EXPECT_FALSE(t["applied"].contains("pca_0"));
+}
+
+TEST(ServeTrack, KeepsAtMostMaxSessionsAndRefusesBadFramesNamingTheField) {
+  adm::serve::ViewerLimits limits;
+  limits.max_sessions = 2;
+  const std::unique_ptr<Viewer> owned = face_track_viewer(limits);
+  Viewer& viewer = *owned;
+  const std::string landmarks = adm::vision::format_landmarks(synthetic_case(5).landmarks);
+  const std::string small = R"(, "strategy": "uniform", "thresholds": {"depth": 1})";
+  for (const char* s : {"a", "b", "c"}) (void)viewer.track(track_body(s, 1, landmarks, small));
+  EXPECT_EQ(viewer.n_sessions(), 2u);
+  // "a" was the least recently used: dropped, so an earlier time starts it anew.
+  EXPECT_EQ(decode(viewer.track(track_body("a", 0.5, landmarks, small))).stats["track"]["frames"], 1);
+  EXPECT_EQ(refused_track(viewer, track_body("a", 0.5, landmarks, small)), std::make_pair(400, std::string("time")));
+  EXPECT_EQ(refused_track(viewer, track_body("a", 0.5, landmarks, small + R"(, "reset": true)")),
+            std::make_pair(0, std::string()));
+  EXPECT_EQ(refused_track(viewer, track_body("", 2, landmarks)), std::make_pair(400, std::string("session")));
+  EXPECT_EQ(refused_track(viewer, track_body("a", std::nan(""), landmarks)).first, 400);  // "nan" is not JSON
+  EXPECT_EQ(refused_track(viewer, track_body("a", 3, "{}")).second.rfind("landmarks", 0), 0u);
+  EXPECT_EQ(refused_track(viewer, R"({"session": "a", "landmarks": null})"), std::make_pair(400, std::string("time")));
+  EXPECT_EQ(refused_track(viewer, track_body("a", 4, "null", R"(, "max_faces": 0)")),
+            std::make_pair(400, std::string("max_faces")));
+  // No face in the frame: reported, the mesh still comes.
+  const Decoded lost = decode(viewer.track(track_body("a", 5, "null", small)));
+  EXPECT_EQ(lost.stats["track"]["tracked"], false);
+  // A server without a face cannot track.
+  Viewer plain(bumps());
+  EXPECT_EQ(refused_track(plain, track_body("a", 0, landmarks)), std::make_pair(409, std::string("variant")));
+  EXPECT_EQ(refused_track(plain, track_body("a/b", 0, landmarks)), std::make_pair(400, std::string("session")));
 }
 
 using Query = std::multimap<std::string, std::string>;

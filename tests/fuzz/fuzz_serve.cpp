@@ -3,8 +3,8 @@
 // the query of POST /api/fit, the JSON bodies of POST /api/adapt and /api/fit, the static
 // paths. The model is examples/models/bumps.json over the unit square as 4 x 4 cells; caps of
 // 2,000 faces and level 8 bound the work of any request. It is not a face, so POST /api/fit
-// answers 409 once its query is parsed; the fit's body is vision::parse_landmarks, which
-// fuzz_landmarks covers.
+// answers 409 once its query is parsed, and POST /api/track once its body is (its landmarks
+// included); the landmarks are vision::parse_landmarks, which fuzz_landmarks covers too.
 //
 // Input: a request in HTTP's shape: "METHOD TARGET" on the first line, then "Name: value"
 // lines, an empty line, and the body (the rest). TARGET's query is split on '&' and '='.

@@ -203,7 +203,12 @@ TEST_F(VideoTest, PngFolderExactInNaturalOrder) {
   const fs::path folder = dir_ / "frames";
   fs::create_directories(folder);
   // Names whose natural order differs from their byte order; a file to ignore; a hidden one.
-  for (int i = 0; i < 12; ++i) adm::render::write_png(folder / ("f" + std::to_string(i) + ".png"), pattern(kW, kH, i));
+  for (int i = 0; i < 12; ++i) {
+    std::string name = "f";  // appended, not a chain of + (GCC 12's -Wrestrict false positive)
+    name += std::to_string(i);
+    name += ".png";
+    adm::render::write_png(folder / name, pattern(kW, kH, i));
+  }
   std::ofstream(folder / "notes.txt") << "not a frame";
   std::ofstream(folder / ".hidden.png") << "not a frame either";
   adm::video::ReaderOptions o;
@@ -329,6 +334,36 @@ TEST_F(VideoTest, WriterRejectsBadArguments) {
   EXPECT_THROW(VideoWriter(dir_ / "a.mp4", kW, kH, o), adm::InvalidInput);
   EXPECT_THROW(VideoWriter(dir_ / "no" / "such" / "dir.mp4", kW, kH), adm::IOError);
   EXPECT_EQ(listing(), std::vector<std::string>{});
+}
+
+// WriterOptions::pixel_format: a 4:2:0 Y4M (what Chromium's fake camera reads), its header
+// saying so and its frames reading back at the size written, the chroma halved (a smooth
+// pattern keeps its PSNR); an unknown format, or one the encoder does not take, is refused.
+TEST_F(VideoTest, AY4mIn420WhenAsked) {
+  const fs::path p = dir_ / "420.y4m";
+  WriterOptions o;
+  o.pixel_format = "yuv420p";
+  {
+    VideoWriter w(p, kW, kH, o);
+    for (int i = 0; i < 3; ++i) w.write(pattern(kW, kH, i));
+    w.close();
+  }
+  std::ifstream in(p, std::ios::binary);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("YUV4MPEG2 ", 0), 0u) << header;
+  EXPECT_NE(header.find(" C420"), std::string::npos) << header;
+  // A 4:2:0 frame is 1.5 bytes a pixel: "FRAME\n" and the planes, after the header line.
+  EXPECT_EQ(fs::file_size(p), header.size() + 1 + 3 * (6 + std::uintmax_t{kW} * kH * 3 / 2));
+  const std::vector<Frame> frames = read_all(p);
+  ASSERT_EQ(frames.size(), 3u);
+  for (int i = 0; i < 3; ++i) EXPECT_GE(psnr(frames[std::size_t(i)].image, pattern(kW, kH, i)), 30);
+  o.pixel_format = "no-such-format";
+  EXPECT_THROW(VideoWriter(dir_ / "x.y4m", kW, kH, o), adm::InvalidInput);
+  o.pixel_format = "yuv444p";
+  o.codec = "mjpeg";
+  EXPECT_THROW(VideoWriter(dir_ / "x.avi", kW, kH, o), adm::InvalidInput);  // mjpeg takes yuvj*
+  EXPECT_FALSE(fs::exists(dir_ / "x.y4m"));
 }
 
 TEST_F(VideoTest, WriteAfterCloseIsALogicError) {

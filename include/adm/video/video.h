@@ -94,13 +94,17 @@ struct WriterOptions {
   /// mpeg4; .webm -> libvpx-vp9 if present else libvpx; .avi -> mjpeg; .y4m -> rawvideo (the
   /// yuv4mpegpipe muxer).
   std::string codec;
+  /// An FFmpeg pixel format the encoder supports ("yuv420p", "yuv444p", ...); empty: by the
+  /// encoder, as below. E.g. "yuv420p" for a .y4m that Chromium's fake camera reads
+  /// (--use-file-for-fake-video-capture takes 4:2:0 only).
+  std::string pixel_format;
 };
 
 /// Encodes RGBA frames (alpha ignored) to a video file, frame i at time i / fps.
 ///
 /// Pixel formats: yuv420p for libx264, libvpx*, mpeg4 and any other 4:2:0 encoder, whose width
 /// and height must then be even (the constructor rejects odd ones); yuvj444p for mjpeg and yuv444p
-/// for .y4m, any size. BT.601 colours, limited range (mjpeg: full range). MP4 files are written
+/// for .y4m, any size (unless WriterOptions::pixel_format says otherwise). BT.601 colours, limited range (mjpeg: full range). MP4 files are written
 /// with the index first (movflags +faststart), so a truncated copy still reads up to the cut.
 class VideoWriter {
  public:
