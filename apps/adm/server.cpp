@@ -419,20 +419,33 @@ std::size_t Viewer::find_variant(const std::string& name, const std::string& fie
   return static_cast<std::size_t>(it - variants_.begin());
 }
 
+namespace {
+
+/// The entry of `key` in an LRU map of shared entries (created if absent, stamped as the most
+/// recently used), the least recently used others dropped beyond `cap`; an entry dropped while
+/// in use lives until its user lets it go. The caller holds the map's mutex.
+template <class Entry>
+std::shared_ptr<Entry> lru_entry(std::unordered_map<std::string, std::shared_ptr<Entry>>& map, const std::string& key,
+                                 std::uint64_t& clock, std::size_t cap) {
+  auto& slot = map[key];
+  if (!slot) slot = std::make_shared<Entry>();
+  slot->last_used = ++clock;
+  std::shared_ptr<Entry> entry = slot;
+  while (map.size() > cap) {
+    auto oldest = map.end();
+    for (auto it = map.begin(); it != map.end(); ++it)
+      if (it->second != entry && (oldest == map.end() || it->second->last_used < oldest->second->last_used))
+        oldest = it;
+    map.erase(oldest);
+  }
+  return entry;
+}
+
+}  // namespace
+
 std::shared_ptr<Viewer::State> Viewer::state_for(const std::string& key) {
   const std::lock_guard lock(states_mutex_);
-  auto& slot = states_[key];
-  if (!slot) slot = std::make_shared<State>();
-  slot->last_used = ++clock_;
-  std::shared_ptr<State> state = slot;
-  while (states_.size() > limits_.max_states) {
-    auto oldest = states_.end();
-    for (auto it = states_.begin(); it != states_.end(); ++it)
-      if (it->second != state && (oldest == states_.end() || it->second->last_used < oldest->second->last_used))
-        oldest = it;
-    states_.erase(oldest);
-  }
-  return state;
+  return lru_entry(states_, key, clock_, limits_.max_states);
 }
 
 std::size_t Viewer::n_states() const {
@@ -562,18 +575,7 @@ std::string Viewer::fit(std::string_view body, const std::multimap<std::string, 
 
 std::shared_ptr<Viewer::Session> Viewer::session_for(const std::string& id) {
   const std::lock_guard lock(sessions_mutex_);
-  auto& slot = sessions_[id];
-  if (!slot) slot = std::make_shared<Session>();
-  slot->last_used = ++session_clock_;
-  std::shared_ptr<Session> session = slot;
-  while (sessions_.size() > limits_.max_sessions) {
-    auto oldest = sessions_.end();
-    for (auto it = sessions_.begin(); it != sessions_.end(); ++it)
-      if (it->second != session && (oldest == sessions_.end() || it->second->last_used < oldest->second->last_used))
-        oldest = it;
-    sessions_.erase(oldest);  // a session dropped while serving a frame lives until it ends
-  }
-  return session;
+  return lru_entry(sessions_, id, session_clock_, limits_.max_sessions);
 }
 
 std::size_t Viewer::n_sessions() const {
