@@ -81,7 +81,7 @@ adm_add_module(field
 # scalar code paths of SampledModel whatever -march a user adds.
 target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 adm_add_module(adapt
-  SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp
+  SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp src/adapt/view_camera.cpp src/adapt/view_criterion.cpp
   PUBLIC_DEPS adm::hierarchy adm::field
   PRIVATE_DEPS OpenMP::OpenMP_CXX)  # the contour criterion's re-evaluation
 adm_add_module(io

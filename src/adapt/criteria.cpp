@@ -618,7 +618,57 @@ class Contour final : public Criterion {
   std::vector<std::uint8_t> need_;  // per triangle: re-evaluate at this refresh
 };
 
+// ---- combination ---------------------------------------------------------------------------
+
+class Combined final : public Criterion {
+ public:
+  explicit Combined(std::vector<std::unique_ptr<Criterion>> c) : c_(std::move(c)) {
+    ADM_CHECK(!c_.empty(), "combined criterion: no criteria to combine");
+    for (std::size_t i = 0; i < c_.size(); ++i) ADM_CHECK(c_[i] != nullptr, "combined criterion: criterion ", i, " is null");
+  }
+  std::string name() const override {
+    std::string n = c_.front()->name();
+    for (std::size_t i = 1; i < c_.size(); ++i) {
+      const std::string part = c_[i]->name();
+      n.push_back('+');
+      n.append(part);
+    }
+    return n;
+  }
+  double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
+    double r = -std::numeric_limits<double>::infinity();
+    for (const auto& c : c_) r = std::max(r, c->refine_rank(s, h, e));
+    return r;
+  }
+  double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
+    double r = std::numeric_limits<double>::infinity();
+    for (const auto& c : c_) r = std::min(r, c->simplify_rank(s, h, w));
+    return r;
+  }
+  RankScope rank_scope() const override {
+    RankScope r = RankScope::kEdge;
+    for (const auto& c : c_) r = std::max(r, c->rank_scope());  // the enumerators widen in order
+    return r;
+  }
+  void invalidate() override {
+    for (const auto& c : c_) c->invalidate();
+  }
+  bool is_view_dependent() const override {
+    return std::any_of(c_.begin(), c_.end(), [](const auto& c) { return c->is_view_dependent(); });
+  }
+  void set_view(const ViewCamera& camera) override {
+    for (const auto& c : c_) c->set_view(camera);
+  }
+
+ private:
+  std::vector<std::unique_ptr<Criterion>> c_;
+};
+
 }  // namespace
+
+std::unique_ptr<Criterion> combined_criterion(std::vector<std::unique_ptr<Criterion>> criteria) {
+  return std::make_unique<Combined>(std::move(criteria));
+}
 
 TriangleError triangle_error(const DeformableSurface& s, const std::array<Vec2, 3>& uv, const std::array<Vec3, 3>& p,
                              int quadrature_level) {

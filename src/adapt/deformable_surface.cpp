@@ -101,7 +101,7 @@ AdaptiveStats AdaptiveModel::adapt() {
   const auto t0 = std::chrono::steady_clock::now();
   const std::size_t evals0 = surface_->field_evaluations();
   AdaptiveStats s;
-  s.adapt = mesh_->adapt(1.0, 1.0);
+  s.adapt = budget_ != 0 ? mesh_->adapt_budget({budget_, 0}) : mesh_->adapt(1.0, 1.0);
   s.field_evaluations = surface_->field_evaluations() - evals0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
@@ -116,6 +116,30 @@ AdaptiveStats AdaptiveModel::set_parameters(std::span<const double> q) {
   s.field_evaluations = surface_->field_evaluations() - evals0;
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return s;
+}
+
+}  // namespace adm
+
+namespace adm {
+
+AdaptiveStats AdaptiveModel::set_view(const ViewCamera& camera) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::size_t evals0 = surface_->field_evaluations();
+  check_view_camera(camera);
+  ADM_CHECK(surface_->criterion().is_view_dependent(), "set_view: the criterion '", surface_->criterion().name(),
+            "' does not depend on the view (use view_criterion, alone or combined)");
+  surface_->criterion().set_view(camera);
+  mesh_->invalidate();  // re-rank both fronts; positions and the criterion's samples stay
+  AdaptiveStats s = adapt();
+  s.field_evaluations = surface_->field_evaluations() - evals0;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+void AdaptiveModel::set_budget(std::size_t faces) {
+  ADM_CHECK(faces == 0 || faces >= mesh_->base_faces(), "budget: ", faces, " faces is below the base's ",
+            mesh_->base_faces(), " (a budget must hold at least the base mesh; 0 turns it off)");
+  budget_ = faces;
 }
 
 }  // namespace adm

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "adm/core/check.h"
 
@@ -36,6 +37,7 @@ std::string AdaptStats::stop_reason() const {
   switch (stop) {
     case AdaptStop::kConverged: return max_level_reached ? "max_level" : "converged";
     case AdaptStop::kFaceBudget: return "max_faces";
+    case AdaptStop::kSwapLimit: return "max_swaps";
   }
   return "?";
 }
@@ -45,6 +47,7 @@ AdaptiveMesh::AdaptiveMesh(Surface& surface, const AdaptOptions& options)
   set_options(options);
   hierarchy_.set_sampler(&surface_);
   hierarchy_.set_observer(this);
+  base_faces_ = hierarchy_.mesh().n_faces();
   fill_fronts();
 }
 
@@ -364,6 +367,127 @@ AdaptStats AdaptiveMesh::adapt(double refine_threshold, double simplify_threshol
   b.rank_evaluations += a.rank_evaluations;
   b.seconds += a.seconds;
   return b;
+}
+
+AdaptStats AdaptiveMesh::adapt_budget(const BudgetOptions& o) {
+  ADM_CHECK(o.faces >= base_faces_, "budget: ", o.faces, " faces is below the base's ", base_faces_,
+            " (a budget must hold at least the base mesh)");
+  const auto t0 = std::chrono::steady_clock::now();
+  AdaptStats s;
+  const std::size_t splits0 = hierarchy_.splits(), welds0 = hierarchy_.welds(), evals0 = rank_evaluations_;
+  const Mesh& m = hierarchy_.mesh();
+  const std::size_t n = o.faces, max_swaps = o.max_swaps != 0 ? o.max_swaps : o.faces;
+  if (!sf_active_) fill_sf();
+  fronts_exact_ = false;  // until the deferred and held elements are back
+  const bool revalidate = surface_.rank_scope() != RankScope::kEdge;
+  std::vector<Edge> deferred;  // too deep, or refined and undone this call: out until the end
+  std::vector<Edge> banned;    // refined, then welded back for want of another weld
+  std::vector<Vertex> fresh;   // made by the last refinement: welded last
+  std::vector<BucketMaxQueue::Entry> held;  // fresh vertices taken out of SF meanwhile
+  Edge last_refined;
+  auto release_held = [&] {
+    for (const BucketMaxQueue::Entry& x : held)
+      if (m.is_live(Vertex(x.id)) && hierarchy_.is_weldable(Vertex(x.id))) sf_.insert(x.id, x.key);
+    held.clear();
+    fresh.clear();
+  };
+  // The front edge of highest (current) rank that may be refined, if any.
+  auto top_split = [&]() -> std::optional<BucketMaxQueue::Entry> {
+    while (!rf_.empty()) {
+      const BucketMaxQueue::Entry top = rf_.top();
+      const Edge e(top.id);
+      if (revalidate) {
+        const float r = rank_edge(e);
+        if (r != top.key) {
+          rf_.insert(top.id, r);
+          continue;
+        }
+      }
+      const bool is_banned = std::find(banned.begin(), banned.end(), e) != banned.end();
+      if (is_banned || too_deep(e)) {
+        if (!is_banned) s.max_level_reached = true;
+        rf_.remove(top.id);
+        deferred.push_back(e);
+        continue;
+      }
+      return top;
+    }
+    return std::nullopt;
+  };
+  // The weldable vertex of highest (current) simplify rank, not a fresh one.
+  auto top_weld = [&]() -> std::optional<BucketMaxQueue::Entry> {
+    while (!sf_.empty()) {
+      const BucketMaxQueue::Entry top = sf_.top();
+      const float r = rank_vertex(Vertex(top.id));
+      if (r != top.key) {
+        sf_.insert(top.id, r);
+        continue;
+      }
+      if (std::find(fresh.begin(), fresh.end(), Vertex(top.id)) != fresh.end()) {
+        sf_.remove(top.id);
+        held.push_back(top);
+        continue;
+      }
+      return top;
+    }
+    return std::nullopt;
+  };
+  auto refine = [&](Edge e) {
+    release_held();
+    split_log_.clear();
+    logging_ = true;
+    hierarchy_.refine(halfedge(e, 0));
+    logging_ = false;
+    fresh = split_log_;
+    last_refined = e;
+    ++s.refinements;
+  };
+  for (;;) {
+    // 1. Over the budget: weld the cheapest.
+    while (m.n_faces() > n) {
+      std::optional<BucketMaxQueue::Entry> w = top_weld();
+      if (!w) {
+        // Only the last refinement's vertices are weldable: it is undone (in part), and its
+        // edge is not tried again in this call.
+        ADM_ASSERT(!held.empty());
+        banned.push_back(last_refined);
+        release_held();
+        w = top_weld();
+        ADM_ASSERT(w.has_value());
+        if (!w) break;
+      }
+      hierarchy_.weld(Vertex(w->id));
+    }
+    // 2. Under it: refine the worst.
+    if (m.n_faces() + 2 <= n) {
+      const auto e = top_split();
+      if (!e) break;  // every front edge is at max_level
+      refine(Edge(e->id));
+      continue;
+    }
+    // 3. At the budget: swap while the queues cross.
+    release_held();
+    const auto e = top_split();
+    const auto w = top_weld();
+    if (!e || !w) break;
+    const double cost = w->key > 0 ? 1.0 / double(w->key) : std::numeric_limits<double>::infinity();
+    if (!(double(e->key) > cost)) break;  // crossed: no split is worth the cheapest weld
+    if (s.swaps == max_swaps) {
+      s.stop = AdaptStop::kSwapLimit;
+      break;
+    }
+    ++s.swaps;
+    refine(Edge(e->id));
+  }
+  release_held();
+  for (Edge e : deferred)
+    if (m.is_live(e) && hierarchy_.is_subdivision_edge(e)) rf_.insert(e.idx(), rank_edge(e));
+  fronts_exact_ = true;
+  s.splits = hierarchy_.splits() - splits0;
+  s.welds = hierarchy_.welds() - welds0;
+  s.rank_evaluations = rank_evaluations_ - evals0;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return s;
 }
 
 std::size_t AdaptiveMesh::reset_to_base() {

@@ -18,6 +18,7 @@
 
 #include <array>
 #include <memory>
+#include <vector>
 
 #include "adm/adapt/deformable_surface.h"
 
@@ -76,6 +77,15 @@ struct ContourOptions {
 /// \throws InvalidInput for negative or non-finite thresholds, both zero, h outside [0, 1),
 /// k outside [1, 5] or negative threads.
 [[nodiscard]] std::unique_ptr<Criterion> contour_criterion(const ContourOptions& options);
+
+/// Combination: the maximum of several criteria's normalised ranks. A front edge's rank is
+/// the largest of the criteria's refine ranks (refined when any of them asks, rank >= 1); a
+/// weldable vertex's rank is the smallest of their simplify ranks (welded only when all of
+/// them allow it) — the largest of their weld costs 1 / rank, the scale adapt_budget() reads.
+/// Its rank scope is the widest of theirs; invalidate() and set_view() go to each; it is
+/// view-dependent if one of them is. Its name joins theirs with '+'.
+/// \throws InvalidInput for no criteria or a null one.
+[[nodiscard]] std::unique_ptr<Criterion> combined_criterion(std::vector<std::unique_ptr<Criterion>> criteria);
 
 /// The errors of one triangle by the rule above (exposed for tests and tools).
 struct TriangleError {

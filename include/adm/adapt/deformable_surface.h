@@ -5,8 +5,10 @@
 //                       the refinement / simplification ranks, delegated to a Criterion;
 //   Criterion           the refinement test of an edge and the simplification test of a
 //                       vertex (criteria.h has the paper's three);
-//   AdaptiveModel       a DeformableSurface with its AdaptiveMesh: adapt(), and
-//                       set_parameters(q) for re-adaptation when q changes.
+//   AdaptiveModel       a DeformableSurface with its AdaptiveMesh: adapt(), set_parameters(q)
+//                       for re-adaptation when q changes, set_view(camera) when the camera
+//                       of a view-dependent criterion moves, and set_budget(N) for ROAM's
+//                       fixed triangle budget.
 #pragma once
 
 #include <atomic>
@@ -16,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "adm/adapt/view_camera.h"
 #include "adm/field/model.h"
 #include "adm/field/sampled_model.h"
 #include "adm/hierarchy/adaptive_mesh.h"
@@ -42,6 +45,12 @@ class Criterion {
   [[nodiscard]] virtual RankScope rank_scope() const = 0;
   /// The surface's positions changed (new q): forget cached values.
   virtual void invalidate() {}
+  /// True if the ranks depend on a camera (set_view() then matters).
+  [[nodiscard]] virtual bool is_view_dependent() const { return false; }
+  /// The camera moved: ranks from now on are for `camera`. Caches of camera-independent
+  /// values (samples of the surface) stay. \pre check_view_camera(camera) passed. The
+  /// default ignores it.
+  virtual void set_view(const ViewCamera& /*camera*/) {}
 };
 
 /// The Surface of an adaptive deformable model: p(u,v) = F(q; u, v).
@@ -127,16 +136,32 @@ class AdaptiveModel {
   [[nodiscard]] const Hierarchy& hierarchy() const noexcept { return mesh_->hierarchy(); }
 
   /// Simplify (welds whose coarse faces pass with margin), then refine (edges whose rank
-  /// reaches 1), within options' max_level and max_faces. At a fixed q a second call changes
-  /// nothing.
+  /// reaches 1), within options' max_level and max_faces; with a budget (set_budget()),
+  /// AdaptiveMesh::adapt_budget() instead. At a fixed q a second call changes nothing.
   AdaptiveStats adapt();
   /// Re-adaptation [GVV §5.2]: sets q, re-evaluates every vertex, invalidates the criterion's
   /// caches and both fronts, then adapt(). \throws InvalidInput for a bad q (nothing changes).
   AdaptiveStats set_parameters(std::span<const double> q);
+  /// Re-adaptation to a new camera, like a new q: the criterion (and every view-dependent
+  /// criterion it combines) gets the camera, both fronts are re-ranked (their members are
+  /// topological and stay; the view criterion re-projects its cached surface samples, so no
+  /// field is evaluated for triangles it has seen), then adapt(): a small move costs the
+  /// re-ranking plus a few splits and welds where the mesh must change.
+  /// \throws InvalidInput for a bad camera (check_view_camera) or a criterion that does not
+  /// depend on the view; nothing changes then.
+  AdaptiveStats set_view(const ViewCamera& camera);
+  /// ROAM's fixed budget: from now on adapt() (and so set_parameters() and set_view()) keeps
+  /// the mesh at `faces` faces (AdaptiveMesh::adapt_budget(): N - 1 or N on return) holding
+  /// the criterion's highest-ranked detail, instead of the thresholds. 0 turns it off (the
+  /// next adapt() then simplifies and refines by the thresholds).
+  /// \throws InvalidInput if faces is nonzero and below the base's face count.
+  void set_budget(std::size_t faces);
+  [[nodiscard]] std::size_t budget() const noexcept { return budget_; }
 
  private:
   std::unique_ptr<DeformableSurface> surface_;
   std::unique_ptr<AdaptiveMesh> mesh_;
+  std::size_t budget_ = 0;
 };
 
 }  // namespace adm

@@ -70,6 +70,16 @@ struct AdaptOptions {
 enum class AdaptStop {
   kConverged,   ///< no front element left with rank >= threshold (except at max_level)
   kFaceBudget,  ///< stopped because the next refinement would exceed max_faces
+  kSwapLimit,   ///< adapt_budget(): stopped after BudgetOptions::max_swaps swaps
+};
+
+/// ROAM's fixed-budget mode (adapt_budget()).
+struct BudgetOptions {
+  /// N: the number of faces to keep, >= the RBMT base's face count.
+  std::size_t faces = 0;
+  /// Most split/weld swaps per call once the count is at N (0: N); a guard against
+  /// criteria whose ranks are not consistent, where the queues might never cross.
+  std::size_t max_swaps = 0;
 };
 
 struct AdaptStats {
@@ -79,6 +89,7 @@ struct AdaptStats {
   std::size_t refinements = 0;  ///< front edges refined
   std::size_t splits = 0;       ///< edge splits, forced ones included
   std::size_t welds = 0;
+  std::size_t swaps = 0;  ///< adapt_budget(): refinements made at the budget (each paid by welds)
   std::size_t rank_evaluations = 0;
   double seconds = 0;
   [[nodiscard]] std::string stop_reason() const;
@@ -107,6 +118,31 @@ class AdaptiveMesh : private HierarchyObserver {
   AdaptStats adapt_simplify(double threshold);
   /// adapt_simplify(simplify_threshold), then adapt_refine(refine_threshold) [ADM].
   AdaptStats adapt(double refine_threshold, double simplify_threshold);
+  /// Fixed budget (ROAM's split and merge queues [ROAMq]): keeps the mesh at N =
+  /// options.faces faces holding the highest-ranked detail. Priorities are the surface's:
+  /// a front edge's split priority is its refine rank, a weldable vertex's weld cost is
+  /// 1 / its simplify rank (the error its weld would leave, in the refine rank's units, for
+  /// criteria whose simplify rank is the inverse of an error ratio, as all of criteria.h
+  /// but uniform; a rank <= 0 is an infinite cost). The loop, highest priority first, with
+  /// the lazy re-validation of adapt_refine():
+  ///   1. while F > N: weld the vertex of least cost (not one the last refinement made,
+  ///      unless no other is weldable);
+  ///   2. while F <= N - 2: refine the front edge of highest rank (whatever its rank, so
+  ///      the count is kept even where nothing asks for detail), then 1.;
+  ///   3. at the budget (F in {N - 1, N}): while the queues cross — the top split priority
+  ///      exceeds the least weld cost — refine the top edge, then 1. (a swap).
+  /// A refinement adds 2 faces per split (1 at the boundary) and its forced splits more;
+  /// step 1 welds them back down, so on return F is N - 1 or N (welds remove 2 faces, 1 at
+  /// the boundary) unless every front edge is at max_level (F < N - 1 then, and
+  /// max_level_reached is set). A weldable vertex exists whenever F exceeds the base's
+  /// count (one of the highest level always is), so step 1 always ends. max_faces is not
+  /// used. Calling it again with nothing changed makes no change (unless it stopped at max_swaps). A mesh whose surface or
+  /// view changed costs about one split or weld per face that changes (ROAM's frame
+  /// coherence): the fronts keep their members.
+  /// \throws InvalidInput if N is below the base's face count.
+  AdaptStats adapt_budget(const BudgetOptions& options);
+  /// The number of faces of the RBMT base (after conversion).
+  [[nodiscard]] std::size_t base_faces() const noexcept { return base_faces_; }
   /// The surface changed (new parameters): re-rank both fronts (their members are topological
   /// and stay). Positions are the surface's business (it re-evaluates its vertices before
   /// calling this).
@@ -144,6 +180,7 @@ class AdaptiveMesh : private HierarchyObserver {
   AdaptOptions options_;
   RbmtReport conversion_;
   Hierarchy hierarchy_;
+  std::size_t base_faces_ = 0;
   BucketMaxQueue rf_, sf_;
   std::array<Edge, 4> welded_outer_{};  // outer edges of the vertex being welded
   std::size_t n_welded_outer_ = 0;

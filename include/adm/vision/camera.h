@@ -17,6 +17,7 @@
 
 #include <Eigen/Core>
 
+#include "adm/adapt/view_camera.h"
 #include "adm/core/types.h"
 
 namespace adm::vision {
@@ -65,6 +66,21 @@ struct YawPitchRoll {
 /// The pixel of a model point seen in pose `pose`.
 [[nodiscard]] inline Vec2 project(const Camera& c, const Pose& pose, const Vec3& p) {
   return project(c, Vec3(pose.rotation * p + pose.translation));
+}
+
+/// The camera of view-dependent adaptation (adm/adapt/view_camera.h: the same conventions)
+/// for this camera in this pose; `near` in model units.
+[[nodiscard]] inline ViewCamera to_view_camera(const Camera& c, const Pose& pose, double near = 1e-3) {
+  ViewCamera v;
+  v.rotation = pose.rotation;
+  v.translation = pose.translation;
+  v.focal = c.focal;
+  v.cx = c.cx;
+  v.cy = c.cy;
+  v.width = c.width;
+  v.height = c.height;
+  v.near = near;
+  return v;
 }
 
 }  // namespace adm::vision

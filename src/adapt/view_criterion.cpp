@@ -1,0 +1,230 @@
+#include "adm/adapt/view_criterion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <vector>
+
+#include "adm/core/check.h"
+
+namespace adm {
+
+namespace {
+
+/// The samples of a triangle: the 2^k lattice (corners included) then the sub-triangle
+/// centroids, as barycentric weights; and the lattice's sub-triangles as index triples,
+/// counter-clockwise like the triangle.
+struct ViewRule {
+  std::vector<std::array<double, 3>> weights;
+  std::vector<std::array<std::uint32_t, 3>> cells;
+  [[nodiscard]] std::size_t size() const noexcept { return weights.size(); }
+};
+
+const ViewRule& view_rule(int k) {
+  static const std::array<ViewRule, 5> rules = [] {
+    std::array<ViewRule, 5> r;
+    for (int level = 1; level <= 4; ++level) {
+      const int n = 1 << level;
+      ViewRule& q = r[std::size_t(level)];
+      std::vector<std::uint32_t> index(std::size_t((n + 1) * (n + 1)), 0);
+      auto id = [&](int i, int j) -> std::uint32_t& { return index[std::size_t(i * (n + 1) + j)]; };
+      for (int i = 0; i <= n; ++i)
+        for (int j = 0; i + j <= n; ++j) {
+          id(i, j) = static_cast<std::uint32_t>(q.weights.size());
+          const double a = double(i) / n, b = double(j) / n;
+          q.weights.push_back({1 - a - b, a, b});
+        }
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; i + j < n; ++j) {
+          q.cells.push_back({id(i, j), id(i + 1, j), id(i, j + 1)});
+          if (i + j < n - 1) q.cells.push_back({id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)});
+        }
+      for (const auto& c : q.cells) {
+        std::array<double, 3> w{};
+        for (std::size_t x = 0; x < 3; ++x) w[x] = (q.weights[c[0]][x] + q.weights[c[1]][x] + q.weights[c[2]][x]) / 3;
+        q.weights.push_back(w);
+      }
+    }
+    return r;
+  }();
+  return rules[std::size_t(k)];
+}
+
+void check_options(const ViewOptions& o) {
+  ADM_CHECK(std::isfinite(o.pixels) && o.pixels > 0, "view criterion: the pixel threshold ", o.pixels,
+            " must be positive and finite");
+  ADM_CHECK(o.silhouette_margin >= 0 && o.silhouette_margin < std::numbers::pi / 2,
+            "view criterion: the silhouette margin ", o.silhouette_margin, " is outside [0, pi/2) radians");
+  ADM_CHECK(o.hysteresis >= 0 && o.hysteresis < 1, "view criterion: the hysteresis ", o.hysteresis,
+            " is outside [0, 1)");
+  ADM_CHECK(o.quadrature_level >= 1 && o.quadrature_level <= 4, "view criterion: the quadrature level ",
+            o.quadrature_level, " is outside [1, 4]");
+}
+
+Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return w[0] * uv[0] + w[1] * uv[1] + w[2] * uv[2]; }
+Vec3 at(const std::array<double, 3>& w, const std::array<Vec3, 3>& p) { return w[0] * p[0] + w[1] * p[1] + w[2] * p[2]; }
+
+/// The camera's quantities every classification needs.
+struct View {
+  ViewCamera camera;
+  std::array<FrustumPlane, 5> planes;
+  Vec3 centre;
+  double sin_margin = 0;
+  explicit View(const ViewCamera& c, double margin)
+      : camera(c), planes(frustum_planes(c)), centre(c.centre()), sin_margin(std::sin(margin)) {}
+};
+
+/// True if triangle (a, b, c) faces away from the centre by more than the margin. A
+/// degenerate one faces nowhere: not away.
+bool faces_away(const View& v, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 n = (b - a).cross(c - a);
+  const Vec3 to = v.centre - (a + b + c) / 3;
+  const double ln = n.norm(), lt = to.norm();
+  if (!(ln > 0) || !(lt > 0)) return false;
+  return n.dot(to) < -v.sin_margin * ln * lt;
+}
+
+/// The rule applied to the samples S (world space) of a triangle with corners p.
+ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::array<Vec3, 3>& p,
+                   std::vector<Vec3>& X) {
+  ViewError out;
+  const ViewCamera& c = v.camera;
+  const std::size_t n = q.size();
+  X.resize(n);
+  for (std::size_t i = 0; i < n; ++i) X[i] = c.to_camera(S[i]);
+  for (const FrustumPlane& pl : v.planes) {
+    bool all_out = true;
+    for (std::size_t i = 0; i < n && all_out; ++i) all_out = pl.eval(X[i]) < 0;
+    if (all_out) {
+      out.outside = true;
+      return out;
+    }
+  }
+  bool away = faces_away(v, p[0], p[1], p[2]);
+  for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
+    const auto& t = q.cells[k];
+    away = faces_away(v, S[t[0]], S[t[1]], S[t[2]]);
+  }
+  if (away) {
+    out.back_facing = true;
+    return out;
+  }
+  double e2 = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    e2 = std::max(e2, (c.pixel(X[i]) - c.pixel(c.to_camera(at(q.weights[i], p)))).squaredNorm());
+  out.pixels = std::sqrt(e2);
+  return out;
+}
+
+class ViewCriterion final : public Criterion {
+ public:
+  ViewCriterion(const ViewCamera& camera, const ViewOptions& o)
+      : o_(o), rule_(&view_rule(o.quadrature_level)), view_(camera, o.silhouette_margin) {}
+  std::string name() const override { return "view"; }
+  RankScope rank_scope() const override { return RankScope::kFaces; }
+  bool is_view_dependent() const override { return true; }
+  void set_view(const ViewCamera& camera) override { view_ = View(camera, o_.silhouette_margin); }
+  void invalidate() override {
+    if (++epoch_ == 0) {  // wrapped: forget every key
+      for (Key& k : face_key_) k.epoch = 0;
+      for (Key& k : weld_key_) k.epoch = 0;
+      epoch_ = 1;
+    }
+  }
+
+  double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
+    const Mesh& m = h.mesh();
+    double r = 0;
+    for (unsigned i = 0; i < 2; ++i) {
+      const Halfedge he = halfedge(e, i);
+      if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
+      const auto v = m.vertices(m.face(he));
+      const ViewError err = classify(view_, *rule_, samples(s, h, face_key_, face_s_, m.face(he).idx(), v),
+                                     {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
+      if (!err.outside && !err.back_facing) r = std::max(r, err.pixels / o_.pixels);
+    }
+    return r;
+  }
+
+  double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
+    const Mesh& m = h.mesh();
+    // The faces the weld restores: each fine face (p0, w, a) with parent p0 becomes
+    // (p0, p1, a) — w lies on p0-p1, so the cyclic order is kept (see criteria.cpp).
+    std::array<Vertex, 4> ring{};
+    std::size_t k = 0;
+    for (Vertex x : m.vertices(w)) {
+      ADM_ASSERT(k < 4);
+      if (k < 4) ring[k] = x;
+      ++k;
+    }
+    const Vertex p0 = ring[0], p1 = ring[2];
+    double r = std::numeric_limits<double>::infinity();
+    std::uint32_t slot = 2 * w.idx();
+    for (Face f : m.faces(w)) {
+      auto v = m.vertices(f);
+      if (std::find(v.begin(), v.end(), p0) == v.end()) continue;
+      std::replace(v.begin(), v.end(), w, p1);
+      const ViewError err = classify(view_, *rule_, samples(s, h, weld_key_, weld_s_, slot++, v),
+                                     {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
+      if (err.outside || err.back_facing) continue;
+      r = std::min(r, err.pixels > 0 ? (1 - o_.hysteresis) * o_.pixels / err.pixels
+                                     : std::numeric_limits<double>::infinity());
+    }
+    return r;
+  }
+
+ private:
+  struct Key {
+    std::array<Vec2, 3> uv;
+    std::uint32_t epoch = 0;  // 0: empty (epoch_ starts at 1)
+  };
+
+  /// The samples of the triangle with corners v kept in `slot`, taken anew unless the slot
+  /// holds the same (u,v) corners at the current q.
+  const Vec3* samples(const DeformableSurface& s, const Hierarchy& h, std::vector<Key>& keys, std::vector<Vec3>& values,
+                      std::uint32_t slot, const std::array<Vertex, 3>& v) {
+    const std::size_t n = rule_->size();
+    if (slot >= keys.size()) {
+      keys.resize(std::max<std::size_t>(std::size_t(slot) + 1, 2 * keys.size()));
+      values.resize(keys.size() * n);
+    }
+    Key& key = keys[slot];
+    const std::array<Vec2, 3> uv{h.uv(v[0]), h.uv(v[1]), h.uv(v[2])};
+    Vec3* out = values.data() + std::size_t(slot) * n;
+    if (key.epoch != epoch_ || key.uv != uv) {
+      for (std::size_t i = 0; i < n; ++i) out[i] = s.eval(at(rule_->weights[i], uv));
+      key.uv = uv;
+      key.epoch = epoch_;
+    }
+    return out;
+  }
+
+  ViewOptions o_;
+  const ViewRule* rule_;
+  View view_;
+  std::uint32_t epoch_ = 1;
+  std::vector<Key> face_key_, weld_key_;  // per face index; per vertex index, two each
+  std::vector<Vec3> face_s_, weld_s_;     // their samples, rule size per slot
+  std::vector<Vec3> scratch_;
+};
+
+}  // namespace
+
+std::unique_ptr<Criterion> view_criterion(const ViewCamera& camera, const ViewOptions& options) {
+  check_view_camera(camera);
+  check_options(options);
+  return std::make_unique<ViewCriterion>(camera, options);
+}
+
+ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& camera, const std::array<Vec2, 3>& uv,
+                              const std::array<Vec3, 3>& p, const ViewOptions& options) {
+  check_view_camera(camera);
+  check_options(options);
+  const ViewRule& q = view_rule(options.quadrature_level);
+  std::vector<Vec3> S(q.size()), X;
+  for (std::size_t i = 0; i < q.size(); ++i) S[i] = s.eval(at(q.weights[i], uv));
+  return classify(View(camera, options.silhouette_margin), q, S.data(), p, X);
+}
+
+}  // namespace adm
