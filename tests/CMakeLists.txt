@@ -190,3 +190,10 @@ if(ADM_BUILD_PYTHON AND TARGET adm)
   set_tests_properties(python.gil PROPERTIES RUN_SERIAL TRUE
     ENVIRONMENT "${python_test_env};OMP_NUM_THREADS=1")
 endif()
+
+# adm::adapt's view-dependent criterion, the fixed budget and the combination (issue 17): a
+# separate binary so it builds without the whole unit suite.
+add_executable(adm_view_tests adapt/view_test.cpp)
+target_link_libraries(adm_view_tests PRIVATE adm_test_support adm::adapt GTest::gtest_main)
+adm_target_defaults(adm_view_tests)
+gtest_discover_tests(adm_view_tests TEST_PREFIX view. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)

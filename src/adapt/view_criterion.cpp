@@ -18,6 +18,7 @@ namespace {
 struct ViewRule {
   std::vector<std::array<double, 3>> weights;
   std::vector<std::array<std::uint32_t, 3>> cells;
+  std::vector<std::array<std::uint32_t, 2>> neighbours;  // pairs of cells sharing an edge
   [[nodiscard]] std::size_t size() const noexcept { return weights.size(); }
 };
 
@@ -39,6 +40,15 @@ const ViewRule& view_rule(int k) {
         for (int j = 0; i + j < n; ++j) {
           q.cells.push_back({id(i, j), id(i + 1, j), id(i, j + 1)});
           if (i + j < n - 1) q.cells.push_back({id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)});
+        }
+      // Cells sharing an edge: the up cell (i, j) and the down cells (i, j), (i - 1, j),
+      // (i, j - 1), found by their shared corner pairs.
+      for (std::uint32_t a = 0; a < q.cells.size(); ++a)
+        for (std::uint32_t b = a + 1; b < q.cells.size(); ++b) {
+          int shared = 0;
+          for (std::uint32_t x : q.cells[a])
+            for (std::uint32_t y : q.cells[b]) shared += x == y;
+          if (shared == 2) q.neighbours.push_back({a, b});
         }
       for (const auto& c : q.cells) {
         std::array<double, 3> w{};
@@ -70,25 +80,34 @@ struct View {
   ViewCamera camera;
   std::array<FrustumPlane, 5> planes;
   Vec3 centre;
-  double sin_margin = 0;
-  explicit View(const ViewCamera& c, double margin)
-      : camera(c), planes(frustum_planes(c)), centre(c.centre()), sin_margin(std::sin(margin)) {}
+  double margin = 0;
+  explicit View(const ViewCamera& c, double m) : camera(c), planes(frustum_planes(c)), centre(c.centre()), margin(m) {}
 };
 
-/// True if triangle (a, b, c) faces away from the centre by more than the margin. A
-/// degenerate one faces nowhere: not away.
-bool faces_away(const View& v, const Vec3& a, const Vec3& b, const Vec3& c) {
+/// True if triangle (a, b, c) faces away from the centre by more than `margin` (radians).
+/// A degenerate one faces nowhere: not away.
+bool faces_away(const View& v, const Vec3& a, const Vec3& b, const Vec3& c, double margin) {
+  if (margin >= std::numbers::pi / 2) return false;
   const Vec3 n = (b - a).cross(c - a);
   const Vec3 to = v.centre - (a + b + c) / 3;
   const double ln = n.norm(), lt = to.norm();
   if (!(ln > 0) || !(lt > 0)) return false;
-  return n.dot(to) < -v.sin_margin * ln * lt;
+  return n.dot(to) < -std::sin(margin) * ln * lt;
 }
+
+double angle(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
+
+/// classify()'s buffers: camera-space samples and cell normals.
+struct Scratch {
+  std::vector<Vec3> X, normals;
+};
 
 /// The rule applied to the samples S (world space) of a triangle with corners p.
 ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::array<Vec3, 3>& p,
-                   std::vector<Vec3>& X) {
+                   Scratch& scratch) {
   ViewError out;
+  std::vector<Vec3>& X = scratch.X;
+  std::vector<Vec3>& normals = scratch.normals;
   const ViewCamera& c = v.camera;
   const std::size_t n = q.size();
   X.resize(n);
@@ -101,10 +120,21 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
       return out;
     }
   }
-  bool away = faces_away(v, p[0], p[1], p[2]);
-  for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
-    const auto& t = q.cells[k];
-    away = faces_away(v, S[t[0]], S[t[1]], S[t[2]]);
+  // The sampled surface's normal turns by up to ω between neighbouring cells, so inside a
+  // cell it may be up to about ω from the cell's: each cell must face away by δ + ω.
+  bool away = faces_away(v, p[0], p[1], p[2], v.margin);
+  if (away) {
+    normals.resize(q.cells.size());
+    for (std::size_t k = 0; k < q.cells.size(); ++k) {
+      const auto& t = q.cells[k];
+      normals[k] = (S[t[1]] - S[t[0]]).cross(S[t[2]] - S[t[0]]);
+    }
+    double omega = 0;
+    for (const auto& [a, b] : q.neighbours) omega = std::max(omega, angle(normals[a], normals[b]));
+    for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
+      const auto& t = q.cells[k];
+      away = faces_away(v, S[t[0]], S[t[1]], S[t[2]], v.margin + omega);
+    }
   }
   if (away) {
     out.back_facing = true;
@@ -206,7 +236,7 @@ class ViewCriterion final : public Criterion {
   std::uint32_t epoch_ = 1;
   std::vector<Key> face_key_, weld_key_;  // per face index; per vertex index, two each
   std::vector<Vec3> face_s_, weld_s_;     // their samples, rule size per slot
-  std::vector<Vec3> scratch_;
+  Scratch scratch_;
 };
 
 }  // namespace
@@ -222,9 +252,10 @@ ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& came
   check_view_camera(camera);
   check_options(options);
   const ViewRule& q = view_rule(options.quadrature_level);
-  std::vector<Vec3> S(q.size()), X;
+  std::vector<Vec3> S(q.size());
   for (std::size_t i = 0; i < q.size(); ++i) S[i] = s.eval(at(q.weights[i], uv));
-  return classify(View(camera, options.silhouette_margin), q, S.data(), p, X);
+  Scratch scratch;
+  return classify(View(camera, options.silhouette_margin), q, S.data(), p, scratch);
 }
 
 }  // namespace adm

@@ -21,11 +21,14 @@
 // Each triangle is classified from the same samples:
 //   outside      every sample is strictly outside one and the same frustum plane
 //                (frustum_planes(); the flat triangle is the hull of three of them);
-//   back-facing  the flat triangle and every lattice sub-triangle of the sampled surface
-//                face away from the camera by more than the silhouette margin δ:
-//                n̂ · v̂ < -sin δ, n the (u,v)-counter-clockwise normal, v from the
-//                sub-triangle's centroid to the centre of projection. Faces within δ of
-//                edge-on, either side, are the silhouette band: they count as visible;
+//   back-facing  the flat triangle faces away from the camera by more than the silhouette
+//                margin δ, and every lattice sub-triangle (cell) of the sampled surface by
+//                more than δ + ω: n̂ · v̂ < -sin(δ + ω), n the (u,v)-counter-clockwise
+//                normal, v from the cell's centroid to the centre of projection, ω the
+//                largest angle between the normals of two cells sharing an edge (how far
+//                the surface's normal may turn inside a cell, so a coarse triangle whose
+//                cells hide a front-facing fold is not taken for back-facing). Triangles
+//                within that margin of edge-on are the silhouette band: visible;
 //   visible      otherwise.
 // Refinement: a front edge's rank is the largest over the faces that have it as
 // subdivision edge of 0 (outside or back-facing) or ê_px / τ (visible): refined while a
@@ -38,7 +41,7 @@
 //
 // The classification is sampled (at the lattice and centroids): a surface that bulges back
 // into the frustum between samples, or turns toward the camera inside a sub-triangle by
-// more than δ, is not seen. Occlusion is not considered: a front-facing face hidden behind
+// more than δ + ω, is not seen. Occlusion is not considered: a front-facing face hidden behind
 // another part of the surface is refined like a visible one.
 //
 // Caching [GVV §3.2]: the samples of S are world-space and do not depend on the camera.
