@@ -179,6 +179,11 @@ std::size_t weldable_facing_away(const AdaptiveModel& am, const Vec3& eye) {
   return n;
 }
 
+Vec2 centroid(const AdaptiveModel& am, Face f) {
+  const auto v = am.mesh().vertices(f);
+  return (am.hierarchy().uv(v[0]) + am.hierarchy().uv(v[1]) + am.hierarchy().uv(v[2])) / 3;
+}
+
 TEST(View, ForRandomCamerasEveryVisibleFaceIsWithinThePixelBoundUnlessAtTheMaximumLevel) {
   ViewOptions o;
   o.pixels = 1.0;
@@ -342,6 +347,33 @@ TEST(Budget, SpendsTheFacesWhereTheRankIsHighest) {
   EXPECT_EQ(weldable_facing_away(am, Vec3(0, 0, 3)), 0u);
 }
 
+TEST(Budget, AnyCriterionsRankServesAsThePriority) {
+  // The contour criterion (view-independent) as the priority: the count is held while q
+  // moves, and with the same q a second call changes nothing.
+  ContourOptions co;
+  co.avg_error = 1e-4;
+  co.quadrature_level = 1;
+  AdaptiveModel am(sphere_model(), base(), contour_criterion(co));
+  const std::size_t n = 400;
+  am.set_budget(n);
+  for (int frame = 0; frame <= 20; ++frame) {
+    am.set_parameters(std::vector<double>{frame / 20.0});
+    ASSERT_LE(am.mesh().n_faces(), n);
+    ASSERT_GE(am.mesh().n_faces() + 1, n);
+  }
+  ASSERT_NO_THROW(am.adaptive_mesh().validate());
+  const AdaptiveStats again = am.adapt();
+  EXPECT_EQ(again.adapt.splits + again.adapt.welds, 0u);
+  // The faces went where the error is: the bump (at full height now) is finer than the rest.
+  Level bump = 0, far = kMaxLevel;
+  for (Face f : am.mesh().faces()) {
+    const Vec2 c = centroid(am, f);
+    if ((c - Vec2(0.45, 0.55)).norm() < 0.1) bump = std::max(bump, am.hierarchy().level(f));
+    if ((c - Vec2(0.45, 0.55)).norm() > 0.4) far = std::min(far, am.hierarchy().level(f));
+  }
+  EXPECT_GT(bump, far + 1);
+}
+
 // ---- combination ---------------------------------------------------------------------------
 
 /// A test criterion: faces whose (u,v) centroid is in a region want level `depth`, others
@@ -379,11 +411,6 @@ class RegionCriterion final : public Criterion {
   std::shared_ptr<std::function<bool(const Vec2&)>> region_;
   Level depth_;
 };
-
-Vec2 centroid(const AdaptiveModel& am, Face f) {
-  const auto v = am.mesh().vertices(f);
-  return (am.hierarchy().uv(v[0]) + am.hierarchy().uv(v[1]) + am.hierarchy().uv(v[2])) / 3;
-}
 
 TEST(Combined, RefinesTheUnionAndWeldsOnlyTheIntersection) {
   auto left = std::make_shared<std::function<bool(const Vec2&)>>([](const Vec2&) { return true; });
