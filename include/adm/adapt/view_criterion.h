@@ -47,7 +47,10 @@
 // Caching [GVV §3.2]: the samples of S are world-space and do not depend on the camera.
 // Each triangle's are kept, keyed by its corners' (u,v) (which with q determine them), per
 // face and per weld candidate; a new camera (set_view) re-projects them (no evaluation of
-// the model), a new q (invalidate()) drops them. A rank costs O(samples) projections.
+// the model), a new q (invalidate()) drops them and the next ranks evaluate the model
+// (Model::eval, in double) at every sample again. A rank costs O(samples) projections.
+// Memory: 24 bytes per sample, so 744 bytes per face index and up to 1,488 per vertex index
+// (two restored faces) at k = 2.
 #pragma once
 
 #include <array>
