@@ -118,9 +118,6 @@ AdaptiveStats AdaptiveModel::set_parameters(std::span<const double> q) {
   return s;
 }
 
-}  // namespace adm
-
-namespace adm {
 
 AdaptiveStats AdaptiveModel::set_view(const ViewCamera& camera) {
   const auto t0 = std::chrono::steady_clock::now();
