@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "adm/core/check.h"
+#include "adm/field/sampled_model.h"
 
 namespace adm {
 
@@ -157,8 +158,8 @@ class ViewCriterion final : public Criterion {
   void set_view(const ViewCamera& camera) override { view_ = View(camera, o_.silhouette_margin); }
   void invalidate() override {
     if (++epoch_ == 0) {  // wrapped: forget every key
-      for (Key& k : face_key_) k.epoch = 0;
-      for (Key& k : weld_key_) k.epoch = 0;
+      for (Key& k : faces_.keys) k.epoch = 0;
+      for (Key& k : welds_.keys) k.epoch = 0;
       epoch_ = 1;
     }
   }
@@ -170,7 +171,7 @@ class ViewCriterion final : public Criterion {
       const Halfedge he = halfedge(e, i);
       if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
       const auto v = m.vertices(m.face(he));
-      const ViewError err = classify(view_, *rule_, samples(s, h, face_key_, face_s_, m.face(he).idx(), v),
+      const ViewError err = classify(view_, *rule_, samples(s, h, faces_, m.face(he).idx(), v),
                                      {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
       if (!err.outside && !err.back_facing) r = std::max(r, err.pixels / o_.pixels);
     }
@@ -195,7 +196,7 @@ class ViewCriterion final : public Criterion {
       auto v = m.vertices(f);
       if (std::find(v.begin(), v.end(), p0) == v.end()) continue;
       std::replace(v.begin(), v.end(), w, p1);
-      const ViewError err = classify(view_, *rule_, samples(s, h, weld_key_, weld_s_, slot++, v),
+      const ViewError err = classify(view_, *rule_, samples(s, h, welds_, slot++, v),
                                      {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
       if (err.outside || err.back_facing) continue;
       r = std::min(r, err.pixels > 0 ? (1 - o_.hysteresis) * o_.pixels / err.pixels
@@ -207,24 +208,54 @@ class ViewCriterion final : public Criterion {
  private:
   struct Key {
     std::array<Vec2, 3> uv;
-    std::uint32_t epoch = 0;  // 0: empty (epoch_ starts at 1)
+    bool held = false;        // the samples of uv are in the store's SampledModel
+    std::uint32_t epoch = 0;  // the q of `values` (0: none; epoch_ starts at 1)
+  };
+  /// Triangles kept per slot: keys, their samples (slot k's rule point i in SampledModel
+  /// slot k n + i) and S there at the key's epoch (values[k n + i]).
+  struct Store {
+    std::vector<Key> keys;
+    std::unique_ptr<SampledModel> model;
+    std::vector<Vec3> values;
   };
 
-  /// The samples of the triangle with corners v kept in `slot`, taken anew unless the slot
-  /// holds the same (u,v) corners at the current q.
-  const Vec3* samples(const DeformableSurface& s, const Hierarchy& h, std::vector<Key>& keys, std::vector<Vec3>& values,
-                      std::uint32_t slot, const std::array<Vertex, 3>& v) {
+  /// The samples of the triangle with corners v kept in `slot` of `store`: taken anew (the
+  /// fields sampled at the rule's points into the store's SampledModel) unless the slot holds
+  /// the same (u,v) corners; re-evaluated from those samples once per q.
+  const Vec3* samples(const DeformableSurface& s, const Hierarchy& h, Store& store, std::uint32_t slot,
+                      const std::array<Vertex, 3>& v) {
     const std::size_t n = rule_->size();
-    if (slot >= keys.size()) {
-      keys.resize(std::max<std::size_t>(std::size_t(slot) + 1, 2 * keys.size()));
-      values.resize(keys.size() * n);
+    if (!store.model) {
+      store.model = std::make_unique<SampledModel>(s.model(), SampledModelOptions{1});
+      model_ = &s.model();
     }
-    Key& key = keys[slot];
+    ADM_ASSERT(model_ == &s.model());
+    if (slot >= store.keys.size()) {
+      store.keys.resize(std::max<std::size_t>(std::size_t(slot) + 1, 2 * store.keys.size()));
+      store.values.resize(store.keys.size() * n);
+    }
+    Key& key = store.keys[slot];
     const std::array<Vec2, 3> uv{h.uv(v[0]), h.uv(v[1]), h.uv(v[2])};
-    Vec3* out = values.data() + std::size_t(slot) * n;
-    if (key.epoch != epoch_ || key.uv != uv) {
-      for (std::size_t i = 0; i < n; ++i) out[i] = s.eval(at(rule_->weights[i], uv));
+    Vec3* out = store.values.data() + std::size_t(slot) * n;
+    const auto first = static_cast<SampledModel::Slot>(std::size_t(slot) * n);
+    if (!key.held || key.uv != uv) {
+      if (key.held)
+        for (std::size_t i = 0; i < n; ++i) store.model->erase(first + static_cast<SampledModel::Slot>(i));
+      key.held = false;
+      key.epoch = 0;
+      slots_.resize(n);
+      uvs_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        slots_[i] = first + static_cast<SampledModel::Slot>(i);
+        uvs_[i] = at(rule_->weights[i], uv);
+      }
+      store.model->insert(slots_, uvs_);
+      key.held = true;
       key.uv = uv;
+    }
+    if (key.epoch != epoch_) {
+      store.model->eval_range(s.parameters(), first, {out, n});
+      s.count_field_evaluations(n);
       key.epoch = epoch_;
     }
     return out;
@@ -234,9 +265,11 @@ class ViewCriterion final : public Criterion {
   const ViewRule* rule_;
   View view_;
   std::uint32_t epoch_ = 1;
-  std::vector<Key> face_key_, weld_key_;  // per face index; per vertex index, two each
-  std::vector<Vec3> face_s_, weld_s_;     // their samples, rule size per slot
+  const Model* model_ = nullptr;
+  Store faces_, welds_;  // per face index; per vertex index, two each
   Scratch scratch_;
+  std::vector<SampledModel::Slot> slots_;
+  std::vector<Vec2> uvs_;
 };
 
 }  // namespace

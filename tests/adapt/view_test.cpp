@@ -216,6 +216,40 @@ TEST(View, ForRandomCamerasEveryVisibleFaceIsWithinThePixelBoundUnlessAtTheMaxim
   EXPECT_LT(at_max, visible / 100);
 }
 
+TEST(View, AfterNewParametersAndCamerasTheKeptSamplesGiveAFreshCriterionsRanks) {
+  // Samples kept across q changes, camera moves, splits and welds must give the ranks of a
+  // criterion that samples everything anew, bit for bit (both read S from float samples of
+  // the same fields at the same points); and every visible face meets the bound at each q.
+  AdaptOptions a;
+  a.max_level = 14;
+  const ViewCamera c0 = look_at(Vec3(0, 0, 3), Vec3(0, 0, 0), 45);
+  auto owned = view_criterion(c0, {});
+  Criterion* kept = owned.get();
+  AdaptiveModel am(sphere_model(), base(), std::move(owned), a);
+  am.adapt();
+  for (int frame = 0; frame < 8; ++frame) {
+    am.set_parameters(std::vector<double>{frame % 2 == 0 ? 1.0 : 0.3});
+    const ViewCamera c = look_at(Vec3(0.3 * std::sin(frame), 0.1, 2.6), Vec3(0, 0, 0), 45);
+    am.set_view(c);
+    for (Face f : am.mesh().faces()) {
+      if (am.hierarchy().level(f) >= a.max_level) continue;
+      const DenseView d = dense_view(am, c, am.mesh().vertices(f));
+      if (d.visible) { ASSERT_LE(d.pixels, 1.1) << "frame " << frame << ", face " << f; }
+    }
+    const auto fresh = view_criterion(c, {});
+    const Hierarchy& h = am.hierarchy();
+    for (Edge e : am.mesh().edges())
+      if (h.is_subdivision_edge(e)) {
+        ASSERT_EQ(kept->refine_rank(am.surface(), h, e), fresh->refine_rank(am.surface(), h, e)) << e;
+      }
+    for (Vertex w : am.mesh().vertices())
+      if (h.is_weldable(w)) {
+        ASSERT_EQ(kept->simplify_rank(am.surface(), h, w), fresh->simplify_rank(am.surface(), h, w)) << w;
+      }
+  }
+  ASSERT_NO_THROW(am.adaptive_mesh().validate());
+}
+
 TEST(View, NoFaceOutsideTheFrustumIsAboveTheBaseUnlessTheRestrictionHoldsIt) {
   AdaptOptions a;
   a.max_level = 14;

@@ -46,11 +46,15 @@
 //
 // Caching [GVV §3.2]: the samples of S are world-space and do not depend on the camera.
 // Each triangle's are kept, keyed by its corners' (u,v) (which with q determine them), per
-// face and per weld candidate; a new camera (set_view) re-projects them (no evaluation of
-// the model), a new q (invalidate()) drops them and the next ranks evaluate the model
-// (Model::eval, in double) at every sample again. A rank costs O(samples) projections.
-// Memory: 24 bytes per sample, so 744 bytes per face index and up to 1,488 per vertex index
-// (two restored faces) at k = 2.
+// face and per weld candidate: the model's field samples at its rule points (a SampledModel
+// slot per point, taken when the triangle is first ranked, replaced when its slot holds
+// another triangle) and S there for the current q. A new camera (set_view) re-projects them
+// (no evaluation of the model); a new q (invalidate()) re-evaluates a triangle's S from its
+// field samples when it is next ranked (no field evaluated again; counted in
+// field_evaluations() as one per point, like the contour criterion's). S then comes from
+// the float samples, within the SampledModel's bound (about 1e-7 of the surface's size).
+// A rank costs O(samples) projections. Memory per kept triangle at k = 2: 31 points of
+// 24 bytes plus the SampledModel's 12 (n + 1) bytes for n linear terms.
 #pragma once
 
 #include <array>
@@ -80,7 +84,7 @@ struct ViewError {
   bool back_facing = false;  ///< facing away by more than the silhouette margin
   double pixels = 0;         ///< ê_px, the largest projected error of the samples
 };
-/// Samples s.eval() at the rule's points of the (u,v) triangle `uv` with corners `p`.
+/// Evaluates s.eval() (Model::eval, in double) at the rule's points of the (u,v) triangle `uv` with corners `p`.
 /// \throws InvalidInput as view_criterion.
 [[nodiscard]] ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& camera,
                                             const std::array<Vec2, 3>& uv, const std::array<Vec3, 3>& p,
