@@ -53,8 +53,11 @@
 // field samples when it is next ranked (no field evaluated again; counted in
 // field_evaluations() as one per point, like the contour criterion's). S then comes from
 // the float samples, within the SampledModel's bound (about 1e-7 of the surface's size).
-// A rank costs O(samples) projections. Memory per kept triangle at k = 2: 31 points of
-// 24 bytes plus the SampledModel's 12 (n + 1) bytes for n linear terms.
+// A rank costs O(samples) projections. Memory: slots are per face index and two per vertex
+// index, and the storage spans every slot up to the highest in use (faces_size() and
+// 2 vertices_size() triangles), each of 31 points at k = 2, a point taking 24 bytes plus the
+// SampledModel's 12 (n + 1) for n linear terms (about 1.4 KiB per face and 2.8 KiB per vertex
+// index for n = 2).
 #pragma once
 
 #include <array>
