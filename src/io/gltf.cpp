@@ -353,11 +353,15 @@ tinygltf::Model build_model(const GltfMesh& mesh) {
 
 // ---- reading -------------------------------------------------------------------------
 
-// tinygltf's image "loader": keeps the encoded bytes (adm does not decode textures).
+// tinygltf's image "loader": keeps the encoded bytes (adm does not decode textures). For an
+// image in a bufferView, tinygltf hands over the view's bytes without checking that the view
+// lies inside its buffer (found by fuzz_gltf: a heap overflow): those bytes are not read here;
+// Reader::image_bytes() takes them from the view once it is checked.
 bool keep_image_bytes(tinygltf::Image* image, const int /*image_idx*/, std::string* /*err*/, std::string* /*warn*/,
                       int /*req_width*/, int /*req_height*/, const unsigned char* bytes, int size, void* /*user*/) {
-  image->image.assign(bytes, bytes + size);
   image->as_is = true;
+  if (image->bufferView >= 0) return true;
+  if (size > 0) image->image.assign(bytes, bytes + size);  // a data: URI or a file, decoded by tinygltf
   return true;
 }
 
@@ -417,6 +421,29 @@ class Reader {
     bool normalized = false;
   };
 
+  // A bufferView that exists, refers to a buffer that exists and lies inside it.
+  [[nodiscard]] const tinygltf::BufferView& checked_view(int index, const std::string& name) const {
+    if (index < 0 || static_cast<std::size_t>(index) >= model_.bufferViews.size())
+      throw error(concat(name, " has no valid bufferView (", index, ")"));
+    const tinygltf::BufferView& view = model_.bufferViews[static_cast<std::size_t>(index)];
+    if (view.buffer < 0 || static_cast<std::size_t>(view.buffer) >= model_.buffers.size())
+      throw error(concat("bufferView ", index, " refers to buffer ", view.buffer, ", which does not exist"));
+    const std::vector<unsigned char>& data = model_.buffers[static_cast<std::size_t>(view.buffer)].data;
+    if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset)
+      throw error(concat("bufferView ", index, " (bytes ", view.byteOffset, " + ", view.byteLength,
+                         ") exceeds its buffer of ", data.size(), " bytes (truncated file?)"));
+    return view;
+  }
+
+  // An image's encoded bytes: its bufferView's (checked), or what its URI held.
+  [[nodiscard]] std::vector<unsigned char> image_bytes(std::size_t index) const {
+    const tinygltf::Image& image = model_.images[index];
+    if (image.bufferView < 0) return image.image;
+    const tinygltf::BufferView& view = checked_view(image.bufferView, concat("image ", index));
+    const unsigned char* base = model_.buffers[static_cast<std::size_t>(view.buffer)].data.data() + view.byteOffset;
+    return {base, base + view.byteLength};
+  }
+
   [[nodiscard]] View locate(int index, const std::string& what, int type,
                             std::initializer_list<int> component_types) const {
     const std::string name = concat("accessor ", index, " (", what, ")");
@@ -428,16 +455,8 @@ class Reader {
       throw error(concat(name, " has type ", type_name(accessor.type), ", expected ", type_name(type)));
     if (std::find(component_types.begin(), component_types.end(), accessor.componentType) == component_types.end())
       throw error(concat(name, " has the unsupported componentType ", accessor.componentType));
-    if (accessor.bufferView < 0 || static_cast<std::size_t>(accessor.bufferView) >= model_.bufferViews.size())
-      throw error(concat(name, " has no valid bufferView (", accessor.bufferView, ")"));
-    const tinygltf::BufferView& view = model_.bufferViews[static_cast<std::size_t>(accessor.bufferView)];
-    if (view.buffer < 0 || static_cast<std::size_t>(view.buffer) >= model_.buffers.size())
-      throw error(
-          concat("bufferView ", accessor.bufferView, " refers to buffer ", view.buffer, ", which does not exist"));
+    const tinygltf::BufferView& view = checked_view(accessor.bufferView, name);
     const std::vector<unsigned char>& data = model_.buffers[static_cast<std::size_t>(view.buffer)].data;
-    if (view.byteOffset > data.size() || view.byteLength > data.size() - view.byteOffset)
-      throw error(concat("bufferView ", accessor.bufferView, " (bytes ", view.byteOffset, " + ", view.byteLength,
-                         ") exceeds its buffer of ", data.size(), " bytes (truncated file?)"));
     const std::size_t components = static_cast<std::size_t>(type == TINYGLTF_TYPE_SCALAR ? 1 : type);
     const std::size_t element = components * component_size(accessor.componentType);
     const std::size_t stride = view.byteStride != 0 ? view.byteStride : element;
@@ -665,9 +684,9 @@ class Reader {
     if (source < 0) return {};
     if (static_cast<std::size_t>(source) >= model_.images.size())
       throw error(concat("texture ", texture, " refers to image ", source, ", which does not exist"));
-    const std::vector<unsigned char>& bytes = model_.images[static_cast<std::size_t>(source)].image;
+    std::vector<unsigned char> bytes = image_bytes(static_cast<std::size_t>(source));
     if (!is_png(bytes.data(), bytes.size())) return {};
-    return {bytes.begin(), bytes.end()};
+    return bytes;
   }
 
   const std::filesystem::path& path_;

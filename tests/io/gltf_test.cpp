@@ -667,6 +667,13 @@ TEST(Gltf, ReadErrorsNameTheFile) {
   j.erase("meshes");
   j["nodes"][0].erase("mesh");
   rejects("nomesh.gltf", j.dump(), "the file has no mesh");
+  // The texture's bufferView past the end of its buffer (found by fuzz_gltf: tinygltf hands an
+  // image's view over unchecked; reading it overflowed the heap before the fix).
+  j = json::parse(gltf);
+  const std::size_t image_view = j["images"][0]["bufferView"];
+  j["bufferViews"][image_view]["byteLength"] = j["bufferViews"][image_view]["byteLength"].get<std::size_t>() + 100000;
+  rejects("image.gltf", j.dump(), "bufferView " + std::to_string(image_view) + " (bytes ");
+  rejects("image.gltf", j.dump(), "exceeds its buffer of");
 }
 
 }  // namespace
