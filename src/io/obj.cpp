@@ -57,6 +57,9 @@ bool parse_index(std::string_view s, long long& out) {
   return ec == std::errc() && p == s.data() + s.size();
 }
 
+/// The largest magnitude of a number on a 'vw' line (joint ids become ints in tinyobjloader).
+constexpr int kMaxSkinNumber = 1 << 30;
+
 ObjScan scan_obj(const std::string& name, const std::string& text) {
   ObjScan scan;
   std::size_t line_no = 0, pos = 0;
@@ -71,6 +74,21 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
     pos = end + 1;
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    // tinyobjloader's skin-weight extension, "vw VID JOINT WEIGHT ...", which adm ignores:
+    // tinyobjloader converts each joint id to int unchecked (undefined for 1e308: found by
+    // fuzz_obj), reading the whole line, a comment included. Its numbers must be small.
+    if (const auto raw = tokens(line); raw.size() >= 1 && raw[0] == "vw") {
+      for (std::size_t k = 1; k < raw.size(); ++k) {
+        // Any numeric prefix, as tinyobjloader reads one ("1e308abc" is 1e308 to it).
+        const std::string token(raw[k]);
+        char* stop = nullptr;
+        const double x = std::strtod(token.c_str(), &stop);
+        if (stop != token.c_str() && !(std::abs(x) <= static_cast<double>(kMaxSkinNumber)))
+          throw InvalidInput(name + ":" + std::to_string(line_no) + ": 'vw' (a skin weight, which adm ignores) holds '" +
+                             std::string(raw[k]) + "', beyond the " + std::to_string(kMaxSkinNumber) +
+                             " its numbers may reach");
+      }
+    }
     const auto hash = line.find('#');
     if (hash != std::string_view::npos) line = line.substr(0, hash);
     const auto tok = tokens(line);

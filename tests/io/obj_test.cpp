@@ -126,5 +126,18 @@ TEST(Obj, NegativeIndicesCountBackFromTheirFaceNotFromTheEnd) {
   ADM_EXPECT_INVALID((void)io::read_mesh(dir / "early.obj"), "early.obj:3");
 }
 
+TEST(Obj, ASkinWeightLineWithAHugeJointIdIsRefusedNamingItsLine) {
+  // tinyobjloader's "vw" extension converts joint ids to int unchecked: 1e308 was undefined
+  // behaviour (found by fuzz_obj). adm ignores skin weights; their numbers must be small.
+  test::TempDir dir;
+  const std::string triangle = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  test::write_text(dir / "ok.obj", triangle + "vw 0 1 0.5 2 0.5\n");
+  EXPECT_EQ(io::read_mesh(dir / "ok.obj").n_faces(), 1u);
+  for (const char* line : {"vw 0 01e308\n", "vw 0 1e308abc 0.5\n", "vw 0 nan 1\n", "vw 0 0 0.5 # 1e400\n"}) {
+    test::write_text(dir / "huge.obj", triangle + line);
+    ADM_EXPECT_INVALID((void)io::read_mesh(dir / "huge.obj"), "huge.obj:5: 'vw'");
+  }
+}
+
 }  // namespace
 }  // namespace adm
