@@ -33,6 +33,17 @@ if(ADM_FUZZ)
   set(ADM_BUILD_BENCHMARKS OFF CACHE BOOL "" FORCE)
 endif()
 
+# Under the sanitizers Eigen switches its heap from malloc to a hand-made aligned allocator
+# (it does not trust ASan's malloc to align to 16 bytes), while Ceres, linked from Debian's
+# libceres.a and built without them, keeps malloc. Eigen's allocation functions are inline:
+# where a call is not inlined the linker keeps one copy for the whole program, so a matrix
+# allocated by one scheme could be freed by the other (found when the sanitizer build went to
+# -O1: a heap-buffer-overflow in Eigen's free under grid_pca). Both on malloc, then: glibc's
+# and ASan's malloc align to 16 bytes on x86-64, all that Eigen's SSE2 code needs.
+if(ADM_SANITIZE OR ADM_FUZZ)
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
+
 if(PROJECT_IS_TOP_LEVEL)
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
   set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
