@@ -66,29 +66,26 @@ if(TARGET adm)
 
   # adm animate: its video read back, its truth against the path's specification, bad paths.
   # Named cli.* so `ctest -R cli` selects them.
-  add_executable(adm_animate_tests cli/animate_test.cpp)
-  target_link_libraries(adm_animate_tests PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
-  target_include_directories(adm_animate_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(adm_animate_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
-  adm_target_defaults(adm_animate_tests)
-  add_dependencies(adm_animate_tests adm)
-  if(TARGET adm_share)
-    add_dependencies(adm_animate_tests adm_share)
-  endif()
+  # A test of the adm executable on rendered video: it runs ADM_CLI, which needs the face's
+  # share directory.
+  function(adm_video_cli_test name source)
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_compile_definitions(${name} PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
+    adm_target_defaults(${name})
+    add_dependencies(${name} adm)
+    if(TARGET adm_share)
+      add_dependencies(${name} adm_share)
+    endif()
+  endfunction()
+  adm_video_cli_test(adm_animate_tests cli/animate_test.cpp)
   gtest_discover_tests(adm_animate_tests TEST_PREFIX cli. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS cli TIMEOUT 300)
 
   # adm track on a short rendered video: its outputs against their documentation, bad input.
   # One ctest for the suite (like demo): the suite renders and tracks the video once, where a
   # ctest per case would do it once per case (a minute each under ASan).
-  add_executable(adm_track_tests cli/track_test.cpp)
-  target_link_libraries(adm_track_tests PRIVATE adm::video adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
-  target_include_directories(adm_track_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-  target_compile_definitions(adm_track_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>")
-  adm_target_defaults(adm_track_tests)
-  add_dependencies(adm_track_tests adm)
-  if(TARGET adm_share)
-    add_dependencies(adm_track_tests adm_share)
-  endif()
+  adm_video_cli_test(adm_track_tests cli/track_test.cpp)
   add_test(NAME cli.Track COMMAND adm_track_tests)
   set_tests_properties(cli.Track PROPERTIES LABELS cli TIMEOUT 900)
 
