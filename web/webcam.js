@@ -52,6 +52,7 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
     status.classList.toggle('error', error);
   };
   let stream = null, previous = null, sinceDetect = 0, grabbedAt = -1;
+  let generation = 0;  // +1 per stop: a loop still finishing a frame after a stop ends there
   const answeredAt = [];
   const canvas = document.createElement('canvas');
   const g = canvas.getContext('2d', { willReadFrequently: true });
@@ -145,9 +146,10 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
   // The two stages overlap: frame k is detected while frame k - 1 is on the server. A frame is
   // sent only once the previous answer is in (one request in flight); the frames the camera
   // presents meanwhile are never read (dropped, counted).
-  async function loop(d) {
+  async function loop(d, gen) {
     let inFlight = null;
-    while (state.running) {
+    const live = () => state.running && gen === generation;
+    while (live()) {
       try {
         if (video.readyState < 2 || !video.videoWidth) {
           await new Promise((r) => setTimeout(r, 20));
@@ -160,7 +162,7 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
         }
         const frame = await detectFrame(d);
         if (inFlight) await inFlight;
-        if (!state.running) break;
+        if (!live()) break;
         inFlight = sendFrame(frame).catch((e) => {
           state.lastError = { status: 0, error: String(e.message || e) };
           say(String(e.message || e), true);
@@ -199,7 +201,7 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
       sinceDetect = 0;
       button.textContent = 'Stop webcam';
       video.requestVideoFrameCallback(countPresented);
-      loop(d);
+      loop(d, generation);
     } catch (e) {
       state.lastError = { status: 0, error: String(e.message || e) };
       say(String(e.message || e), true);
@@ -211,6 +213,7 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
 
   function stop() {
     state.running = false;
+    generation++;
     if (stream) for (const track of stream.getTracks()) track.stop();
     stream = null;
     video.srcObject = null;
