@@ -8,7 +8,7 @@ find_package(CGAL REQUIRED)
 add_executable(adm-bench main.cpp alloc_counter.cpp mesh_bench.cpp adaptive_bench.cpp eval_bench.cpp
   baselines/openmesh_bench.cpp baselines/cgal_bench.cpp
   baselines/openmesh_adaptive.cpp baselines/cgal_adaptive.cpp baselines/eigen_eval.cpp adapt_bench.cpp face_bench.cpp
-  fit_bench.cpp)
+  fit_bench.cpp view_bench.cpp)
 # Eigen's GEMV at its best on this machine (its SSE2 build is much slower at k = 50).
 set_source_files_properties(baselines/eigen_eval.cpp PROPERTIES
   COMPILE_OPTIONS "$<$<CXX_COMPILER_ID:GNU,Clang>:-march=native>")
@@ -25,6 +25,16 @@ target_link_libraries(adm-fit-study PRIVATE adm::video adm::vision adm::render a
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm-fit-study PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm-fit-study)
+
+# adm-view-study: the triangles the view criterion saves against the contour criterion at the
+# same screen-space error (BENCHMARKS.md, view-dependent adaptation).
+add_executable(adm-view-study view_study.cpp)
+target_link_libraries(adm-view-study PRIVATE adm::face adm::adapt adm::hierarchy adm::mesh adm::field
+  nlohmann_json::nlohmann_json)
+target_compile_definitions(adm-view-study PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+adm_target_defaults(adm-view-study)
+add_test(NAME bench.view_study COMMAND adm-view-study --quick)
+set_tests_properties(bench.view_study PROPERTIES LABELS bench TIMEOUT 300)
 
 # The Detect benchmarks and adm-fit-study --e2e run the landmark detector from the build tree's
 # share/adm/detector (copied by adm_share).

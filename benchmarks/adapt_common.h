@@ -45,20 +45,19 @@ inline void time_adapt(benchmark::State& state, const std::function<std::unique_
   state.counters["thread_cpu_us"] = 1e6 * cpu / std::max(iterations, 1.0);
 }
 
-/// Adapts `am` once, then times one set_parameters(q(t)) per iteration, t advancing 1/60 s a
-/// frame. Counters: median frame (wall and thread CPU), splits and welds per frame, faces.
-inline void time_readapt(benchmark::State& state, AdaptiveModel& am,
-                         const std::function<std::vector<double>(double)>& q_at) {
+/// Adapts `am` once, then times one step(frame) per iteration (a re-adaptation: new
+/// parameters, a new camera, ...). Counters: median frame (wall and thread CPU), splits and
+/// welds per frame, faces (mean over the frames, and at the start).
+inline void time_frames(benchmark::State& state, AdaptiveModel& am, const std::function<AdaptiveStats(int)>& step) {
   am.adapt();
   const double start_faces = double(am.mesh().n_faces());
   std::vector<double> frame_seconds, frame_cpu;
   double splits = 0, welds = 0, faces = 0;
   int frame = 0;
   for (auto _ : state) {
-    const std::vector<double> q = q_at(frame++ / 60.0);
     const double c0 = thread_cpu_seconds();
     const auto t0 = std::chrono::steady_clock::now();
-    const AdaptiveStats s = am.set_parameters(q);
+    const AdaptiveStats s = step(frame++);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     frame_cpu.push_back(thread_cpu_seconds() - c0);
     state.SetIterationTime(dt);
@@ -78,6 +77,12 @@ inline void time_readapt(benchmark::State& state, AdaptiveModel& am,
   state.counters["welds_per_frame"] = welds / n;
   state.counters["faces"] = faces / n;
   state.counters["start_faces"] = start_faces;
+}
+
+/// time_frames with one set_parameters(q(t)) per frame, t advancing 1/60 s a frame.
+inline void time_readapt(benchmark::State& state, AdaptiveModel& am,
+                         const std::function<std::vector<double>(double)>& q_at) {
+  time_frames(state, am, [&](int frame) { return am.set_parameters(q_at(frame / 60.0)); });
 }
 
 }  // namespace adm::bench

@@ -22,7 +22,8 @@ adm_target_defaults(adm_tests)
 gtest_discover_tests(adm_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
 
 # adm::vision: fitting against synthetic ground truth, the landmarks format.
-add_executable(adm_vision_tests vision/fit_test.cpp vision/landmarks_test.cpp vision/filter_test.cpp vision/tracker_test.cpp)
+add_executable(adm_vision_tests vision/fit_test.cpp vision/landmarks_test.cpp vision/filter_test.cpp vision/tracker_test.cpp
+  vision/camera_io_test.cpp)
 target_link_libraries(adm_vision_tests PRIVATE adm::vision adm::face GTest::gtest_main)
 target_compile_definitions(adm_vision_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm_vision_tests)

@@ -1,10 +1,15 @@
 // adm refine IN.(obj|ply) --uniform DEPTH --out OUT [--method M] [--stats S.json]
 //   uniform 4-8 refinement of a plain mesh (converted first unless it already is RBMT as
 //   listed); new vertices interpolate the parent edge's positions and (u,v).
-// adm refine MODEL.json --strategy uniform|normals|contour [thresholds] [--param NAME=VALUE]
-//   --out OUT [--stats S.json]
+// adm refine MODEL.json --strategy S[+S...] [thresholds] [--camera CAMERA.json] [--budget N]
+//   [--param NAME=VALUE] --out OUT [--stats S.json]
 //   adaptive refinement of a deformable model [GVV §5.2] over its base polyhedron in (u,v):
-//   --base, else the model file's "base", else the unit square.
+//   --base, else the model file's "base", else the unit square. S is uniform, normals,
+//   contour or view (screen-space error through --camera); several joined by '+' combine
+//   (combined_criterion: refine what any asks for, weld what all allow); --budget N keeps
+//   N faces, the highest-ranked detail (ROAM's fixed budget) instead of the thresholds.
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -12,9 +17,11 @@
 #include <numbers>
 
 #include "adm/adapt/criteria.h"
+#include "adm/adapt/view_criterion.h"
 #include "adm/hierarchy/adaptive_mesh.h"
 #include "adm/io/model_io.h"
 #include "adm/mesh/build.h"
+#include "adm/vision/camera_io.h"
 #include "commands.h"
 #include "progress.h"
 
@@ -22,17 +29,52 @@ namespace adm::cli {
 
 namespace {
 
-enum class Strategy { kUniform, kNormals, kContour };
-const std::map<std::string, Strategy> kStrategies{
-    {"uniform", Strategy::kUniform}, {"normals", Strategy::kNormals}, {"contour", Strategy::kContour}};
+enum class Strategy { kUniform, kNormals, kContour, kView };
+const std::map<std::string, Strategy> kStrategies{{"uniform", Strategy::kUniform},
+                                                  {"normals", Strategy::kNormals},
+                                                  {"contour", Strategy::kContour},
+                                                  {"view", Strategy::kView}};
+
+std::string strategy_names() {
+  std::string names;
+  for (const auto& [name, s] : kStrategies) {
+    if (!names.empty()) names += ", ";
+    names += name;
+  }
+  return names;
+}
+
+// "contour+view" -> {kContour, kView}: each known, none twice.
+std::vector<Strategy> parse_strategies(const std::string& text) {
+  std::vector<Strategy> out;
+  std::size_t begin = 0;
+  while (true) {
+    const std::size_t end = text.find('+', begin);
+    std::string name = text.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
+    for (char& c : name) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    const auto it = kStrategies.find(name);
+    if (it == kStrategies.end())
+      throw InvalidInput(detail::concat("--strategy '", text, "': unknown strategy '", name, "' (known: ",
+                                        strategy_names(), "; several joined by '+' combine)"));
+    if (std::find(out.begin(), out.end(), it->second) != out.end())
+      throw InvalidInput(detail::concat("--strategy '", text, "': '", name, "' is named twice"));
+    out.push_back(it->second);
+    if (end == std::string::npos) break;
+    begin = end + 1;
+  }
+  return out;
+}
 
 struct RefineCmd {
   std::string in, out, stats, base;
   RbmtMethod method = RbmtMethod::kMatching;
   int uniform = -1;  // plain meshes
   // models
-  Strategy strategy = Strategy::kContour;
+  std::string strategy = "contour";
   bool strategy_given = false;
+  std::string camera;                   // view
+  double pixels = 1, silhouette = 5.0;  // view: τ (px), δ (degrees)
+  std::size_t budget = 0;
   int depth = 4, max_level = 24;
   double angle = 20, boundary_angle = -1, avg_error = 1e-3, max_error = 0, hysteresis = 0.1;
   std::size_t max_faces = 1'000'000;
@@ -50,6 +92,8 @@ int refine_mesh(const RefineCmd& o) {
     throw InvalidInput(detail::concat(o.in, ": a mesh is refined uniformly: give --uniform DEPTH (adaptive "
                                       "strategies need a model, MODEL.json)"));
   if (o.strategy_given) throw InvalidInput(detail::concat(o.in, ": --strategy applies to models (MODEL.json)"));
+  if (!o.camera.empty() || o.budget > 0)
+    throw InvalidInput(detail::concat(o.in, ": --camera and --budget apply to models (MODEL.json)"));
   ProgressBar bar("adm refine", 4);
   bar.update(0, "reading " + o.in);
   Mesh mesh = load_mesh(o.in);
@@ -99,8 +143,8 @@ std::vector<double> parameters(const Model& model, const std::vector<std::string
   return q;
 }
 
-std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
-  switch (o.strategy) {
+std::unique_ptr<Criterion> make_criterion(const RefineCmd& o, Strategy strategy) {
+  switch (strategy) {
     case Strategy::kUniform: return uniform_criterion(o.depth);
     case Strategy::kNormals: {
       NormalsOptions n;
@@ -116,8 +160,36 @@ std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
       c.hysteresis = o.hysteresis;
       return contour_criterion(c);
     }
+    case Strategy::kView: {
+      if (o.camera.empty())
+        throw InvalidInput(detail::concat("--strategy ", o.strategy, ": the view criterion needs a camera: --camera "
+                                          "CAMERA.json (an adm-camera file, or the fit.json adm fit writes)"));
+      ViewOptions v;
+      v.pixels = o.pixels;
+      v.silhouette_margin = o.silhouette * std::numbers::pi / 180;
+      v.hysteresis = o.hysteresis;
+      ViewCamera camera;
+      try {
+        camera = vision::read_camera(o.camera);
+      } catch (const IOError& e) {
+        throw InvalidInput(e.what());  // a missing camera file is the user's input
+      }
+      return view_criterion(camera, v);
+    }
   }
   throw InvalidInput("unknown strategy");
+}
+
+std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
+  const std::vector<Strategy> strategies = parse_strategies(o.strategy);
+  const bool view = std::find(strategies.begin(), strategies.end(), Strategy::kView) != strategies.end();
+  if (!o.camera.empty() && !view)
+    throw InvalidInput(detail::concat("--camera applies to the view strategy (--strategy view, or e.g. contour+view); "
+                                      "--strategy is ", o.strategy));
+  if (strategies.size() == 1) return make_criterion(o, strategies.front());
+  std::vector<std::unique_ptr<Criterion>> parts;
+  for (Strategy s : strategies) parts.push_back(make_criterion(o, s));
+  return combined_criterion(std::move(parts));
 }
 
 int refine_model(const RefineCmd& o) {
@@ -136,7 +208,17 @@ int refine_model(const RefineCmd& o) {
   limits.max_level = o.max_level;
   limits.max_faces = o.max_faces;
   bar.update(1, "sampling the base");
-  AdaptiveModel am(model, std::move(base), make_criterion(o), limits, q);
+  std::unique_ptr<Criterion> criterion = make_criterion(o);  // before sampling: its errors are quick
+  AdaptiveModel am(model, std::move(base), std::move(criterion), limits, q);
+  if (o.budget > 0) {
+    if (o.budget > o.max_faces)
+      throw InvalidInput(detail::concat("--budget ", o.budget, " exceeds --max-faces ", o.max_faces));
+    try {
+      am.set_budget(o.budget);
+    } catch (const InvalidInput& e) {
+      throw InvalidInput(detail::concat("--budget ", o.budget, ": ", e.what()));
+    }
+  }
   bar.update(2, "adapting");
   const AdaptiveStats s = am.adapt();
   bar.update(3, "writing " + o.out);
@@ -157,6 +239,7 @@ int refine_model(const RefineCmd& o) {
                    {"splits", s.adapt.splits},
                    {"welds", s.adapt.welds},
                    {"base_faces", r.faces_out},
+                   {"budget", o.budget},
                    {"diagonal", am.surface().diagonal()},
                    {"parameters", params},
                    {"conversion", conversion_json(r)}};
@@ -223,7 +306,10 @@ Command add_refine(CLI::App& app) {
       "Thresholds --avg-error/--max-error are fractions of the surface's bounding-box diagonal,\n"
       "angles are in degrees.\nExamples:\n"
       "  adm refine face-rbmt.obj --uniform 4 --out face-r4.obj --stats s.json\n"
-      "  adm refine examples/models/bumps.json --strategy contour --avg-error 5e-4 --param bump=0.8 --out b.obj");
+      "  adm refine examples/models/bumps.json --strategy contour --avg-error 5e-4 --param bump=0.8 --out b.obj\n"
+      "  adm fit photo.png --out fit && adm refine face.json --strategy contour+view --camera fit/fit.json "
+      "--pixels 0.5 --out seen.obj\n"
+      "  adm refine face.json --strategy contour --budget 20000 --out f20k.obj");
   sub->add_option("IN", o->in, "A mesh (.obj, .ply) or a model (.json)")->required();
   sub->add_option("--out,-o", o->out, "Output mesh, written atomically")->required();
   sub->add_option("--uniform", o->uniform, "Mesh: refine every face to this level (x2 faces per level)")
@@ -231,8 +317,8 @@ Command add_refine(CLI::App& app) {
   sub->add_option("--method", o->method, "Conversion if needed: greedy or matching")
       ->transform(CLI::CheckedTransformer(kMethods, CLI::ignore_case))
       ->default_str("matching");
-  sub->add_option("--strategy", o->strategy, "Model: uniform, normals or contour")
-      ->transform(CLI::CheckedTransformer(kStrategies, CLI::ignore_case))
+  sub->add_option("--strategy", o->strategy,
+                  "Model: uniform, normals, contour or view; several joined by '+' combine (e.g. contour+view)")
       ->each([o](const std::string&) { o->strategy_given = true; })
       ->default_str("contour");
   sub->add_option("--depth", o->depth, "uniform: the depth")->check(CLI::Range(0, 24))->default_val(4);
@@ -245,9 +331,21 @@ Command add_refine(CLI::App& app) {
   sub->add_option("--max-error", o->max_error, "contour: maximum error, fraction of the diagonal (0: off)")
       ->check(CLI::Range(0.0, 1.0))
       ->default_val(0);
-  sub->add_option("--hysteresis", o->hysteresis, "normals/contour: weld margin h in [0, 1)")
+  sub->add_option("--hysteresis", o->hysteresis, "normals/contour/view: weld margin h in [0, 1)")
       ->check(CLI::Range(0.0, 0.99))
       ->default_val(0.1);
+  sub->add_option("--camera", o->camera,
+                  "view: the camera, an adm-camera file or adm fit's fit.json (docs/vision.md, camera files)");
+  sub->add_option("--pixels", o->pixels, "view: the largest projected error of a visible face, pixels")
+      ->check(CLI::Range(1e-3, 1e3))
+      ->default_val(1);
+  sub->add_option("--silhouette-margin", o->silhouette, "view: the band around edge-on kept visible, degrees")
+      ->check(CLI::Range(0.0, 89.0))
+      ->default_val(5.0);
+  sub->add_option("--budget", o->budget,
+                  "Model: keep this many faces (N-1 or N), the criterion's highest-ranked detail, instead of its "
+                  "thresholds (ROAM's fixed budget; at least the base's faces)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{50'000'000}));
   sub->add_option("--max-level", o->max_level, "No vertex above this level")->check(CLI::Range(0, int(kMaxLevel)))->default_val(24);
   sub->add_option("--max-faces", o->max_faces, "Stop before the mesh exceeds this many faces")
       ->check(CLI::Range(std::size_t{1}, std::size_t{50'000'000}))

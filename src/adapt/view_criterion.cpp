@@ -74,7 +74,6 @@ void check_options(const ViewOptions& o) {
 }
 
 Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return w[0] * uv[0] + w[1] * uv[1] + w[2] * uv[2]; }
-Vec3 at(const std::array<double, 3>& w, const std::array<Vec3, 3>& p) { return w[0] * p[0] + w[1] * p[1] + w[2] * p[2]; }
 
 /// The camera's quantities every classification needs.
 struct View {
@@ -141,10 +140,21 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
     out.back_facing = true;
     return out;
   }
+  // The flat triangle's point of sample i in camera space is the weights' combination of its
+  // corners' (the map is affine): 9 multiply-adds, no rotation per sample. The two pixels'
+  // difference is taken over one division: f (X_xy w_Y - Y_xy w_X) / (w_X w_Y), the depths
+  // w clamped to the near plane as ViewCamera::pixel does.
+  const std::array<Vec3, 3> Y{c.to_camera(p[0]), c.to_camera(p[1]), c.to_camera(p[2])};
   double e2 = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    e2 = std::max(e2, (c.pixel(X[i]) - c.pixel(c.to_camera(at(q.weights[i], p)))).squaredNorm());
-  out.pixels = std::sqrt(e2);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto& w = q.weights[i];
+    const Vec3 y = w[0] * Y[0] + w[1] * Y[1] + w[2] * Y[2];
+    const double wx = std::max(-X[i].z(), c.near), wy = std::max(-y.z(), c.near);
+    const double dx = X[i].x() * wy - y.x() * wx, dy = X[i].y() * wy - y.y() * wx;
+    const double inv = 1 / (wx * wy);
+    e2 = std::max(e2, (dx * dx + dy * dy) * (inv * inv));
+  }
+  out.pixels = c.focal * std::sqrt(e2);
   return out;
 }
 

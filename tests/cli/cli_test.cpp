@@ -3,12 +3,14 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "adm/field/grid_field.h"
 #include "adm/io/mesh_io.h"
@@ -282,6 +284,137 @@ TEST(Cli, ServeRefusesBadInputBeforeListening) {
   EXPECT_NE(r.out.find("/nonexistent/t.png"), std::string::npos) << r.out;
   r = run("serve " + kBumps + " --port 70000");
   EXPECT_EQ(r.code, 2) << r.out;
+}
+
+// ---- adm refine with the criteria beyond the paper: view, combinations, a budget ------------
+
+/// An adm-camera (or, with fit = true, an adm-fit) document for a camera above the bumps sheet
+/// (which lies in z ~ 0 over [0,1]^2, facing +z) at `distance`, looking straight down at
+/// (x, y): R = I, t = (-x, -y, -distance).
+std::string sheet_camera(double x, double y, double distance, bool fit = false) {
+  const int w = 320, h = 240;
+  const double focal = 0.5 * h / std::tan(20.0 * 3.14159265358979 / 180);  // 40 degrees vertical
+  nlohmann::json j{{"format", fit ? "adm-fit" : "adm-camera"},
+                   {"version", 1},
+                   {"pose", {{"rotation", {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}}, {"translation", {-x, -y, -distance}}}},
+                   {"camera", {{"focal", focal}, {"cx", 0.5 * w}, {"cy", 0.5 * h}, {"width", w}, {"height", h}}}};
+  if (fit) {
+    j["units"] = "px";
+    j["parameters"] = nlohmann::json::object();
+    j["pose"]["scale"] = 1;
+  }
+  return j.dump();
+}
+
+/// Faces of an OBJ whose centroid (x, y) lies in [x0, x1] x [y0, y1].
+std::size_t faces_in(const std::filesystem::path& obj, double x0, double x1, double y0, double y1) {
+  const adm::Mesh m = adm::io::read_mesh(obj);
+  std::size_t n = 0;
+  for (adm::Face f : m.faces()) {
+    adm::Vec3 c = adm::Vec3::Zero();
+    for (adm::Vertex v : m.vertices(f)) c += m.point(v) / 3;
+    n += c.x() >= x0 && c.x() <= x1 && c.y() >= y0 && c.y() <= y1;
+  }
+  return n;
+}
+
+TEST(Cli, RefineWithTheViewStrategyRefinesWhatTheCameraSees) {
+  const auto cam_far = temp("far.json"), cam_near = temp("near.json"), out = temp("view.obj");
+  std::ofstream(cam_far) << sheet_camera(0.5, 0.5, 2.5);
+  std::ofstream(cam_near) << sheet_camera(0.2, 0.2, 0.25);  // sees about [0.11, 0.29] x [0.13, 0.27]
+  const std::string args = "refine " + kBumps + " --param ridge=0.8 --param dent=1 --strategy view --pixels 0.5 --json ";
+  Result r = run(args + "--camera " + cam_far.string() + " --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["strategy"], "view");
+  EXPECT_EQ(j["stop"], "converged");
+  const std::size_t far_corner = faces_in(out, 0.1, 0.3, 0.1, 0.3);
+  r = run(args + "--camera " + cam_near.string() + " --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  j = nlohmann::json::parse(r.out);
+  // Closer, the same region spans more pixels: finer there...
+  EXPECT_GT(faces_in(out, 0.1, 0.3, 0.1, 0.3), 2 * far_corner);
+  // ...and what the camera does not see is at the base: the RBMT unit square's 64 faces put
+  // 4 in a quarter-side square, up to 8 where the restriction of the hierarchy forces a split.
+  EXPECT_LE(faces_in(out, 0.75, 1.0, 0.75, 1.0), 8u);
+  for (const auto& p : {cam_far, cam_near, out}) std::filesystem::remove(p);
+}
+
+TEST(Cli, RefineReadsTheCameraOfAFitAndCombinesCriteria) {
+  const auto cam = temp("cam.json"), fit = temp("fit.json"), out = temp("combined.obj");
+  std::ofstream(cam) << sheet_camera(0.5, 0.5, 1.2);
+  std::ofstream(fit) << sheet_camera(0.5, 0.5, 1.2, true);
+  const std::string args = "refine " + kBumps + " --param ridge=0.8 --json --out " + out.string() + " ";
+  std::map<std::string, std::size_t> faces;
+  for (const std::string& s : std::vector<std::string>{"view --camera " + cam.string(), "view --camera " + fit.string(),
+                                                       "contour --avg-error 2e-3",
+                                                       "contour+view --avg-error 2e-3 --camera " + cam.string()}) {
+    const Result r = run(args + "--strategy " + s);
+    ASSERT_EQ(r.code, 0) << s << ": " << r.out;
+    faces[s] = nlohmann::json::parse(r.out)["faces"];
+  }
+  // The fit's pose and camera are the same camera: the same mesh.
+  EXPECT_EQ(faces["view --camera " + cam.string()], faces["view --camera " + fit.string()]);
+  // The combination refines what either asks for.
+  const std::size_t combined = faces["contour+view --avg-error 2e-3 --camera " + cam.string()];
+  EXPECT_GE(combined, faces["view --camera " + cam.string()]);
+  EXPECT_GE(combined, faces["contour --avg-error 2e-3"]);
+  for (const auto& p : {cam, fit, out}) std::filesystem::remove(p);
+}
+
+TEST(Cli, RefineWithABudgetKeepsThatManyFaces) {
+  const auto cam = temp("budget-cam.json"), out = temp("budget.obj");
+  std::ofstream(cam) << sheet_camera(0.5, 0.5, 1.2);
+  for (const std::string& s : std::vector<std::string>{"contour --avg-error 1e-5", "view --camera " + cam.string()}) {
+    for (const std::size_t n : {300u, 1500u}) {
+      const Result r = run("refine " + kBumps + " --param ridge=0.8 --json --strategy " + s + " --budget " +
+                           std::to_string(n) + " --out " + out.string());
+      ASSERT_EQ(r.code, 0) << s << ": " << r.out;
+      const auto j = nlohmann::json::parse(r.out);
+      EXPECT_EQ(j["budget"], n);
+      const std::size_t faces = j["faces"];
+      EXPECT_GE(faces + 2, n) << s;  // N - 1 or N (adapt_budget), within the issue's +-2
+      EXPECT_LE(faces, n + 2) << s;
+      EXPECT_EQ(faces_in(out, -1, 2, -1, 2), faces);
+    }
+  }
+  for (const auto& p : {cam, out}) std::filesystem::remove(p);
+}
+
+TEST(Cli, RefineRefusesBadViewAndBudgetOptionsWithExitCodeTwo) {
+  const auto out = temp("bad-view.obj"), cam = temp("bad-cam.json"), good = temp("good-cam.json");
+  std::ofstream(out) << "# a good file that must survive\n";
+  std::ofstream(good) << sheet_camera(0.5, 0.5, 1.2);
+  {
+    auto j = nlohmann::json::parse(sheet_camera(0.5, 0.5, 1.2));
+    j["camera"]["width"] = 0;
+    std::ofstream(cam) << j.dump();
+  }
+  struct Case {
+    std::string args, message;
+  };
+  const Case cases[] = {
+      {"--strategy view", "needs a camera: --camera"},
+      {"--strategy contour --camera " + good.string(), "--camera applies to the view strategy"},
+      {"--strategy view --camera /nonexistent/cam.json", "/nonexistent/cam.json"},
+      {"--strategy view --camera " + cam.string(), cam.string() + ": $.camera.width: 0 pixels"},
+      {"--strategy contour+contour", "'contour' is named twice"},
+      {"--strategy contour+sideways", "unknown strategy 'sideways'"},
+      {"--strategy contour --budget 10", "--budget 10"},
+      {"--strategy contour --budget 5000 --max-faces 1000", "exceeds --max-faces"},
+      {"--strategy view --camera " + good.string() + " --pixels 0", "--pixels"},
+  };
+  for (const Case& c : cases) {
+    const Result r = run("refine " + kBumps + " " + c.args + " --out " + out.string());
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
+  }
+  const Result r = run("refine " + kFace + " --uniform 1 --budget 100 --out " + out.string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("apply to models"), std::string::npos) << r.out;
+  std::ifstream in(out);
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(in), {}), "# a good file that must survive\n");
+  for (const auto& p : {out, cam, good}) std::filesystem::remove(p);
 }
 
 }  // namespace

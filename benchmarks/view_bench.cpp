@@ -1,0 +1,103 @@
+// The criteria beyond the paper (issue 17) on the face, per frame, next to ReadaptFace
+// (face_bench.cpp) in the same run:
+//
+//   ReadaptView   Grace Hopper's face seen by a 1280 x 720 camera (30 degrees vertical field of
+//       view) framing the whole face, the view criterion at kViewPixels (about 20,000 faces),
+//       max level 10; the camera moving on a smooth path (yaw +-20 degrees, pitch +-8, distance
+//       50 +- 8 cm), one set_view() per frame, the parameters fixed.
+//   ReadaptViewTracking   the same, the parameters also moving as in ReadaptFaceTracking
+//       (set_view() then set_parameters(), both timed: a tracker with a moving viewer).
+//   Budget/20000   ROAM's fixed budget: the contour criterion's rank as the priority, 20,000
+//       faces, ReadaptFace's parameter path (jaw, smile, brows), one set_parameters() per frame.
+//   BudgetView/20000   the view criterion's rank at 20,000 faces along ReadaptView's camera path.
+// Counters as ReadaptFace's (time_frames): median frame, splits and welds per frame (ROAM's
+// per-frame cost is proportional to the change in the mesh), faces.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <vector>
+
+#include "adapt_common.h"
+#include "adm/adapt/criteria.h"
+#include "adm/adapt/view_criterion.h"
+#include "view_common.h"
+
+namespace {
+
+using adm::bench::view_face;
+
+constexpr double kViewPixels = 0.35;  // tau: about 20,000 faces at the path's start
+
+adm::ViewCamera camera_at(int frame) {
+  const double t = frame / 60.0;
+  return adm::bench::camera_on(view_face().centre, 50 + 8 * std::sin(0.5 * t), 20 * std::sin(0.9 * t),
+                               8 * std::sin(0.7 * t));
+}
+
+std::vector<double> tracking_q(double t) {
+  const adm::Model& m = *view_face().model;
+  std::vector<double> q = m.defaults();
+  for (std::size_t k = 0; k < q.size(); ++k) {
+    const adm::Parameter& p = m.parameters()[k];
+    const double x = 0.3 + 0.1 * std::sin((1.3 + 0.37 * double(k)) * t + double(k));
+    q[k] = p.min + x * (p.max - p.min);
+  }
+  return q;
+}
+
+std::unique_ptr<adm::Criterion> view() {
+  adm::ViewOptions o;
+  o.pixels = kViewPixels;
+  return adm::view_criterion(camera_at(0), o);
+}
+
+adm::AdaptOptions limits() {
+  adm::AdaptOptions o;
+  o.max_level = 10;
+  o.max_faces = 400'000;
+  return o;
+}
+
+void readapt_view(benchmark::State& state, bool moving_parameters) {
+  adm::AdaptiveModel am(view_face().model, view_face().base, view(), limits());
+  adm::bench::time_frames(state, am, [&](int frame) {
+    adm::AdaptiveStats s = am.set_view(camera_at(frame));
+    if (moving_parameters) {
+      const adm::AdaptiveStats p = am.set_parameters(tracking_q(frame / 60.0));
+      s.adapt.splits += p.adapt.splits;
+      s.adapt.welds += p.adapt.welds;
+    }
+    return s;
+  });
+}
+
+void budget_contour(benchmark::State& state) {
+  const adm::Model& m = *view_face().model;
+  adm::ContourOptions c;
+  c.avg_error = 3e-4;
+  adm::AdaptiveModel am(view_face().model, view_face().base, adm::contour_criterion(c), limits());
+  am.set_budget(static_cast<std::size_t>(state.range(0)));
+  const std::size_t jaw = m.parameter("jaw_open"), sl = m.parameter("smile_left"), sr = m.parameter("smile_right"),
+                    bl = m.parameter("brow_raise_left"), br = m.parameter("brow_raise_right");
+  adm::bench::time_readapt(state, am, [&](double t) {  // ReadaptFace's path
+    std::vector<double> q = m.defaults();
+    q[jaw] = 0.35 - 0.35 * std::cos(1.7 * t);
+    q[sl] = q[sr] = 0.5 - 0.5 * std::cos(1.1 * t);
+    q[bl] = 0.5 - 0.5 * std::cos(2.3 * t);
+    q[br] = 0.5 - 0.5 * std::cos(1.9 * t);
+    return q;
+  });
+}
+
+void budget_view(benchmark::State& state) {
+  adm::AdaptiveModel am(view_face().model, view_face().base, view(), limits());
+  am.set_budget(static_cast<std::size_t>(state.range(0)));
+  adm::bench::time_frames(state, am, [&](int frame) { return am.set_view(camera_at(frame)); });
+}
+
+}  // namespace
+
+BENCHMARK_CAPTURE(readapt_view, camera, false)->Name("ReadaptView")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(readapt_view, tracking, true)->Name("ReadaptViewTracking")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK(budget_contour)->Name("Budget")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK(budget_view)->Name("BudgetView")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
