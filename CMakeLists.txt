@@ -93,6 +93,7 @@ adm_add_module(field
 target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 adm_add_module(adapt
   SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp src/adapt/view_camera.cpp src/adapt/view_criterion.cpp
+          src/adapt/texture_criterion.cpp
   PUBLIC_DEPS adm::hierarchy adm::field
   PRIVATE_DEPS OpenMP::OpenMP_CXX)  # the contour criterion's re-evaluation
 adm_add_module(io

@@ -196,3 +196,12 @@ add_executable(adm_view_tests adapt/view_test.cpp)
 target_link_libraries(adm_view_tests PRIVATE adm_test_support adm::adapt GTest::gtest_main)
 adm_target_defaults(adm_view_tests)
 gtest_discover_tests(adm_view_tests TEST_PREFIX view. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+
+# adm::adapt's texture-driven criterion (issue 17): the gradient-energy pyramid and its queries
+# against brute-force sums, the criterion's guarantees, and the face's own texture (read with
+# adm::render, on adm::face's base mesh).
+add_executable(adm_texture_tests adapt/texture_test.cpp)
+target_link_libraries(adm_texture_tests PRIVATE adm_test_support adm::adapt adm::face adm::render GTest::gtest_main)
+target_compile_definitions(adm_texture_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+adm_target_defaults(adm_texture_tests)
+gtest_discover_tests(adm_texture_tests TEST_PREFIX texture. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
