@@ -164,9 +164,10 @@ double TexturePyramid::sum_at(int l, const std::array<Vec2, 3>& p) const {
   const Vec2 lo = p[0].cwiseMin(p[1]).cwiseMin(p[2]), hi = p[0].cwiseMax(p[1]).cwiseMax(p[2]);
   // Centres of level-l texels: the middle of the clipped block, (i s + min((i+1) s, W)) / 2;
   // (i + ½) s except the last, whose centre may be nearer: one more column (row) covers it.
-  const int i0 = clamp_index(std::floor(lo.x() / s - 0.5), 0, L.width - 1);
+  // So at most b / s + 2 columns (rows) are tested.
+  const int i0 = clamp_index(std::ceil(lo.x() / s - 0.5), 0, L.width - 1);
   const int i1 = clamp_index(std::floor(hi.x() / s - 0.5) + 1, -1, L.width - 1);
-  const int j0 = clamp_index(std::floor(lo.y() / s - 0.5), 0, L.height - 1);
+  const int j0 = clamp_index(std::ceil(lo.y() / s - 0.5), 0, L.height - 1);
   const int j1 = clamp_index(std::floor(hi.y() / s - 0.5) + 1, -1, L.height - 1);
   const Inside inside(p);
   auto centre = [s](int i, int n0) { return (i * s + std::min((i + 1) * s, double(n0))) / 2; };

@@ -44,7 +44,7 @@
 //     a whole texel depending on whether it holds a centre.
 //   - otherwise: E(T) = E_l(T), the exact sum of the level-l texels whose centres lie in T, at
 //     the smallest level l at which (b_x / 2^l + 2)(b_y / 2^l + 2) <= max_texels (or the top
-//     level): O(max_texels) texels read and tested, whatever T's size. A centre on an edge
+//     level): at most max_texels texels read and tested, whatever T's size. A centre on an edge
 //     counts for one side only (the top-left rule of rasterisers), so a level's sums over the
 //     triangles of a partition add up to that level's sum over the whole.
 // E_l(T) differs from the level-0 sum E_0(T) only by the texels near T's edges: every level-0
@@ -70,7 +70,7 @@
 // same values. Rank scope: the faces. With AdaptiveModel::set_budget(), r is the priority (and
 // √E / ((1 - h) τ) the weld cost): the faces go where the texture has the most energy.
 // Cost: a rank is one query per face (≤ 2 per edge, ≤ 2 per weld), cached per face and weld
-// candidate by their (u,v) corners (about 60 bytes per face index and 120 per vertex index).
+// candidate by their (u,v) corners (64 bytes per face index and 128 per vertex index).
 #pragma once
 
 #include <array>
