@@ -280,14 +280,15 @@ TEST(Query, TrianglesSmallerThanATexelGetTheirShareOfTheDensity) {
 }
 
 TEST(Query, APartitionOfTheImageAtOneLevelSumsToTheTotal) {
-  // The top-left rule: texel centres on shared edges and vertices count once. A grid of
-  // triangles whose edges pass through texel centres (corners at multiples of 1/32 on a 64 x 64
-  // texture put corners on texel corners; the diagonals cross texel centres).
+  // The top-left rule: texel centres on shared edges and vertices count once. A 21 x 21 grid
+  // of squares cut by diagonals on a 64 x 64 texture: the corners are off the texel grid, but
+  // the diagonals of the squares (i, i) lie on x + y = 64 in texels, through texel centres, and
+  // in floating point their corners are not exact.
   const Gray g = noise(64, 64, 21);
   const TexturePyramid p = TexturePyramid::from_gray(g.v, 64, 64);
   for (int l : {0, 1, 2}) {
     double sum = 0;
-    const int n = 21;  // 64 / 21: corners off the texel grid, edges through some centres
+    const int n = 21;
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) {
         const Vec2 a(double(i) / n, double(j) / n), b(double(i + 1) / n, double(j) / n), c(double(i + 1) / n, double(j + 1) / n),
@@ -561,6 +562,31 @@ TEST(Budget, TheTextureRankPutsTheFacesOnTheDetail) {
   EXPECT_GT(at_dot, far + 2);
   const AdaptiveStats again = am.adapt();
   EXPECT_EQ(again.adapt.splits + again.adapt.welds, 0u);
+}
+
+TEST(Budget, TheCachedRanksAreAFreshCriterionsThroughSplitsAndWelds) {
+  // The criterion caches √E per face and weld candidate by their (u,v) corners: after budgets
+  // that split, weld and split again (face and vertex indices reused), its ranks are those of a
+  // criterion that has seen nothing, bit for bit.
+  const auto pyramid = pyramid_of(dot(128, 128, Vec2(0.4, 0.55), 5));
+  auto owned = texture_criterion(pyramid, {});
+  Criterion* kept = owned.get();
+  AdaptiveModel am(plane_model(), base(), std::move(owned));
+  for (std::size_t n : {400u, 120u, 700u, 90u, 333u}) {
+    am.set_budget(n);
+    am.adapt();
+    ASSERT_NO_THROW(am.adaptive_mesh().validate());
+    const auto fresh = texture_criterion(pyramid, {});
+    const Hierarchy& h = am.hierarchy();
+    for (Edge e : am.mesh().edges())
+      if (h.is_subdivision_edge(e)) {
+        ASSERT_EQ(kept->refine_rank(am.surface(), h, e), fresh->refine_rank(am.surface(), h, e)) << e;
+      }
+    for (Vertex w : am.mesh().vertices())
+      if (h.is_weldable(w)) {
+        ASSERT_EQ(kept->simplify_rank(am.surface(), h, w), fresh->simplify_rank(am.surface(), h, w)) << w;
+      }
+  }
 }
 
 // ---- the face's texture --------------------------------------------------------------------
