@@ -32,9 +32,9 @@
 // total and a level-l texel holds exactly the energy of the level-0 texels of its block,
 // [i 2^l, min((i+1) 2^l, W)) x [j 2^l, min((j+1) 2^l, H)). Its centre is the middle of that
 // clipped block. Levels go up to 1 x 1 (1 + ⌈log2 max(W, H)⌉ of them).
-// Memory: floats, 4 bytes per texel per level: at most 4 · (4/3) + O(W + H) ≈ 5.4 bytes per
-// texel of the image (a 512 x 512 texture: 1.4 MB; 8192 x 8192: 358 MB); building it takes 4
-// more bytes per texel for the intensity, freed on return.
+// Memory: floats, 4 bytes per texel per level: 4 · 4/3 ≈ 5.3 bytes per texel of the image plus
+// O(W + H) for the odd sizes' rounding up (a 512 x 512 texture: 1.4 MB; 8192 x 8192: 358 MB);
+// building it takes 4 more bytes per texel for the intensity, freed on return.
 //
 // The query E(T) of a (u,v) triangle T with level-0 area a (texels²) and bounding box b_x x b_y:
 //   - a < 4 (smaller than a 2 x 2 block): E(T) = a ρ̄, ρ̄ the mean over the 16 centroids of T's
@@ -58,7 +58,8 @@
 // a smooth image it is about the intensity variation across T (a ramp of slope g texels⁻¹ over a
 // face of area a: g √a), so "refine while a face spans more than τ of intensity detail". For a
 // sharp edge of contrast c and width w texels crossing a face over a length ℓ texels, E ≈ c² ℓ
-// / w and √E ≈ c √(ℓ / w): the faces along the edge are refined until ℓ ≈ w (τ / c)² — edges
+// / w and √E ≈ c √(ℓ / w) (a step between two texels has w = 2: e = c²/4 on the texel either
+// side of it): the faces along the edge are refined until ℓ ≈ w (τ / c)² — edges
 // fainter than about τ √(w / ℓ) leave a face of length ℓ alone. (This part of the measure grows
 // with the texture's resolution: a sharp edge stays a texel wide when the image doubles.)
 //   refine rank of a front edge e = max over the faces that have e as subdivision edge of r;
