@@ -62,47 +62,62 @@ int clamp_index(double x, int lo, int hi) {
   return static_cast<int>(x);
 }
 
-}  // namespace
-
 // ---- pyramid -------------------------------------------------------------------------------
 
-TexturePyramid TexturePyramid::from_rgba(std::span<const std::uint8_t> rgba, int width, int height) {
+void check_inside(std::span<const std::uint8_t> inside, std::size_t n, int width, int height) {
+  ADM_CHECK(inside.empty() || inside.size() == n, "texture pyramid: the inside mask holds ", inside.size(),
+            " bytes, a ", width, " x ", height, " image needs ", n, " (or none)");
+}
+
+}  // namespace
+
+TexturePyramid TexturePyramid::from_rgba(std::span<const std::uint8_t> rgba, int width, int height,
+                                         std::span<const std::uint8_t> inside) {
   check_size(width, height, "texture pyramid");
   const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   ADM_CHECK(rgba.size() == 4 * n, "texture pyramid: the RGBA buffer holds ", rgba.size(), " bytes, a ", width, " x ",
             height, " image needs ", 4 * n);
+  check_inside(inside, n, width, height);
   std::vector<float> intensity(n);
+  std::vector<std::uint8_t> in(n, 1);
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t* px = rgba.data() + 4 * i;
     intensity[i] = static_cast<float>((0.2126 * px[0] + 0.7152 * px[1] + 0.0722 * px[2]) / 255.0);
+    in[i] = px[3] != 0 && (inside.empty() || inside[i] != 0);
   }
-  return TexturePyramid(width, height, intensity);
+  return TexturePyramid(width, height, intensity, in);
 }
 
-TexturePyramid TexturePyramid::from_gray(std::span<const float> gray, int width, int height) {
+TexturePyramid TexturePyramid::from_gray(std::span<const float> gray, int width, int height,
+                                         std::span<const std::uint8_t> inside) {
   check_size(width, height, "texture pyramid");
   const std::size_t n = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   ADM_CHECK(gray.size() == n, "texture pyramid: the grey buffer holds ", gray.size(), " values, a ", width, " x ",
             height, " image needs ", n);
+  check_inside(inside, n, width, height);
   for (std::size_t i = 0; i < n; ++i)
     ADM_CHECK(std::isfinite(gray[i]), "texture pyramid: texel (", i % static_cast<std::size_t>(width), ", ",
               i / static_cast<std::size_t>(width), ") is ", gray[i], ", not a finite intensity");
-  return TexturePyramid(width, height, std::vector<float>(gray.begin(), gray.end()));
+  return TexturePyramid(width, height, std::vector<float>(gray.begin(), gray.end()), inside);
 }
 
-TexturePyramid::TexturePyramid(int width, int height, const std::vector<float>& intensity)
+TexturePyramid::TexturePyramid(int width, int height, const std::vector<float>& intensity,
+                               std::span<const std::uint8_t> inside)
     : width_(width), height_(height) {
   const auto W = static_cast<std::size_t>(width), H = static_cast<std::size_t>(height);
   Level base;
   base.width = width;
   base.height = height;
   base.energy.resize(W * H);
+  auto in = [&](std::size_t x, std::size_t y) { return inside.empty() || inside[y * W + x] != 0; };
   auto I = [&](std::size_t x, std::size_t y) { return double{intensity[y * W + x]}; };
   for (std::size_t y = 0; y < H; ++y)
     for (std::size_t x = 0; x < W; ++x) {
-      // Clamped to the edge: the missing neighbour is the texel itself.
-      const double gx = (I(std::min(x + 1, W - 1), y) - I(x == 0 ? 0 : x - 1, y)) / 2;
-      const double gy = (I(x, std::min(y + 1, H - 1)) - I(x, y == 0 ? 0 : y - 1)) / 2;
+      if (!in(x, y)) continue;  // no energy
+      // Clamped to the edge: a neighbour past the border, or outside, is the texel itself.
+      const std::size_t xp = x + 1 < W && in(x + 1, y) ? x + 1 : x, xm = x > 0 && in(x - 1, y) ? x - 1 : x;
+      const std::size_t yp = y + 1 < H && in(x, y + 1) ? y + 1 : y, ym = y > 0 && in(x, y - 1) ? y - 1 : y;
+      const double gx = (I(xp, y) - I(xm, y)) / 2, gy = (I(x, yp) - I(x, ym)) / 2;
       base.energy[y * W + x] = static_cast<float>(gx * gx + gy * gy);
     }
   levels_.push_back(std::move(base));
@@ -236,6 +251,32 @@ double TexturePyramid::level_energy(const std::array<Vec2, 3>& uv, int level) co
   check_corners(uv, "texture query");
   ADM_CHECK(level >= 0 && level < levels(), "texture query: level ", level, " is outside 0..", levels() - 1);
   return sum_at(level, to_texels(*this, uv));
+}
+
+std::vector<std::uint8_t> texture_domain_mask(const Mesh& uv_mesh, int width, int height) {
+  check_size(width, height, "texture domain mask");
+  const auto uv = uv_mesh.find_attribute<Vertex, Vec2>("v:uv");
+  ADM_CHECK(uv.has_value(), "texture domain mask: the mesh has no \"v:uv\"");
+  const auto W = static_cast<std::size_t>(width), H = static_cast<std::size_t>(height);
+  std::vector<std::uint8_t> mask(W * H, 0);
+  for (Face f : uv_mesh.faces()) {
+    const auto v = uv_mesh.vertices(f);
+    std::array<Vec2, 3> p;
+    for (std::size_t i = 0; i < 3; ++i) p[i] = {(*uv)[v[i]].x() * width, (1 - (*uv)[v[i]].y()) * height};
+    const double a = area2(p[0], p[1], p[2]);
+    if (!std::isfinite(a) || a == 0) continue;
+    if (a < 0) std::swap(p[1], p[2]);
+    const Vec2 lo = p[0].cwiseMin(p[1]).cwiseMin(p[2]), hi = p[0].cwiseMax(p[1]).cwiseMax(p[2]);
+    const int x0 = clamp_index(std::ceil(lo.x() - 0.5), 0, width - 1), x1 = clamp_index(std::floor(hi.x() - 0.5), -1, width - 1);
+    const int y0 = clamp_index(std::ceil(lo.y() - 0.5), 0, height - 1), y1 = clamp_index(std::floor(hi.y() - 0.5), -1, height - 1);
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const Vec2 c(x + 0.5, y + 0.5);
+        if (area2(p[0], p[1], c) >= 0 && area2(p[1], p[2], c) >= 0 && area2(p[2], p[0], c) >= 0)
+          mask[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] = 1;
+      }
+  }
+  return mask;
 }
 
 // ---- criterion -----------------------------------------------------------------------------

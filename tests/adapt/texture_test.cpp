@@ -157,6 +157,7 @@ TEST(Pyramid, IntensityIsRec709LumaOfTheRgb) {
   const int w = 9, h = 6;
   std::vector<std::uint8_t> rgba(std::size_t(4 * w * h));
   for (auto& b : rgba) b = static_cast<std::uint8_t>(byte(rng));
+  for (std::size_t i = 3; i < rgba.size(); i += 4) rgba[i] = 255;
   Gray g{w, h, std::vector<float>(std::size_t(w * h))};
   for (std::size_t i = 0; i < g.v.size(); ++i)
     g.v[i] = float((0.2126 * rgba[4 * i] + 0.7152 * rgba[4 * i + 1] + 0.0722 * rgba[4 * i + 2]) / 255);
@@ -164,8 +165,8 @@ TEST(Pyramid, IntensityIsRec709LumaOfTheRgb) {
   const TexturePyramid p = TexturePyramid::from_rgba(rgba, w, h);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) EXPECT_NEAR(p.texel(0, x, y), e[std::size_t(y * w + x)], 1e-6);
-  // Alpha does not count.
-  for (std::size_t i = 3; i < rgba.size(); i += 4) rgba[i] = static_cast<std::uint8_t>(byte(rng));
+  // Alpha does not count, unless it is 0 (outside: below).
+  for (std::size_t i = 3; i < rgba.size(); i += 4) rgba[i] = static_cast<std::uint8_t>(1 + byte(rng) % 255);
   EXPECT_NEAR(TexturePyramid::from_rgba(rgba, w, h).total(), p.total(), 1e-9);
 }
 
@@ -182,6 +183,65 @@ TEST(Pyramid, ARampHasItsSlopeSquaredInsideAndAQuarterOfItAtTheBorder) {
     EXPECT_NEAR(p.texel(0, w - 1, y), slope * slope / 4, 1e-9);
     for (int x = 1; x + 1 < w; ++x) EXPECT_NEAR(p.texel(0, x, y), slope * slope, 1e-9);
   }
+}
+
+TEST(Pyramid, OutsideTexelsHaveNoEnergyAndAreNoNeighbours) {
+  // Constant 0.6 inside, random outside: inside, every difference reads the texel itself where
+  // the neighbour is outside, so the energy is 0 everywhere. The same for alpha 0.
+  const int w = 20, h = 12;
+  Gray g = noise(w, h, 9);
+  std::vector<std::uint8_t> inside(std::size_t(w * h));
+  std::vector<std::uint8_t> rgba(std::size_t(4 * w * h));
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const std::size_t i = std::size_t(y * w + x);
+      const bool in = (x - 9.5) * (x - 9.5) + (y - 5.5) * (y - 5.5) < 30;
+      inside[i] = in ? 1 : 0;
+      if (in) g.v[i] = 0.6f;
+      const auto byte = static_cast<std::uint8_t>(g.v[i] * 255);
+      rgba[4 * i] = rgba[4 * i + 1] = rgba[4 * i + 2] = byte;
+      rgba[4 * i + 3] = in ? 255 : 0;
+    }
+  EXPECT_GT(TexturePyramid::from_gray(g.v, w, h).total(), 0.1) << "without the mask the outside counts";
+  EXPECT_EQ(TexturePyramid::from_gray(g.v, w, h, inside).total(), 0);
+  EXPECT_EQ(TexturePyramid::from_rgba(rgba, w, h).total(), 0) << "alpha 0 is outside";
+  // A ramp inside: the texels next to the outside get the one-sided, halved difference, as at
+  // the image's border.
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) g.v[std::size_t(y * w + x)] = float(0.01 * x);
+  std::fill(inside.begin(), inside.end(), std::uint8_t{1});
+  for (int y = 0; y < h; ++y) inside[std::size_t(y * w + 10)] = 0;  // column 10 outside
+  const TexturePyramid p = TexturePyramid::from_gray(g.v, w, h, inside);
+  for (int y = 0; y < h; ++y) {
+    EXPECT_EQ(p.texel(0, 10, y), 0);
+    EXPECT_NEAR(p.texel(0, 9, y), 0.01 * 0.01 / 4, 1e-9);
+    EXPECT_NEAR(p.texel(0, 11, y), 0.01 * 0.01 / 4, 1e-9);
+    EXPECT_NEAR(p.texel(0, 5, y), 0.01 * 0.01, 1e-9);
+  }
+}
+
+TEST(Pyramid, TheDomainMaskHoldsTheTexelCentresInTheFaces) {
+  // An 8 x 8 grid over the unit square without the cells (2, 2) and (5, 5), on a 64 x 64
+  // texture: each hole is 8 x 8 texels, whose centres are all strictly inside it (v up: cell
+  // (i, j) is image rows 64 - 8 (j + 1) .. 64 - 8 j).
+  Mesh m = test::disk_with_holes();
+  auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
+  for (Vertex v : m.vertices()) uv[v] = Vec2(m.point(v).x() / 8, m.point(v).y() / 8);
+  const std::vector<std::uint8_t> mask = texture_domain_mask(m, 64, 64);
+  ASSERT_EQ(mask.size(), 64u * 64u);
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 64; ++x) {
+      const int i = x / 8, j = (63 - y) / 8;
+      const bool hole = (i == 2 && j == 2) || (i == 5 && j == 5);
+      ASSERT_EQ(mask[std::size_t(y * 64 + x)], hole ? 0 : 1) << x << ", " << y;
+    }
+  // The whole square: every texel, at any size.
+  const std::vector<std::uint8_t> all = texture_domain_mask(test::grid(4, 4), 10, 3);
+  EXPECT_EQ(std::accumulate(all.begin(), all.end(), 0), 30);
+  EXPECT_THROW({ (void)texture_domain_mask(test::grid(2, 2), 0, 3); }, InvalidInput);
+  Mesh bare = test::grid(2, 2);
+  bare.remove_attribute<Vertex>("v:uv");
+  EXPECT_THROW({ (void)texture_domain_mask(bare, 4, 4); }, InvalidInput);
 }
 
 // ---- queries ---------------------------------------------------------------------------------
@@ -652,6 +712,55 @@ TEST(Face, EyesBrowsAndLipsGetFinerFacesThanTheCheeks) {
   EXPECT_GT(eyes, cheeks + 1) << "eyes " << eyes << ", cheeks " << cheeks;
   EXPECT_GT(lips, cheeks + 1) << "lips " << lips << ", cheeks " << cheeks;
   EXPECT_GT(brows, cheeks) << "brows " << brows << ", cheeks " << cheeks;
+}
+
+TEST(Face, WithTheDomainMaskTheSilhouetteIsNotTakenForDetail) {
+  // On the face's own base mesh the texture is black beyond the silhouette: without the mask
+  // that edge is detail and the faces along the silhouette are refined like a lid's edge; with
+  // texture_domain_mask(base) the outside has no energy and is no neighbour.
+  const face::FaceData data = face::load_face_data(ADM_DATA_DIR "/face");
+  const render::Image img = render::read_png(data.identity("astronaut").texture);
+  const face::BaseMesh b = face::face_base_mesh(data);
+  std::vector<Vec2> silhouette;
+  const auto loops = data.hole_loops();
+  for (std::uint32_t id : loops.front()) silhouette.push_back(data.uv[id]);
+  auto near_silhouette = [&](const Vec2& p) {
+    double d = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < silhouette.size(); ++i)
+      d = std::min(d, segment_distance(p, silhouette[i], silhouette[(i + 1) % silhouette.size()]));
+    return d < 0.01;
+  };
+  TextureOptions o;
+  o.threshold = 0.3;
+  AdaptOptions a;
+  a.max_level = 10;
+  struct Result {
+    std::size_t faces = 0;
+    Level silhouette = 0, inside = 0;
+  };
+  auto run = [&](std::span<const std::uint8_t> mask) {
+    const auto pyramid =
+        std::make_shared<const TexturePyramid>(TexturePyramid::from_rgba(img.rgba, img.width, img.height, mask));
+    AdaptiveModel am(plane_model(), b.rbmt, texture_criterion(pyramid, o), a);
+    am.adapt();
+    Result r;
+    r.faces = am.mesh().n_faces();
+    for (Face f : am.mesh().faces()) {
+      const auto uv = uv_of(am, am.mesh().vertices(f));
+      const Level l = am.hierarchy().level(f);
+      if (near_silhouette((uv[0] + uv[1] + uv[2]) / 3)) r.silhouette = std::max(r.silhouette, l);
+      else r.inside = std::max(r.inside, l);
+    }
+    return r;
+  };
+  const std::vector<std::uint8_t> mask = texture_domain_mask(b.rbmt, img.width, img.height);
+  const Result plain = run({}), masked = run(mask);
+  // Skin (luma about 0.6) against black is a step of c ≈ 0.6: faces along it come down to about
+  // 2 (τ / c)² ≈ 0.5 texels, below max_level's faces (about a texel along the silhouette).
+  EXPECT_EQ(plain.silhouette, a.max_level);
+  EXPECT_LT(masked.faces, plain.faces);
+  EXPECT_LT(masked.silhouette, plain.silhouette);
+  EXPECT_LT(masked.silhouette, masked.inside) << "with the mask the silhouette is no finer than the features";
 }
 
 // ---- bad input -----------------------------------------------------------------------------

@@ -17,10 +17,16 @@
 // (i + ½, j + ½). Areas, lengths and gradients below are in level-0 texels.
 //
 // The measure. Intensity I in [0, 1]: the Rec. 709 luma of 8-bit RGBA, I = (0.2126 R + 0.7152 G
-// + 0.0722 B) / 255 on the stored (gamma-encoded) values, alpha ignored; or a grey float image
-// as given. Gradient by central differences in texels, clamped to the edge (the texel past the
-// border is the border texel, so the border texel's difference is one-sided and halved):
-//     g_x(i, j) = (I(i+1, j) - I(i-1, j)) / 2,   g_y likewise along the rows.
+// + 0.0722 B) / 255 on the stored (gamma-encoded) values; or a grey float image as given.
+// Texels may be outside: those with alpha 0, and those a mask marks (texture_domain_mask():
+// the texels beyond the surface's (u,v) domain, such as the black around a face's texture).
+// Gradient by central differences in texels, clamped to the edge — the texel past the image's
+// border, or an outside neighbour, is replaced by the texel itself, so there the difference is
+// one-sided and halved:
+//     g_x(i, j) = (I(i+1, j) - I(i-1, j)) / 2,   g_y likewise along the rows;
+// an outside texel has no energy. (Without the mask, the edge between a face's texture and its
+// background would count as detail, and the faces along the mesh's boundary would be refined
+// to the texel.)
 // Per-texel energy e(i, j) = g_x² + g_y² (intensity² per texel², i.e. per texel of area). The
 // energy of a region is the sum of e over its texels: for a (u,v) triangle T, E(T) ≈ ∫_T |∇I|²
 // dA, in intensity² (dimensionless: for a smooth image it does not depend on the texture's
@@ -96,15 +102,18 @@ class TexturePyramid {
   static constexpr std::size_t kQueryTexels = 256;
 
   /// From 8-bit RGBA, straight alpha, row 0 the top row: pixel (x, y) at rgba[4 (y width + x)
-  /// + c] (render::Image's layout). Cost O(W H).
-  /// \throws InvalidInput if width or height is outside [1, kMaxSide] or rgba does not hold
-  /// exactly 4 width height bytes.
-  [[nodiscard]] static TexturePyramid from_rgba(std::span<const std::uint8_t> rgba, int width, int height);
+  /// + c] (render::Image's layout). Texels with alpha 0 are outside; so are those where
+  /// `inside` (empty: none; else width height bytes, same layout) is 0. Cost O(W H).
+  /// \throws InvalidInput if width or height is outside [1, kMaxSide], or rgba does not hold
+  /// exactly 4 width height bytes, or inside is neither empty nor width height bytes.
+  [[nodiscard]] static TexturePyramid from_rgba(std::span<const std::uint8_t> rgba, int width, int height,
+                                                std::span<const std::uint8_t> inside = {});
   /// From a grey image of intensities (1 = white; any finite value is accepted), same layout
-  /// with one value per texel: gray[y width + x]. \throws InvalidInput for sizes as from_rgba,
-  /// a buffer that does not hold width height values, or a value that is not finite (naming the
-  /// texel).
-  [[nodiscard]] static TexturePyramid from_gray(std::span<const float> gray, int width, int height);
+  /// with one value per texel: gray[y width + x]; `inside` as in from_rgba. \throws
+  /// InvalidInput for sizes as from_rgba, a buffer that does not hold width height values, or
+  /// a value that is not finite (naming the texel).
+  [[nodiscard]] static TexturePyramid from_gray(std::span<const float> gray, int width, int height,
+                                                std::span<const std::uint8_t> inside = {});
 
   [[nodiscard]] int width() const noexcept { return width_; }
   [[nodiscard]] int height() const noexcept { return height_; }
@@ -141,7 +150,7 @@ class TexturePyramid {
     int width = 0, height = 0;
     std::vector<float> energy;  // row-major, row 0 at the top
   };
-  TexturePyramid(int width, int height, const std::vector<float>& intensity);
+  TexturePyramid(int width, int height, const std::vector<float>& intensity, std::span<const std::uint8_t> inside);
   double sum_at(int l, const std::array<Vec2, 3>& p) const;  // p in level-0 texel coordinates
   double small(const std::array<Vec2, 3>& uv, double area) const;
   int level_for(const std::array<Vec2, 3>& p, std::size_t max_texels) const;
@@ -149,6 +158,14 @@ class TexturePyramid {
   int width_ = 0, height_ = 0;
   std::vector<Level> levels_;
 };
+
+/// The texels of a width x height texture whose centres lie in the (u,v) domain of `uv_mesh`
+/// (its faces' "v:uv" triangles, closed): 1 inside, 0 outside, row 0 at the top — the `inside`
+/// of TexturePyramid's factories for a surface over that domain (e.g. the base mesh), so the
+/// texture beyond the surface's boundary and holes does not count. Cost O(W H + texels of the
+/// faces' boxes).
+/// \throws InvalidInput for sizes as TexturePyramid, or a mesh without "v:uv".
+[[nodiscard]] std::vector<std::uint8_t> texture_domain_mask(const Mesh& uv_mesh, int width, int height);
 
 struct TextureOptions {
   /// τ, intensity (1 = black to white), > 0: refine a face while √E(T) >= τ (see above). For a
