@@ -103,7 +103,7 @@ class TexturePyramid {
 
   /// From 8-bit RGBA, straight alpha, row 0 the top row: pixel (x, y) at rgba[4 (y width + x)
   /// + c] (render::Image's layout). Texels with alpha 0 are outside; so are those where
-  /// `inside` (empty: none; else width height bytes, same layout) is 0. Cost O(W H).
+  /// `inside` (empty: no mask; else width height bytes, same layout) is 0. Cost O(W H).
   /// \throws InvalidInput if width or height is outside [1, kMaxSide], or rgba does not hold
   /// exactly 4 width height bytes, or inside is neither empty nor width height bytes.
   [[nodiscard]] static TexturePyramid from_rgba(std::span<const std::uint8_t> rgba, int width, int height,
@@ -169,8 +169,9 @@ class TexturePyramid {
 
 struct TextureOptions {
   /// τ, intensity (1 = black to white), > 0: refine a face while √E(T) >= τ (see above). For a
-  /// smooth image, the intensity variation a face may span; for sharp edges of contrast c, the
-  /// faces along them come down to about (τ / c)² texels long.
+  /// smooth image, the intensity variation a face may span; for sharp edges of contrast c and
+  /// width w texels (2 for a step), the faces along them come down to about w (τ / c)² texels
+  /// long.
   double threshold = 0.5;
   double hysteresis = 0.1;  ///< h in [0, 1): weld when every restored face has √E <= (1 - h) τ
   /// Level-l texels a query reads at most (>= 9): more is finer at the edges of large faces.
