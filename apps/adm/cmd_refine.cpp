@@ -5,7 +5,8 @@
 //   [--param NAME=VALUE] --out OUT [--stats S.json]
 //   adaptive refinement of a deformable model [GVV §5.2] over its base polyhedron in (u,v):
 //   --base, else the model file's "base", else the unit square. S is uniform, normals,
-//   contour or view (screen-space error through --camera); several joined by '+' combine
+//   contour, view (screen-space error through --camera) or texture (the gradient energy of
+//   --texture IMG over each face's (u,v) triangle); several joined by '+' combine
 //   (combined_criterion: refine what any asks for, weld what all allow); --budget N keeps
 //   N faces, the highest-ranked detail (ROAM's fixed budget) instead of the thresholds.
 #include <algorithm>
@@ -17,10 +18,12 @@
 #include <numbers>
 
 #include "adm/adapt/criteria.h"
+#include "adm/adapt/texture_criterion.h"
 #include "adm/adapt/view_criterion.h"
 #include "adm/hierarchy/adaptive_mesh.h"
 #include "adm/io/model_io.h"
 #include "adm/mesh/build.h"
+#include "adm/render/image.h"
 #include "adm/vision/camera_io.h"
 #include "commands.h"
 #include "progress.h"
@@ -29,11 +32,12 @@ namespace adm::cli {
 
 namespace {
 
-enum class Strategy { kUniform, kNormals, kContour, kView };
+enum class Strategy { kUniform, kNormals, kContour, kView, kTexture };
 const std::map<std::string, Strategy> kStrategies{{"uniform", Strategy::kUniform},
                                                   {"normals", Strategy::kNormals},
                                                   {"contour", Strategy::kContour},
-                                                  {"view", Strategy::kView}};
+                                                  {"view", Strategy::kView},
+                                                  {"texture", Strategy::kTexture}};
 
 std::string strategy_names() {
   std::string names;
@@ -74,6 +78,8 @@ struct RefineCmd {
   bool strategy_given = false;
   std::string camera;                   // view
   double pixels = 1, silhouette = 5.0;  // view: τ (px), δ (degrees)
+  std::string texture;                  // texture
+  double texture_threshold = 0.3;
   std::size_t budget = 0;
   int depth = 4, max_level = 24;
   double angle = 20, boundary_angle = -1, avg_error = 1e-3, max_error = 0, hysteresis = 0.1;
@@ -92,8 +98,8 @@ int refine_mesh(const RefineCmd& o) {
     throw InvalidInput(detail::concat(o.in, ": a mesh is refined uniformly: give --uniform DEPTH (adaptive "
                                       "strategies need a model, MODEL.json)"));
   if (o.strategy_given) throw InvalidInput(detail::concat(o.in, ": --strategy applies to models (MODEL.json)"));
-  if (!o.camera.empty() || o.budget > 0)
-    throw InvalidInput(detail::concat(o.in, ": --camera and --budget apply to models (MODEL.json)"));
+  if (!o.camera.empty() || !o.texture.empty() || o.budget > 0)
+    throw InvalidInput(detail::concat(o.in, ": --camera, --texture and --budget apply to models (MODEL.json)"));
   ProgressBar bar("adm refine", 4);
   bar.update(0, "reading " + o.in);
   Mesh mesh = load_mesh(o.in);
@@ -143,7 +149,20 @@ std::vector<double> parameters(const Model& model, const std::vector<std::string
   return q;
 }
 
-std::unique_ptr<Criterion> make_criterion(const RefineCmd& o, Strategy strategy) {
+// The texture's pyramid, its texels beyond the base's (u,v) domain left out (the black around
+// a face's texture is not detail).
+std::shared_ptr<const TexturePyramid> texture_pyramid(const RefineCmd& o, const Mesh& base) {
+  render::Image image;
+  try {
+    image = render::read_image(o.texture);
+  } catch (const IOError& e) {
+    throw InvalidInput(e.what());  // a missing texture is the user's input
+  }
+  const std::vector<std::uint8_t> inside = texture_domain_mask(base, image.width, image.height);
+  return std::make_shared<const TexturePyramid>(TexturePyramid::from_rgba(image.rgba, image.width, image.height, inside));
+}
+
+std::unique_ptr<Criterion> make_criterion(const RefineCmd& o, Strategy strategy, const Mesh& base) {
   switch (strategy) {
     case Strategy::kUniform: return uniform_criterion(o.depth);
     case Strategy::kNormals: {
@@ -176,19 +195,31 @@ std::unique_ptr<Criterion> make_criterion(const RefineCmd& o, Strategy strategy)
       }
       return view_criterion(camera, v);
     }
+    case Strategy::kTexture: {
+      if (o.texture.empty())
+        throw InvalidInput(detail::concat("--strategy ", o.strategy, ": the texture criterion needs an image: --texture "
+                                          "IMG (PNG or JPEG, mapped on the model's (u,v))"));
+      TextureOptions t;
+      t.threshold = o.texture_threshold;
+      t.hysteresis = o.hysteresis;
+      return texture_criterion(texture_pyramid(o, base), t);
+    }
   }
   throw InvalidInput("unknown strategy");
 }
 
-std::unique_ptr<Criterion> make_criterion(const RefineCmd& o) {
+std::unique_ptr<Criterion> make_criterion(const RefineCmd& o, const Mesh& base) {
   const std::vector<Strategy> strategies = parse_strategies(o.strategy);
-  const bool view = std::find(strategies.begin(), strategies.end(), Strategy::kView) != strategies.end();
-  if (!o.camera.empty() && !view)
+  const auto has = [&](Strategy s) { return std::find(strategies.begin(), strategies.end(), s) != strategies.end(); };
+  if (!o.camera.empty() && !has(Strategy::kView))
     throw InvalidInput(detail::concat("--camera applies to the view strategy (--strategy view, or e.g. contour+view); "
                                       "--strategy is ", o.strategy));
-  if (strategies.size() == 1) return make_criterion(o, strategies.front());
+  if (!o.texture.empty() && !has(Strategy::kTexture))
+    throw InvalidInput(detail::concat("--texture applies to the texture strategy (--strategy texture, or e.g. "
+                                      "contour+texture); --strategy is ", o.strategy));
+  if (strategies.size() == 1) return make_criterion(o, strategies.front(), base);
   std::vector<std::unique_ptr<Criterion>> parts;
-  for (Strategy s : strategies) parts.push_back(make_criterion(o, s));
+  for (Strategy s : strategies) parts.push_back(make_criterion(o, s, base));
   return combined_criterion(std::move(parts));
 }
 
@@ -208,7 +239,7 @@ int refine_model(const RefineCmd& o) {
   limits.max_level = o.max_level;
   limits.max_faces = o.max_faces;
   bar.update(1, "sampling the base");
-  std::unique_ptr<Criterion> criterion = make_criterion(o);  // before sampling: its errors are quick
+  std::unique_ptr<Criterion> criterion = make_criterion(o, base);  // before sampling: its errors are quick
   AdaptiveModel am(model, std::move(base), std::move(criterion), limits, q);
   if (o.budget > 0) {
     if (o.budget > o.max_faces)
@@ -318,7 +349,7 @@ Command add_refine(CLI::App& app) {
       ->transform(CLI::CheckedTransformer(kMethods, CLI::ignore_case))
       ->default_str("matching");
   sub->add_option("--strategy", o->strategy,
-                  "Model: uniform, normals, contour or view; several joined by '+' combine (e.g. contour+view)")
+                  "Model: uniform, normals, contour, view or texture; several joined by '+' combine (e.g. contour+view)")
       ->each([o](const std::string&) { o->strategy_given = true; })
       ->default_str("contour");
   sub->add_option("--depth", o->depth, "uniform: the depth")->check(CLI::Range(0, 24))->default_val(4);
@@ -331,7 +362,7 @@ Command add_refine(CLI::App& app) {
   sub->add_option("--max-error", o->max_error, "contour: maximum error, fraction of the diagonal (0: off)")
       ->check(CLI::Range(0.0, 1.0))
       ->default_val(0);
-  sub->add_option("--hysteresis", o->hysteresis, "normals/contour/view: weld margin h in [0, 1)")
+  sub->add_option("--hysteresis", o->hysteresis, "normals/contour/view/texture: weld margin h in [0, 1)")
       ->check(CLI::Range(0.0, 0.99))
       ->default_val(0.1);
   sub->add_option("--camera", o->camera,
@@ -342,6 +373,13 @@ Command add_refine(CLI::App& app) {
   sub->add_option("--silhouette-margin", o->silhouette, "view: the band around edge-on kept visible, degrees")
       ->check(CLI::Range(0.0, 89.0))
       ->default_val(5.0);
+  sub->add_option("--texture", o->texture,
+                  "texture: the image mapped on the model's (u,v) (PNG or JPEG; row 0 at v = 1), refined where it "
+                  "has detail");
+  sub->add_option("--texture-threshold", o->texture_threshold,
+                  "texture: tau, the RMS intensity variation (0..1) a face may span")
+      ->check(CLI::Range(1e-4, 10.0))
+      ->default_val(0.3);
   sub->add_option("--budget", o->budget,
                   "Model: keep this many faces (N-1 or N), the criterion's highest-ranked detail, instead of its "
                   "thresholds (ROAM's fixed budget; at least the base's faces)")
