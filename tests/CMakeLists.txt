@@ -129,7 +129,7 @@ if(TARGET adm)
   if(NOT ADM_NODE)
     message(FATAL_ERROR "node not found: the browser tests need it (run scripts/setup)")
   endif()
-  foreach(name viewer api fit webcam)
+  foreach(name viewer api fit webcam view)
     add_test(NAME browser.${name}
       COMMAND ${ADM_NODE} --test --test-reporter=spec ${CMAKE_CURRENT_SOURCE_DIR}/browser/${name}.test.mjs)
     set_tests_properties(browser.${name} PROPERTIES LABELS browser TIMEOUT 120
@@ -137,6 +137,8 @@ if(TARGET adm)
   endforeach()
   # The webcam mode runs the page's detector on a fake camera for up to a minute.
   set_tests_properties(browser.webcam PROPERTIES TIMEOUT 300)
+  # The view test zooms in and out re-adapting the face for each camera (and at a budget).
+  set_tests_properties(browser.view PROPERTIES TIMEOUT 180)
 
   # adm serve under load and against slow and rude clients (tests/load/, docs/reliability.md).
   # The load test's short run (10 s; `node tests/load/load.mjs --seconds 60` is the long one)

@@ -26,6 +26,18 @@ const viewer = {
   fit: null,             // the "Fit a photo" panel's state (fit.js)
   webcam: null,          // the webcam mode's state (webcam.js)
   mesh: null,            // the last mesh decoded: {stats, positions, normals, uv, colors, indices, uvPositions}
+  budget: 0,             // faces asked for (0: off, the thresholds decide)
+  lastCamera: null,      // {pose, camera} sent with the last request (the server's convention)
+  // The orbit camera: {target: [x, y, z], radius, azimuth, elevation} (model units, radians).
+  getOrbit: () => ({ target: orbit.target.toArray(), radius: orbit.radius, azimuth: orbit.azimuth,
+                     elevation: orbit.elevation }),
+  // Moves the orbit camera (any of the members above), as a drag or the wheel would.
+  setOrbit: (o) => {
+    if (o.target) orbit.target.fromArray(o.target);
+    for (const k of ['radius', 'azimuth', 'elevation']) if (Number.isFinite(o[k])) orbit[k] = o[k];
+    cameraMoved();
+  },
+  setBudget: null,       // (faces) moves the budget slider (0: off) and re-adapts
   // The canvas pixel (x right, y down, in the canvas's own pixels) where the camera shows the
   // model point (x, y, z), as drawn in the last frame.
   project: (x, y, z) => {
@@ -83,6 +95,7 @@ function render() {
       camera.aspect = w / Math.max(h, 1);
       camera.updateProjectionMatrix();
       if (framedFor !== null) orbit.radius *= fitDistance(1) / before;  // keep the framing (and the zoom)
+      if (needsCamera() && !$('uvview').checked && viewer.ready) requestAdapt();  // a new viewport
     }
     placeCamera();
     renderer.render(scene, camera);
@@ -101,6 +114,43 @@ function placeCamera() {
   camera.far = radius * 100;
   camera.updateProjectionMatrix();
   camera.lookAt(target);
+}
+
+// The camera as adm serve takes it (POST /api/adapt's "pose" and "camera", docs/viewer.md): the
+// mesh is drawn untransformed, so the scene's coordinates are the model's and the view matrix
+// (matrixWorldInverse: OpenGL camera coordinates, as the server's) is R and t; the pinhole is
+// three.js's vertical field of view over the canvas, in CSS pixels, principal point at its
+// centre. In the (u,v) view the last 3D camera is sent (the mesh adapted is the 3D one).
+let modelCamera = null;
+function viewCamera() {
+  if ($('uvview').checked && modelCamera) return modelCamera;
+  let w = Math.max(1, container.clientWidth), h = Math.max(1, container.clientHeight);
+  const shrink = Math.min(1, 8192 / Math.max(w, h));  // the server takes viewports up to 8192 px
+  w = Math.max(1, Math.round(w * shrink));
+  h = Math.max(1, Math.round(h * shrink));
+  placeCamera();  // (R and t do not depend on the aspect ratio, which render() keeps)
+  camera.updateMatrixWorld(true);  // and matrixWorldInverse
+  const e = camera.matrixWorldInverse.elements;  // column-major
+  const focal = (h / 2) / Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2);
+  const c = {
+    pose: { rotation: [[e[0], e[4], e[8]], [e[1], e[5], e[9]], [e[2], e[6], e[10]]], translation: [e[12], e[13], e[14]] },
+    camera: { focal, cx: w / 2, cy: h / 2, width: w, height: h, near: camera.near },
+  };
+  if (!$('uvview').checked) modelCamera = c;
+  return c;
+}
+
+function needsCamera() {
+  const s = viewer.model && viewer.model.strategies.find((x) => x.name === viewer.strategy);
+  return Boolean(s && s.needs_camera);
+}
+
+// The orbit camera moved (a drag, the wheel, a resize, a script): redraw, and for a
+// view-dependent strategy re-adapt (one request in flight: moves meanwhile coalesce, the latest
+// camera is sent when the answer comes).
+function cameraMoved() {
+  render();
+  if (needsCamera() && !$('uvview').checked && viewer.ready) requestAdapt();
 }
 
 // The distance at which a sphere of radius r fills the view, across its narrower side.
@@ -137,14 +187,32 @@ renderer.domElement.addEventListener('pointermove', (e) => {
     orbit.azimuth -= dx * 0.01;
     orbit.elevation = THREE.MathUtils.clamp(orbit.elevation + dy * 0.01, -1.5, 1.5);
   }
-  render();
+  cameraMoved();
 });
 renderer.domElement.addEventListener('pointerup', () => { drag = null; });
 renderer.domElement.addEventListener('wheel', (e) => {
   e.preventDefault();
   orbit.radius *= Math.exp(e.deltaY * 0.001);
-  render();
+  cameraMoved();
 }, { passive: false });
+
+// Double-click a point of the surface to orbit (and zoom) around it.
+const raycaster = new THREE.Raycaster();
+renderer.domElement.addEventListener('dblclick', (e) => {
+  if ($('uvview').checked || !mesh) return;
+  const r = renderer.domElement.getBoundingClientRect();
+  raycaster.setFromCamera(new THREE.Vector2((e.clientX - r.left) / r.width * 2 - 1,
+                                            1 - (e.clientY - r.top) / r.height * 2), camera);
+  const hit = raycaster.intersectObject(surface, false)[0];
+  if (!hit) return;
+  // Keep the camera where it is: the new target at the same distance along the view.
+  orbit.radius = camera.position.distanceTo(hit.point);
+  const d = camera.position.clone().sub(hit.point).normalize();
+  orbit.target.copy(hit.point);
+  orbit.elevation = Math.asin(THREE.MathUtils.clamp(d.y, -1, 1));
+  orbit.azimuth = Math.atan2(d.x, d.z);
+  cameraMoved();
+});
 
 // ---- the mesh -------------------------------------------------------------------------------
 
@@ -201,6 +269,7 @@ function showMesh(m) {
   if (framedFor !== want) {
     frame(g, $('uvview').checked ? 0 : 0.35);
     framedFor = want;
+    if (!$('uvview').checked) cameraMoved();  // a view-dependent mesh for the framed camera
   }
   viewer.mesh = mesh;
   viewer.lastStats = m.stats;
@@ -208,7 +277,7 @@ function showMesh(m) {
   viewer.meshVersion++;
   const s = m.stats;
   $('stat-vertices').textContent = s.vertices.toLocaleString('en');
-  $('stat-faces').textContent = s.faces.toLocaleString('en');
+  $('stat-faces').textContent = s.faces.toLocaleString('en') + (s.budget ? ` (budget ${s.budget.toLocaleString('en')})` : '');
   $('stat-level').textContent = s.max_level;
   $('stat-seconds').textContent = `${(s.seconds * 1e3).toFixed(1)} ms`;
   $('stat-ops').textContent = `${s.splits} / ${s.welds}`;
@@ -262,6 +331,13 @@ async function pump() {
     pending = false;
     const body = { variant: viewer.variant, strategy: viewer.strategy, params: { ...viewer.params },
                    thresholds: { ...viewer.thresholds } };
+    if (viewer.budget > 0) {
+      // At least the base's faces (known from the first mesh), at most the server's cap.
+      const base = viewer.lastStats ? viewer.lastStats.base_faces || 0 : 0;
+      body.budget = Math.min(viewer.model.caps.max_faces, Math.max(viewer.budget, base));
+    }
+    Object.assign(body, viewCamera());  // every strategy gets it; only the view-dependent ones use it
+    viewer.lastCamera = { pose: body.pose, camera: body.camera };
     viewer.requestCount++;
     const t0 = performance.now();
     try {
@@ -345,6 +421,43 @@ function slider(parent, spec, value, onChange, dataKey) {
 
 let paramSetters = {};  // parameter name -> moves its slider
 
+// The budget slider: off at the left, then face counts on a log scale up to the server's cap
+// (at most 200,000): ROAM's fixed budget, the mesh kept at N - 1 or N faces.
+function buildBudget() {
+  const box = $('budget');
+  box.replaceChildren();
+  const hi = Math.min(viewer.model.caps.max_faces, 200000), lo = Math.min(500, hi);
+  const label = document.createElement('label');
+  label.className = 'slider';
+  label.title = 'a fixed number of faces instead of the thresholds (off: the thresholds)';
+  const name = document.createElement('span');
+  name.textContent = 'budget (faces)';
+  const out = document.createElement('output');
+  out.id = 'budget-value';
+  const input = document.createElement('input');
+  input.type = 'range';
+  input.id = 'budget-slider';
+  input.min = 0; input.max = kSteps; input.step = 1; input.value = 0;
+  const toValue = (s) => (s <= 0 ? 0 : Math.round(lo * Math.exp(Math.log(hi / lo) * (s - 1) / (kSteps - 1))));
+  const toPosition = (n) => (n <= 0 ? 0 : 1 + Math.round((kSteps - 1) * Math.log(Math.max(n, lo) / lo) / Math.log(hi / lo)));
+  const show = (n) => { out.textContent = n > 0 ? n.toLocaleString('en') : 'off'; };
+  show(0);
+  input.addEventListener('input', () => {
+    viewer.budget = toValue(Number(input.value));
+    show(viewer.budget);
+    requestAdapt();
+  });
+  viewer.setBudget = (n) => {
+    viewer.budget = n > 0 ? Math.min(hi, Math.max(lo, Math.round(n))) : 0;
+    input.value = toPosition(viewer.budget);
+    show(viewer.budget);
+    requestAdapt();
+    return viewer.budget;
+  };
+  label.append(name, out, input);
+  box.appendChild(label);
+}
+
 // Sets parameters of the current variant (a fit's): the sliders move, the mesh re-adapts.
 // Names the variant does not have are ignored; values are clamped to the ranges.
 function setParameters(values) {
@@ -413,7 +526,8 @@ async function main() {
   const model = await res.json();
   viewer.model = model;
   for (const v of model.variants) $('variant').add(new Option(v.name, v.name));
-  for (const s of model.strategies) $('strategy').add(new Option(s.name, s.name));
+  const labels = { view: 'view-dependent', 'contour+view': 'contour + view-dependent' };
+  for (const s of model.strategies) $('strategy').add(new Option(labels[s.name] || s.name, s.name));
   viewer.variant = model.variants[0].name;
   viewer.strategy = model.default_strategy;
   $('strategy').value = viewer.strategy;
@@ -432,6 +546,7 @@ async function main() {
   });
   buildParameters();
   buildThresholds();
+  buildBudget();
   fit.variantChanged();
   requestAdapt();
   while (viewer.inFlight) await new Promise((r) => setTimeout(r, 10));

@@ -25,6 +25,7 @@
 #include <sstream>
 
 #include "adm/adapt/criteria.h"
+#include "adm/adapt/view_criterion.h"
 #include "adm/adapt/deformable_surface.h"
 #include "adm/core/check.h"
 #include "adm/face/face_surface.h"
@@ -77,6 +78,23 @@ const std::vector<StrategySpec>& strategies() {
         {"boundary_angle", 0.5, 180, 20, false, 0, "degrees", "boundary angle (default: the ridge angle)"},
         {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"}}},
       {"uniform", "every face to a fixed depth [GVV §5.2.1]", {{"depth", 0, 16, 4, true, 0, "levels", "depth"}}},
+      // View-dependent (adm/adapt/view_criterion.h): needs the request's pose and camera. k = 1
+      // (10 samples per triangle) rather than the library's 2 (31), as for the contour.
+      {"view",
+       "view-dependent: the surface-contour error projected to the screen, in pixels; faces outside the view or "
+       "facing away go back to the base [ROAM]",
+       {{"pixels", 0.05, 50, 1, false, 0.05, "px", "screen-space error tau, pixels"},
+        {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"},
+        {"quadrature", 1, 4, 1, true, 0, "", "quadrature level k: a 2^k lattice per triangle"}}},
+      // Both: refined where either asks, welded where both allow (combined_criterion): the
+      // contour's detail everywhere, and more where the camera looks closely.
+      {"contour+view",
+       "the surface-contour error everywhere and the projected error where seen: refined where either asks",
+       {{"avg_error", 0, 0.05, 1e-3, false, 1e-5, "diagonal", "average error, fraction of the diagonal (0: off)"},
+        {"max_error", 0, 0.2, 0, false, 1e-5, "diagonal", "maximum error, fraction of the diagonal (0: off)"},
+        {"pixels", 0.05, 50, 1, false, 0.05, "px", "screen-space error tau, pixels"},
+        {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h (both)"},
+        {"quadrature", 1, 3, 1, true, 0, "", "quadrature level k (both)"}}},
   };
   return specs;
 }
@@ -87,8 +105,34 @@ const StrategySpec* find_strategy(std::string_view name) {
   return nullptr;
 }
 
-std::unique_ptr<Criterion> make_criterion(const StrategySpec& spec, const std::vector<double>& t) {
+/// Whether a strategy's criterion depends on the camera (its requests must carry one).
+bool is_view_strategy(const StrategySpec& spec) { return std::string_view(spec.name).ends_with("view"); }
+
+std::unique_ptr<Criterion> make_criterion(const StrategySpec& spec, const std::vector<double>& t,
+                                          const std::optional<ViewCamera>& camera) {
   const std::string_view name = spec.name;
+  if (name == "view") {
+    ViewOptions v;
+    v.pixels = t[0];
+    v.hysteresis = t[1];
+    v.quadrature_level = static_cast<int>(t[2]);
+    return view_criterion(camera.value(), v);
+  }
+  if (name == "contour+view") {
+    ContourOptions c;
+    c.avg_error = t[0];
+    c.max_error = t[1];
+    c.hysteresis = t[3];
+    c.quadrature_level = static_cast<int>(t[4]);
+    ViewOptions v;
+    v.pixels = t[2];
+    v.hysteresis = t[3];
+    v.quadrature_level = static_cast<int>(t[4]);
+    std::vector<std::unique_ptr<Criterion>> parts;
+    parts.push_back(contour_criterion(c));
+    parts.push_back(view_criterion(camera.value(), v));
+    return combined_criterion(std::move(parts));
+  }
   if (name == "contour") {
     ContourOptions c;
     c.avg_error = t[0];
@@ -128,6 +172,81 @@ double number_in(const Json& j, const std::string& field, double min, double max
   if (integer && std::floor(x) != x) bad(field, detail::concat("expected an integer, got ", x));
   if (x < min || x > max) bad(field, detail::concat(x, " is outside [", min, ", ", max, "]"));
   return x;
+}
+
+/// The members of object j other than `known` and `ignored`: refused, naming them.
+void check_members(const Json& j, const std::string& field, const std::set<std::string>& known,
+                   const std::set<std::string>& ignored = {}) {
+  if (!j.is_object()) bad(field, "expected an object, got " + std::string(j.type_name()));
+  for (const auto& [key, value] : j.items())
+    if (!known.contains(key) && !ignored.contains(key)) {
+      std::vector<std::string> names(known.begin(), known.end());
+      bad(field + "." + key, "unknown member (expected " + names_of(names) + ")");
+    }
+  for (const std::string& key : known)
+    if (key != "near" && !j.contains(key)) bad(field + "." + key, "missing");
+}
+
+/// The largest coordinate, pixel position or focal length a camera may have.
+constexpr double kMaxCameraValue = 1e6;
+/// The largest viewport side, pixels (as an image's in POST /api/fit).
+constexpr double kMaxViewportPixels = 8192;
+
+/// The camera of a request: its "pose" {rotation, translation} and "camera" {focal, cx, cy,
+/// width, height, near?} — fit.json's members (include/adm/vision/fit_io.h), whose other,
+/// informational members (yaw, focal_std, vertical_fov_degrees, ...) are accepted and ignored.
+ViewCamera parse_camera(const Json& pose, const Json& camera) {
+  static const std::set<std::string> kPose{"rotation", "translation"};
+  static const std::set<std::string> kPoseIgnored{"yaw",      "pitch",     "roll",         "yaw_std",
+                                                  "pitch_std", "roll_std", "rotation_std", "translation_std",
+                                                  "scale",    "scale_std"};
+  static const std::set<std::string> kCamera{"focal", "cx", "cy", "width", "height", "near"};
+  static const std::set<std::string> kCameraIgnored{"focal_std", "estimated", "vertical_fov_degrees"};
+  check_members(pose, "pose", kPose, kPoseIgnored);
+  check_members(camera, "camera", kCamera, kCameraIgnored);
+  ViewCamera c;
+  const Json& rotation = pose["rotation"];
+  if (!rotation.is_array() || rotation.size() != 3) bad("pose.rotation", "expected 3 rows of 3 numbers");
+  for (std::size_t i = 0; i < 3; ++i) {
+    std::string row = "pose.rotation[";
+    row += std::to_string(i);
+    row += ']';
+    if (!rotation[i].is_array() || rotation[i].size() != 3) bad(row, "expected a row of 3 numbers");
+    for (std::size_t k = 0; k < 3; ++k) {
+      std::string field = row;
+      field += '[';
+      field += std::to_string(k);
+      field += ']';
+      c.rotation(Eigen::Index(i), Eigen::Index(k)) = number_in(rotation[i][k], field, -2, 2, false);
+    }
+  }
+  const Json& translation = pose["translation"];
+  if (!translation.is_array() || translation.size() != 3) bad("pose.translation", "expected 3 numbers");
+  for (std::size_t k = 0; k < 3; ++k) {
+    std::string field = "pose.translation[";
+    field += std::to_string(k);
+    field += ']';
+    c.translation[Eigen::Index(k)] = number_in(translation[k], field, -kMaxCameraValue, kMaxCameraValue, false);
+  }
+  if (pose.contains("scale") && !pose["scale"].is_null() &&
+      !(pose["scale"].is_number() && std::abs(pose["scale"].get<double>() - 1) <= 1e-9))
+    bad("pose.scale", "a pose with a scale other than 1 (a 3D similarity fit) is not a camera pose");
+  c.focal = number_in(camera["focal"], "camera.focal", 0, kMaxCameraValue, false);
+  if (!(c.focal > 0)) bad("camera.focal", "must be above 0");
+  c.cx = number_in(camera["cx"], "camera.cx", -kMaxCameraValue, kMaxCameraValue, false);
+  c.cy = number_in(camera["cy"], "camera.cy", -kMaxCameraValue, kMaxCameraValue, false);
+  c.width = static_cast<int>(number_in(camera["width"], "camera.width", 1, kMaxViewportPixels, true));
+  c.height = static_cast<int>(number_in(camera["height"], "camera.height", 1, kMaxViewportPixels, true));
+  if (camera.contains("near")) {
+    c.near = number_in(camera["near"], "camera.near", 0, kMaxCameraValue, false);
+    if (!(c.near > 0)) bad("camera.near", "must be above 0");
+  }
+  try {
+    check_view_camera(c);
+  } catch (const InvalidInput& e) {  // the one thing left to check: R is a rotation
+    bad("pose.rotation", std::string("not a rotation (") + e.what() + ")");
+  }
+  return c;
 }
 
 /// A request's JSON body. A request is at most 4 deep (POST /api/track's landmarks: {"landmarks":
@@ -234,6 +353,7 @@ struct Viewer::State {
   std::mutex mutex;
   std::unique_ptr<AdaptiveModel> model;  // null until the first request builds it
   std::vector<double> q;
+  std::optional<ViewCamera> camera;  // the camera the mesh was adapted for (view strategies)
   std::uint64_t last_used = 0;  // under Viewer::states_mutex_
 };
 
@@ -252,7 +372,9 @@ struct Viewer::Request {
   std::vector<double> thresholds;  // in the spec's order
   Level max_level = 0;
   std::size_t max_faces = 0;
-  std::string key;  // the adaptation setting: everything but q
+  std::size_t budget = 0;            // faces (0: the thresholds)
+  std::optional<ViewCamera> camera;  // the request's pose and camera, if given
+  std::string key;  // the adaptation setting: everything but q, the budget and the camera
 };
 
 Viewer::Viewer(std::vector<Variant> variants, const ViewerLimits& limits)
@@ -313,7 +435,10 @@ Json Viewer::describe() const {
       if (t.log_min > 0) j["log_min"] = t.log_min;
       thresholds.push_back(std::move(j));
     }
-    strategy_list.push_back({{"name", s.name}, {"description", s.description}, {"thresholds", thresholds}});
+    strategy_list.push_back({{"name", s.name},
+                             {"description", s.description},
+                             {"thresholds", thresholds},
+                             {"needs_camera", is_view_strategy(s)}});
   }
   return {{"format", "adm-viewer"},
           {"version", 1},
@@ -330,13 +455,15 @@ Viewer::Request Viewer::parse(std::string_view body) const { return parse(parse_
 
 Viewer::Request Viewer::parse(const Json& j, bool tracking) const {
   if (!j.is_object()) bad("body", "expected a JSON object, got " + std::string(j.type_name()));
-  static const std::set<std::string> kKeys{"variant", "params", "strategy", "thresholds", "max_level", "max_faces"};
+  static const std::set<std::string> kKeys{"variant",   "params",    "strategy", "thresholds", "max_level",
+                                           "max_faces", "budget", "pose", "camera"};
   static const std::set<std::string> kTrackKeys{"session", "time", "landmarks", "reset"};
   for (const auto& [key, value] : j.items())
     if (!kKeys.contains(key) && !(tracking && kTrackKeys.contains(key)))
       bad(key, tracking ? "unknown field (expected session, time, landmarks, reset, variant, params, strategy, "
-                          "thresholds, max_level, max_faces)"
-                        : "unknown field (expected variant, params, strategy, thresholds, max_level, max_faces)");
+                          "thresholds, max_level, max_faces, budget, pose, camera)"
+                        : "unknown field (expected variant, params, strategy, thresholds, max_level, max_faces, "
+                          "budget, pose, camera)");
 
   Request r;
   if (j.contains("variant")) {
@@ -403,6 +530,22 @@ Viewer::Request Viewer::parse(const Json& j, bool tracking) const {
     r.max_faces = static_cast<std::size_t>(
         number_in(j["max_faces"], "max_faces", 1, static_cast<double>(limits_.max_faces), true));
 
+  if (j.contains("budget")) {
+    const double b = number_in(j["budget"], "budget", 0, static_cast<double>(r.max_faces), true);
+    r.budget = static_cast<std::size_t>(b);
+  }
+  if (j.contains("pose") || j.contains("camera")) {
+    if (!j.contains("pose")) bad("pose", "missing: a camera needs its pose (rotation, translation)");
+    if (!j.contains("camera")) bad("camera", "missing: a pose needs its camera (focal, cx, cy, width, height)");
+    r.camera = parse_camera(j["pose"], j["camera"]);
+  }
+  if (is_view_strategy(*r.strategy) && !r.camera)
+    bad("camera", std::string("the strategy '") + r.strategy->name +
+                      "' needs the camera: \"pose\": {rotation, translation} and \"camera\": {focal, cx, cy, width, "
+                      "height}");
+
+  // The camera and the budget are inputs like q, not part of the setting: a moving camera
+  // re-adapts one mesh incrementally.
   r.key = variant.name + '\n' + r.strategy->name;
   for (double t : r.thresholds) r.key += '\n' + key_number(t);
   r.key += '\n' + std::to_string(r.max_level) + '\n' + std::to_string(r.max_faces);
@@ -462,22 +605,58 @@ std::string Viewer::adapt(const Request& r, Json extra, Clock::time_point t0) {
   const Variant& variant = variants_[r.variant];
   const std::shared_ptr<State> state = state_for(r.key);
   const std::lock_guard lock(state->mutex);
-  AdaptiveStats s;
+  AdaptiveStats s, view;  // view: set_view's, when the camera moved
   const bool incremental = state->model != nullptr;
+  const bool view_dependent = is_view_strategy(*r.strategy);
+  bool moved = false;
+  const auto same_camera = [](const ViewCamera& a, const ViewCamera& b) {
+    return a.rotation == b.rotation && a.translation == b.translation && a.focal == b.focal && a.cx == b.cx &&
+           a.cy == b.cy && a.width == b.width && a.height == b.height && a.near == b.near;
+  };
+  const auto add = [](AdaptiveStats& total, const AdaptiveStats& x) {
+    total.seconds += x.seconds;
+    total.field_evaluations += x.field_evaluations;
+    total.adapt.splits += x.adapt.splits;
+    total.adapt.welds += x.adapt.welds;
+  };
   try {
     if (!incremental) {
       AdaptOptions options;
       options.max_level = r.max_level;
       options.max_faces = r.max_faces;
-      state->model = std::make_unique<AdaptiveModel>(variant.model, variant.base,
-                                                     make_criterion(*r.strategy, r.thresholds), options, r.q);
+      auto model = std::make_unique<AdaptiveModel>(variant.model, variant.base,
+                                                   make_criterion(*r.strategy, r.thresholds, r.camera), options, r.q);
+      try {
+        model->set_budget(r.budget);
+      } catch (const InvalidInput& e) {
+        throw RequestError(400, "budget", e.what());  // "budget: 10 faces is below the base's 32 ..."
+      }
+      state->model = std::move(model);
       s = state->model->adapt();
-    } else if (state->q != r.q) {
-      s = state->model->set_parameters(r.q);
     } else {
-      s = state->model->adapt();
+      AdaptiveModel& am = *state->model;
+      if (r.budget != am.budget()) {
+        try {
+          am.set_budget(r.budget);
+        } catch (const InvalidInput& e) {
+          throw RequestError(400, "budget", e.what());  // the state is unchanged
+        }
+      }
+      // The camera first (re-ranking the fronts, re-projecting the cached samples), then q.
+      if (view_dependent && !(state->camera && same_camera(*state->camera, *r.camera))) {
+        view = am.set_view(*r.camera);
+        moved = true;
+      }
+      AdaptiveStats rest;
+      if (state->q != r.q) rest = am.set_parameters(r.q);
+      else rest = am.adapt();
+      s = rest;
+      if (moved) add(s, view);
     }
     state->q = r.q;
+    if (view_dependent) state->camera = r.camera;
+  } catch (const RequestError&) {
+    throw;  // a budget below the base's faces: nothing changed
   } catch (...) {
     state->model.reset();  // a half-adapted state is not re-used
     throw;
@@ -500,7 +679,15 @@ std::string Viewer::adapt(const Request& r, Json extra, Clock::time_point t0) {
              {"field_evaluations", s.field_evaluations},
              {"stop", s.adapt.stop_reason()},
              {"incremental", incremental},
+             {"budget", am.budget()},
+             {"base_faces", am.adaptive_mesh().base_faces()},
              {"caps", {{"max_faces", r.max_faces}, {"max_level", r.max_level}}}};
+  if (view_dependent)
+    stats["view"] = {{"moved", moved},
+                     {"splits", view.adapt.splits},
+                     {"welds", view.adapt.welds},
+                     {"seconds", view.seconds},
+                     {"field_evaluations", view.field_evaluations}};
   for (auto& [key, value] : extra.items()) stats[key] = std::move(value);
   stats["server_seconds"] = seconds_since(t0);  // up to the encoding
   return encode_mesh(am.mesh(), std::move(stats), variant.openings.get());

@@ -7,11 +7,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <numbers>
 #include <random>
 #include <set>
 #include <thread>
@@ -96,6 +98,9 @@ Decoded decode(const std::string& bytes) {
   return d;
 }
 
+/// A contour request holding `faces` faces.
+std::string detail_budget(long long faces) { return json{{"budget", faces}}.dump(); }
+
 /// The field a refused request names (empty if it was accepted).
 std::string refused_field(Viewer& viewer, const std::string& body) {
   try {
@@ -123,7 +128,7 @@ TEST(Serve, DescribeListsParametersStrategiesAndCaps) {
   EXPECT_EQ(d["caps"]["max_level"], 9);
   std::vector<std::string> names;
   for (const json& s : d["strategies"]) names.push_back(s["name"]);
-  EXPECT_EQ(names, (std::vector<std::string>{"contour", "normals", "uniform"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"contour", "normals", "uniform", "view", "contour+view"}));
 }
 
 TEST(Serve, RefusedRequestsNameTheirField) {
@@ -240,6 +245,233 @@ TEST(Serve, VariantsAreChecked) {
   bad_q[0].q = {5, 0, 0};
   EXPECT_THROW(Viewer(std::move(bad_q)), adm::InvalidInput);
   EXPECT_THROW(Viewer(std::vector<Variant>{}), adm::InvalidInput);
+}
+
+/// A request's "pose" and "camera" (fit.json's members) for a camera at `eye` looking at
+/// `target`, +y roughly up, with a vertical field of view over a width x height viewport.
+json camera_at(const adm::Vec3& eye, const adm::Vec3& target, double fov_degrees = 40, int width = 320,
+               int height = 240) {
+  const adm::Vec3 z = (eye - target).normalized();  // the camera looks down -z
+  adm::Vec3 up(0, 1, 0);
+  if (std::abs(z.dot(up)) > 0.95) up = adm::Vec3(1, 0, 0);
+  const adm::Vec3 x = up.cross(z).normalized(), y = z.cross(x);
+  json rotation = json::array();
+  for (const adm::Vec3* row : {&x, &y, &z}) rotation.push_back({(*row)[0], (*row)[1], (*row)[2]});
+  const adm::Vec3 t(-x.dot(eye), -y.dot(eye), -z.dot(eye));
+  const double focal = 0.5 * height / std::tan(0.5 * fov_degrees * std::numbers::pi / 180);
+  return {{"pose", {{"rotation", rotation}, {"translation", {t[0], t[1], t[2]}}}},
+          {"camera", {{"focal", focal}, {"cx", 0.5 * width}, {"cy", 0.5 * height}, {"width", width}, {"height", height}}}};
+}
+
+/// `base` with `patch` merged in (json::merge_patch: a null member removes it).
+std::string with(json base, const json& patch) {
+  base.merge_patch(patch);
+  return base.dump();
+}
+
+TEST(ServeView, DescribeListsTheViewStrategies) {
+  Viewer viewer(bumps());
+  const json d = viewer.describe();
+  std::map<std::string, json> strategies;
+  for (const json& s : d["strategies"]) strategies[s["name"]] = s;
+  ASSERT_TRUE(strategies.contains("view"));
+  ASSERT_TRUE(strategies.contains("contour+view"));
+  EXPECT_EQ(strategies["view"]["needs_camera"], true);
+  EXPECT_EQ(strategies["contour+view"]["needs_camera"], true);
+  EXPECT_EQ(strategies["contour"]["needs_camera"], false);
+  EXPECT_EQ(strategies["view"]["thresholds"][0]["name"], "pixels");
+  EXPECT_EQ(strategies["view"]["thresholds"][0]["default"], 1.0);
+}
+
+TEST(ServeView, CameraMembersAreCheckedNamingTheField) {
+  Viewer viewer(bumps());
+  const json view = [] {
+    json j = camera_at({0.5, 0.5, 2}, {0.5, 0.5, 0});
+    j["strategy"] = "view";
+    return j;
+  }();
+  EXPECT_EQ(refused_field(viewer, R"({"strategy": "view"})"), "camera");
+  EXPECT_EQ(refused_field(viewer, R"({"strategy": "contour+view"})"), "camera");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", nullptr}})), "camera");  // a pose alone
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", nullptr}})), "pose");      // a camera alone
+  {
+    json j = view;
+    j["pose"] = 3;
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose");
+  }
+  {
+    json j = view;
+    j["pose"]["rotation"] = "I";
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.rotation");
+  }
+  {
+    json j = view;
+    j["pose"]["rotation"][1] = {0, 1};
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.rotation[1]");
+  }
+  {
+    json j = view;
+    j["pose"]["rotation"][0][2] = "0";
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.rotation[0][2]");
+  }
+  {
+    json j = view;  // a reflection: orthogonal, det -1
+    j["pose"]["rotation"] = {{1, 0, 0}, {0, 1, 0}, {0, 0, -1}};
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.rotation");
+  }
+  {
+    json j = view;  // not orthogonal
+    j["pose"]["rotation"] = {{1, 0.1, 0}, {0, 1, 0}, {0, 0, 1}};
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.rotation");
+  }
+  {
+    json j = view;
+    j["pose"]["translation"] = {0, 0};
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.translation");
+  }
+  {
+    json j = view;
+    j["pose"]["translation"][2] = nullptr;
+    EXPECT_EQ(refused_field(viewer, j.dump()), "pose.translation[2]");
+  }
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", 2}}}})), "pose.scale");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"spin", 2}}}})), "pose.spin");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"translation", nullptr}}}})), "pose.translation");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"focal", 0}}}})), "camera.focal");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"focal", -100}}}})), "camera.focal");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"cx", "mid"}}}})), "camera.cx");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"cy", nullptr}}}})), "camera.cy");  // missing
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"width", 0}}}})), "camera.width");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"width", 8193}}}})), "camera.width");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"height", 240.5}}}})), "camera.height");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"near", 0}}}})), "camera.near");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"fov", 40}}}})), "camera.fov");
+  // Non-finite numbers cannot be written in JSON; one too large for a double is not JSON.
+  EXPECT_EQ(refused_field(viewer, R"({"strategy": "view", "pose": {"rotation": [[1,0,0],[0,1,0],[0,0,1]],
+      "translation": [0, 0, -1e999]}, "camera": {"focal": 300, "cx": 160, "cy": 120, "width": 320, "height": 240}})"),
+            "body");
+  {
+    std::string message;
+    try {
+      (void)viewer.adapt(with(view, {{"camera", {{"width", 0}}}}));
+    } catch (const RequestError& e) {
+      message = e.what();
+    }
+    EXPECT_NE(message.find("camera.width"), std::string::npos) << message;
+    EXPECT_NE(message.find("outside [1, 8192]"), std::string::npos) << message;
+  }
+  EXPECT_EQ(viewer.n_states(), 0u) << "a refused request builds no state";
+  // fit.json's informational members are accepted (and ignored), so a fit's pose and camera
+  // can be posted as they are; a camera is accepted (and unused) by the other strategies.
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"yaw", 3}, {"pitch", 1}, {"roll", 0}, {"scale", 1},
+                                                         {"scale_std", nullptr}, {"rotation_std", {1, 1, 1}}}},
+                                              {"camera", {{"focal_std", nullptr}, {"estimated", true},
+                                                          {"vertical_fov_degrees", 40}, {"near", 0.01}}}})),
+            "");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"strategy", "contour"}})), "");
+}
+
+/// Faces of the decoded mesh whose centroid's (u,v) is within r of uv.
+std::size_t faces_near(const Decoded& d, double u, double v, double r) {
+  std::size_t n = 0;
+  for (std::size_t f = 0; f < d.stats["faces"].get<std::size_t>(); ++f) {
+    double cu = 0, cv = 0;
+    for (std::size_t c = 0; c < 3; ++c) {
+      cu += d.uv[2 * d.indices[3 * f + c]] / 3.0;
+      cv += d.uv[2 * d.indices[3 * f + c] + 1] / 3.0;
+    }
+    n += std::hypot(cu - u, cv - v) < r ? 1u : 0u;
+  }
+  return n;
+}
+
+TEST(ServeView, AMovingCameraReadaptsOneStateIncrementally) {
+  Viewer viewer(bumps());
+  // The bump at (u,v) = (0.35, 0.6), seen from afar, then from close by.
+  const adm::Vec3 bump(0.35, 0.6, 0.1);
+  json far = camera_at(bump + adm::Vec3(0, -1.5, 3), bump);
+  far["strategy"] = "view";
+  far["thresholds"] = {{"pixels", 0.5}};
+  json near = camera_at(bump + adm::Vec3(0, -0.15, 0.3), bump);
+  near["strategy"] = "view";
+  near["thresholds"] = {{"pixels", 0.5}};
+  const Decoded a = decode(viewer.adapt(far.dump()));
+  EXPECT_EQ(a.stats["incremental"], false);
+  EXPECT_EQ(a.stats["view"]["moved"], false);
+  const Decoded b = decode(viewer.adapt(near.dump()));
+  EXPECT_EQ(b.stats["incremental"], true) << "the camera is not part of the setting";
+  EXPECT_EQ(b.stats["view"]["moved"], true);
+  EXPECT_GT(b.stats["view"]["splits"].get<std::size_t>(), 0u);
+  EXPECT_EQ(viewer.n_states(), 1u);
+  const std::size_t near_a = faces_near(a, 0.35, 0.6, 0.1), near_b = faces_near(b, 0.35, 0.6, 0.1);
+  EXPECT_GT(near_b, 2 * near_a) << "zoomed in on the bump: " << near_a << " -> " << near_b << " faces near it";
+  std::printf("view: %zu faces near the bump from afar (%u in all), %zu zoomed in (%u)\n", near_a, a.nf, near_b, b.nf);
+  // The same camera again: nothing moves.
+  const Decoded c = decode(viewer.adapt(near.dump()));
+  EXPECT_EQ(c.stats["view"]["moved"], false);
+  EXPECT_EQ(c.stats["splits"], 0);
+  EXPECT_EQ(c.stats["welds"], 0);
+  EXPECT_EQ(c.positions, b.positions);
+  // Back out: the detail near the bump goes (welds).
+  const Decoded d = decode(viewer.adapt(far.dump()));
+  EXPECT_GT(d.stats["view"]["welds"].get<std::size_t>(), 0u);
+  EXPECT_LT(faces_near(d, 0.35, 0.6, 0.1), near_b);
+  // Looking away from the surface: everything outside the view goes back to the base.
+  json away = camera_at(bump + adm::Vec3(0, 0, 3), bump + adm::Vec3(0, 0, 6));
+  away["strategy"] = "view";
+  away["thresholds"] = {{"pixels", 0.5}};
+  const Decoded e = decode(viewer.adapt(away.dump()));
+  EXPECT_EQ(e.stats["faces"], e.stats["base_faces"]);
+  // A parameter and the camera at once: both in one request, on the same state.
+  json moved = near;
+  moved["params"] = {{"bump", 0.9}};
+  const Decoded f = decode(viewer.adapt(moved.dump()));
+  EXPECT_EQ(f.stats["incremental"], true);
+  EXPECT_EQ(f.stats["parameters"]["bump"], 0.9);
+  EXPECT_GT(faces_near(f, 0.35, 0.6, 0.1), faces_near(e, 0.35, 0.6, 0.1));
+  EXPECT_EQ(viewer.n_states(), 1u);
+  // contour+view refines at least where the contour does, and more where the camera looks.
+  json both = near;
+  both["strategy"] = "contour+view";
+  both["thresholds"] = {{"pixels", 0.5}, {"avg_error", 1e-3}};
+  const Decoded g = decode(viewer.adapt(both.dump()));
+  const Decoded h = decode(viewer.adapt(R"({"strategy": "contour", "thresholds": {"avg_error": 1e-3}})"));
+  EXPECT_GE(g.nf, h.nf);
+  EXPECT_GT(faces_near(g, 0.35, 0.6, 0.1), faces_near(h, 0.35, 0.6, 0.1));
+}
+
+TEST(ServeBudget, TheBudgetIsCheckedAndHeld) {
+  adm::serve::ViewerLimits limits;
+  limits.max_faces = 20000;
+  Viewer viewer(bumps(), limits);
+  EXPECT_EQ(refused_field(viewer, R"({"budget": 1.5})"), "budget");
+  EXPECT_EQ(refused_field(viewer, R"({"budget": -2})"), "budget");
+  EXPECT_EQ(refused_field(viewer, R"({"budget": "many"})"), "budget");
+  EXPECT_EQ(refused_field(viewer, R"({"budget": 20001})"), "budget");
+  EXPECT_EQ(refused_field(viewer, R"({"budget": 2000, "max_faces": 1000})"), "budget");
+  EXPECT_EQ(refused_field(viewer, R"({"budget": 10})"), "budget") << "below the base's 32 faces";
+  const auto faces = [](const Decoded& d) { return d.stats["faces"].get<double>(); };
+  for (const int n : {500, 3000, 1200}) {
+    const Decoded d = decode(viewer.adapt(detail_budget(n)));
+    EXPECT_NEAR(faces(d), n, 2) << "budget " << n;
+    EXPECT_EQ(d.stats["budget"], n);
+  }
+  EXPECT_EQ(viewer.n_states(), 1u) << "the budget is not part of the setting";
+  // Off again: the thresholds decide.
+  const Decoded off = decode(viewer.adapt(R"({"budget": 0})"));
+  EXPECT_EQ(off.stats["budget"], 0);
+  EXPECT_EQ(off.stats["incremental"], true);
+  // A budget with the view strategy, the camera moving: held at every step.
+  const adm::Vec3 bump(0.35, 0.6, 0.1);
+  for (int step = 0; step < 4; ++step) {
+    json j = camera_at(bump + adm::Vec3(0.2 * step, -1.0 + 0.2 * step, 2.0 - 0.4 * step), bump);
+    j["strategy"] = "view";
+    j["budget"] = 2000;
+    const Decoded d = decode(viewer.adapt(j.dump()));
+    EXPECT_NEAR(faces(d), 2000, 2) << "step " << step;
+  }
+  // The uniform strategy with a budget: the budget rules.
+  EXPECT_NEAR(faces(decode(viewer.adapt(R"({"strategy": "uniform", "budget": 700})"))), 700, 2);
 }
 
 TEST(Serve, StaticPathsStayInsideTheRoot) {
