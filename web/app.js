@@ -319,6 +319,20 @@ for (const id of ['wireframe', 'texture', 'uvview']) $(id).addEventListener('cha
 
 let pending = false;
 
+// The members of a request (POST /api/adapt, and the webcam's POST /api/track) beyond the
+// settings: the budget, if one is set, and the camera, which every strategy gets and the
+// view-dependent ones use.
+function budgetAndCamera() {
+  const extra = viewCamera();
+  if (viewer.budget > 0) {
+    // At least the base's faces (known from the first mesh), at most the server's cap.
+    const base = viewer.lastStats ? viewer.lastStats.base_faces || 0 : 0;
+    extra.budget = Math.min(viewer.model.caps.max_faces, Math.max(viewer.budget, base));
+  }
+  viewer.lastCamera = { pose: extra.pose, camera: extra.camera };
+  return extra;
+}
+
 function requestAdapt() {
   pending = true;
   if (!viewer.inFlight) pump();
@@ -331,13 +345,7 @@ async function pump() {
     pending = false;
     const body = { variant: viewer.variant, strategy: viewer.strategy, params: { ...viewer.params },
                    thresholds: { ...viewer.thresholds } };
-    if (viewer.budget > 0) {
-      // At least the base's faces (known from the first mesh), at most the server's cap.
-      const base = viewer.lastStats ? viewer.lastStats.base_faces || 0 : 0;
-      body.budget = Math.min(viewer.model.caps.max_faces, Math.max(viewer.budget, base));
-    }
-    Object.assign(body, viewCamera());  // every strategy gets it; only the view-dependent ones use it
-    viewer.lastCamera = { pose: body.pose, camera: body.camera };
+    Object.assign(body, budgetAndCamera());
     viewer.requestCount++;
     const t0 = performance.now();
     try {
@@ -532,7 +540,7 @@ async function main() {
   viewer.strategy = model.default_strategy;
   $('strategy').value = viewer.strategy;
   const fit = initFit({ viewer, setParameters });
-  initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSliders });
+  initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSliders, budgetAndCamera });
   $('variant').addEventListener('change', () => {
     viewer.variant = $('variant').value;
     buildParameters();

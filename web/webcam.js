@@ -22,7 +22,7 @@ function sessionId() {
   return 'cam-' + Array.from(bytes, (b) => b.toString(16).padStart(2, '0')).join('');
 }
 
-export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSliders }) {
+export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSliders, budgetAndCamera }) {
   const state = {
     running: false,
     session: null,
@@ -94,7 +94,7 @@ export function initWebcam({ viewer, loadDetector, decodeMesh, showMesh, moveSli
   // Stage 2, on the server: fit, filter, re-adapt; the mesh drawn and the sliders moved.
   async function sendFrame(frame) {
     const body = { session: state.session, time: frame.time, landmarks: frame.landmarks, variant: viewer.variant,
-                   strategy: viewer.strategy, thresholds: { ...viewer.thresholds } };
+                   strategy: viewer.strategy, thresholds: { ...viewer.thresholds }, ...budgetAndCamera() };
     const t1 = performance.now();
     state.inFlight++;
     state.maxInFlight = Math.max(state.maxInFlight, state.inFlight);

@@ -82,7 +82,7 @@ const std::vector<StrategySpec>& strategies() {
       // (10 samples per triangle) rather than the library's 2 (31), as for the contour.
       {"view",
        "view-dependent: the surface-contour error projected to the screen, in pixels; faces outside the view or "
-       "facing away go back to the base [ROAM]",
+       "facing away go back to the base (after ROAM)",
        {{"pixels", 0.05, 50, 1, false, 0.05, "px", "screen-space error tau, pixels"},
         {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"},
         {"quadrature", 1, 4, 1, true, 0, "", "quadrature level k: a 2^k lattice per triangle"}}},

@@ -13,7 +13,8 @@
 //   HttpServer     cpp-httplib around an Api: body size cap, timeouts, connection cap
 //
 // Concurrency: a Viewer keeps one AdaptiveModel per adaptation setting (variant, strategy,
-// thresholds, max_level, max_faces), at most ViewerLimits::max_states of them (least recently
+// thresholds, max_level, max_faces; not the parameters, the camera or the budget, which each
+// request re-adapts the setting's mesh to), at most ViewerLimits::max_states of them (least recently
 // used dropped). Each has its own mutex, held for the whole of one request's re-adaptation and
 // encoding, so requests for the same setting run one after the other on one mesh (each
 // re-adapts incrementally from the mesh the previous one left) and requests for different
@@ -135,6 +136,12 @@ class Viewer {
   /// GET /api/model: variants with their parameters, strategies with their thresholds, caps.
   [[nodiscard]] nlohmann::json describe() const;
   /// POST /api/adapt: parses and checks the request, re-adapts, returns the encoded mesh.
+  /// Besides variant, params, strategy, thresholds, max_level and max_faces, the request may
+  /// carry "pose" {rotation, translation} and "camera" {focal, cx, cy, width, height, near?}
+  /// (fit.json's members and conventions, adm/adapt/view_camera.h; required by the
+  /// view-dependent strategies "view" and "contour+view", whose states are re-adapted to each
+  /// new camera with AdaptiveModel::set_view) and "budget" (faces; AdaptiveModel::set_budget,
+  /// 0: the thresholds). Docs: docs/viewer.md, "The camera" and "The budget".
   /// \throws RequestError (400) naming the field for malformed JSON, a wrong shape, unknown
   /// names, non-finite or out-of-range values; anything else it throws is a server error.
   [[nodiscard]] std::string adapt(std::string_view body);

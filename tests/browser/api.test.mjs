@@ -59,7 +59,8 @@ describe('GET /api/model', () => {
     assert.equal(m.variants[0].has_texture, true);
     assert.deepEqual(m.parameters.map((p) => p.name), ['bump', 'ridge', 'dent']);
     for (const p of m.parameters) assert.ok(p.min <= p.default && p.default <= p.max);
-    assert.deepEqual(m.strategies.map((s) => s.name).sort(), ['contour', 'normals', 'uniform']);
+    assert.deepEqual(m.strategies.map((s) => s.name).sort(), ['contour', 'contour+view', 'normals', 'uniform', 'view']);
+    for (const s of m.strategies) assert.equal(s.needs_camera, s.name.endsWith('view'), s.name);
     for (const s of m.strategies)
       for (const t of s.thresholds) assert.ok(t.min <= t.default && t.default <= t.max, `${s.name}.${t.name}`);
     assert.deepEqual(m.caps, { max_faces: kMaxFaces, max_level: 20, max_body_bytes: 65536 });
@@ -126,6 +127,44 @@ describe('POST /api/adapt', () => {
     await expectError({ max_faces: kMaxFaces + 1 }, 400, 'max_faces');
     await expectError({ max_level: 21 }, 400, 'max_level');
     await expectError({ max_level: -1 }, 400, 'max_level');
+  });
+
+  test('the camera and the budget', async () => {
+    // The unit square seen from above, 2 units away: fit.json's pose and camera.
+    const pose = { rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]], translation: [-0.5, -0.5, -2] };
+    const camera = { focal: 400, cx: 160, cy: 120, width: 320, height: 240 };
+    const view = { strategy: 'view', pose, camera };
+    const ok = await postAdapt(server.port, view);
+    assert.equal(ok.status, 200, String(ok.data));
+    const far = decodeMesh(ok.data);
+    assert.equal(far.stats.strategy, 'view');
+    assert.equal(typeof far.stats.view.moved, 'boolean');
+    // Closer: more faces, the same state re-adapted.
+    const close = decodeMesh((await postAdapt(server.port, { ...view, pose: { ...pose, translation: [-0.5, -0.5, -0.5] } })).data);
+    assert.equal(close.stats.incremental, true);
+    assert.equal(close.stats.view.moved, true);
+    assert.ok(close.nf > far.nf, `${far.nf} faces from 2 units, ${close.nf} from 0.5`);
+    await expectError({ strategy: 'view' }, 400, 'camera', /needs the camera/);
+    await expectError({ strategy: 'view', pose }, 400, 'camera');
+    await expectError({ strategy: 'view', camera }, 400, 'pose');
+    await expectError({ ...view, pose: { ...pose, rotation: [[1, 0, 0], [0, 1, 0], [0, 0, -1]] } }, 400, 'pose.rotation',
+                      /not a rotation/);
+    await expectError({ ...view, pose: { ...pose, translation: [0, 0, 'far'] } }, 400, 'pose.translation[2]');
+    await expectError({ ...view, camera: { ...camera, width: 0 } }, 400, 'camera.width', /outside \[1, 8192\]/);
+    await expectError({ ...view, camera: { ...camera, height: 10000 } }, 400, 'camera.height');
+    await expectError({ ...view, camera: { ...camera, focal: -1 } }, 400, 'camera.focal');
+    await expectError({ ...view, camera: { ...camera, zoom: 2 } }, 400, 'camera.zoom', /unknown member/);
+    await expectError('{"strategy": "view", "pose": {"rotation": [[1,0,0],[0,1,0],[0,0,1]], "translation": [0,0,NaN]}, ' +
+                      '"camera": {"focal": 400, "cx": 160, "cy": 120, "width": 320, "height": 240}}', 400, 'body');
+    // The budget, for any strategy: N - 1 or N faces.
+    for (const budget of [400, 2500]) {
+      const m = decodeMesh((await postAdapt(server.port, { budget })).data);
+      assert.ok(Math.abs(m.nf - budget) <= 2, `${m.nf} faces for a budget of ${budget}`);
+      assert.equal(m.stats.budget, budget);
+    }
+    await expectError({ budget: 2.5 }, 400, 'budget', /integer/);
+    await expectError({ budget: kMaxFaces + 1 }, 400, 'budget');
+    await expectError({ budget: 3 }, 400, 'budget', /base/);
   });
 
   test('bodies over the size limit get 413', async () => {

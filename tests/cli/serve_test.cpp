@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -405,7 +404,6 @@ TEST(ServeView, AMovingCameraReadaptsOneStateIncrementally) {
   EXPECT_EQ(viewer.n_states(), 1u);
   const std::size_t near_a = faces_near(a, 0.35, 0.6, 0.1), near_b = faces_near(b, 0.35, 0.6, 0.1);
   EXPECT_GT(near_b, 2 * near_a) << "zoomed in on the bump: " << near_a << " -> " << near_b << " faces near it";
-  std::printf("view: %zu faces near the bump from afar (%u in all), %zu zoomed in (%u)\n", near_a, a.nf, near_b, b.nf);
   // The same camera again: nothing moves.
   const Decoded c = decode(viewer.adapt(near.dump()));
   EXPECT_EQ(c.stats["view"]["moved"], false);
