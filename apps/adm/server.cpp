@@ -60,6 +60,7 @@ struct StrategySpec {
   const char* name;
   const char* description;
   std::vector<ThresholdSpec> thresholds;
+  bool needs_camera;  // view-dependent: its requests must carry the camera
 };
 
 const std::vector<StrategySpec>& strategies() {
@@ -71,13 +72,15 @@ const std::vector<StrategySpec>& strategies() {
         {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"},
         // k = 1 (4 + 3 evaluations of the model per triangle) rather than the library's 2
         // (16 + 12): re-adaptation after a slider move re-measures every triangle.
-        {"quadrature", 1, 3, 1, true, 0, "", "quadrature level k: 4^k sub-triangles per error"}}},
+        {"quadrature", 1, 3, 1, true, 0, "", "quadrature level k: 4^k sub-triangles per error"}},
+       false},
       {"normals",
        "ridges and valleys: angles between neighbouring normals [GVV §5.2.2]",
        {{"angle", 0.5, 180, 20, false, 0, "degrees", "ridge angle"},
         {"boundary_angle", 0.5, 180, 20, false, 0, "degrees", "boundary angle (default: the ridge angle)"},
-        {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"}}},
-      {"uniform", "every face to a fixed depth [GVV §5.2.1]", {{"depth", 0, 16, 4, true, 0, "levels", "depth"}}},
+        {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"}},
+       false},
+      {"uniform", "every face to a fixed depth [GVV §5.2.1]", {{"depth", 0, 16, 4, true, 0, "levels", "depth"}}, false},
       // View-dependent (adm/adapt/view_criterion.h): needs the request's pose and camera. k = 1
       // (10 samples per triangle) rather than the library's 2 (31), as for the contour.
       {"view",
@@ -85,7 +88,8 @@ const std::vector<StrategySpec>& strategies() {
        "facing away go back to the base (after ROAM)",
        {{"pixels", 0.05, 50, 1, false, 0.05, "px", "screen-space error tau, pixels"},
         {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h"},
-        {"quadrature", 1, 4, 1, true, 0, "", "quadrature level k: a 2^k lattice per triangle"}}},
+        {"quadrature", 1, 4, 1, true, 0, "", "quadrature level k: a 2^k lattice per triangle"}},
+       true},
       // Both: refined where either asks, welded where both allow (combined_criterion): the
       // contour's detail everywhere, and more where the camera looks closely.
       {"contour+view",
@@ -94,7 +98,8 @@ const std::vector<StrategySpec>& strategies() {
         {"max_error", 0, 0.2, 0, false, 1e-5, "diagonal", "maximum error, fraction of the diagonal (0: off)"},
         {"pixels", 0.05, 50, 1, false, 0.05, "px", "screen-space error tau, pixels"},
         {"hysteresis", 0, 0.9, 0.1, false, 0, "", "weld margin h (both)"},
-        {"quadrature", 1, 3, 1, true, 0, "", "quadrature level k (both)"}}},
+        {"quadrature", 1, 3, 1, true, 0, "", "quadrature level k (both)"}},
+       true},
   };
   return specs;
 }
@@ -104,9 +109,6 @@ const StrategySpec* find_strategy(std::string_view name) {
     if (name == s.name) return &s;
   return nullptr;
 }
-
-/// Whether a strategy's criterion depends on the camera (its requests must carry one).
-bool is_view_strategy(const StrategySpec& spec) { return std::string_view(spec.name).ends_with("view"); }
 
 std::unique_ptr<Criterion> make_criterion(const StrategySpec& spec, const std::vector<double>& t,
                                           const std::optional<ViewCamera>& camera) {
@@ -438,7 +440,7 @@ Json Viewer::describe() const {
     strategy_list.push_back({{"name", s.name},
                              {"description", s.description},
                              {"thresholds", thresholds},
-                             {"needs_camera", is_view_strategy(s)}});
+                             {"needs_camera", s.needs_camera}});
   }
   return {{"format", "adm-viewer"},
           {"version", 1},
@@ -539,7 +541,7 @@ Viewer::Request Viewer::parse(const Json& j, bool tracking) const {
     if (!j.contains("camera")) bad("camera", "missing: a pose needs its camera (focal, cx, cy, width, height)");
     r.camera = parse_camera(j["pose"], j["camera"]);
   }
-  if (is_view_strategy(*r.strategy) && !r.camera)
+  if (r.strategy->needs_camera && !r.camera)
     bad("camera", std::string("the strategy '") + r.strategy->name +
                       "' needs the camera: \"pose\": {rotation, translation} and \"camera\": {focal, cx, cy, width, "
                       "height}");
@@ -607,7 +609,7 @@ std::string Viewer::adapt(const Request& r, Json extra, Clock::time_point t0) {
   const std::lock_guard lock(state->mutex);
   AdaptiveStats s, view;  // view: set_view's, when the camera moved
   const bool incremental = state->model != nullptr;
-  const bool view_dependent = is_view_strategy(*r.strategy);
+  const bool view_dependent = r.strategy->needs_camera;
   bool moved = false;
   const auto same_camera = [](const ViewCamera& a, const ViewCamera& b) {
     return a.rotation == b.rotation && a.translation == b.translation && a.focal == b.focal && a.cx == b.cx &&
@@ -647,10 +649,7 @@ std::string Viewer::adapt(const Request& r, Json extra, Clock::time_point t0) {
         view = am.set_view(*r.camera);
         moved = true;
       }
-      AdaptiveStats rest;
-      if (state->q != r.q) rest = am.set_parameters(r.q);
-      else rest = am.adapt();
-      s = rest;
+      s = state->q != r.q ? am.set_parameters(r.q) : am.adapt();
       if (moved) add(s, view);
     }
     state->q = r.q;

@@ -189,7 +189,10 @@ test('zooming onto an eye refines it, zooming out simplifies it; the budget hold
     assert.equal(last.v.lastError, null);
     console.log(`# faces within ${r} (u,v) of the eye: ${far.near} framed (${far.faces} in all), ${near.near} zoomed ` +
                 `in (${near.faces}), ${out.near} zoomed out (${out.faces}); budget ${budget}: ${held.near} -> ` +
-                `${heldNear.near} near the eye; ${last.v.requestCount} requests`);
+                `${heldNear.near} near the eye; ${last.v.requestCount} requests; the last zooming in: adapted in ` +
+                `${(near.stats.seconds * 1e3).toFixed(1)} ms (set_view ${(near.stats.view.seconds * 1e3).toFixed(1)} ms, ` +
+                `${near.stats.view.splits} splits, ${near.stats.view.welds} welds), server ` +
+                `${(near.stats.server_seconds * 1e3).toFixed(1)} ms`);
     assert.deepEqual(problems, []);
   } finally {
     await browser.close();

@@ -844,6 +844,16 @@ TEST(ServeTrack, KeepsAtMostMaxSessionsAndRefusesBadFramesNamingTheField) {
   // No face in the frame: reported, the mesh still comes.
   const Decoded lost = decode(viewer.track(track_body("a", 5, "null", small)));
   EXPECT_EQ(lost.stats["track"]["tracked"], false);
+  // The view strategy tracks too, with the page's camera (the face from 50 cm), and a budget.
+  const std::string camera = camera_at({0, 0, 50}, {0, 0, 0}, 35, 320, 240).dump();
+  const std::string view = R"(, "strategy": "view", "thresholds": {"pixels": 4}, "budget": 3000, )" +
+                           camera.substr(1, camera.size() - 2);
+  EXPECT_EQ(refused_track(viewer, track_body("a", 6, landmarks, R"(, "strategy": "view")")),
+            std::make_pair(400, std::string("camera")));
+  const Decoded seen = decode(viewer.track(track_body("a", 7, landmarks, view)));
+  EXPECT_EQ(seen.stats["strategy"], "view");
+  EXPECT_EQ(seen.stats["track"]["tracked"], true);
+  EXPECT_NEAR(seen.stats["faces"].get<double>(), 3000, 2);
   // A server without a face cannot track.
   Viewer plain(bumps());
   EXPECT_EQ(refused_track(plain, track_body("a", 0, landmarks)), std::make_pair(409, std::string("variant")));
