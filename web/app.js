@@ -309,6 +309,7 @@ function applyView() {
     if (framedFor !== want) {
       frame(surface.geometry, uvView ? 0 : 0.35);
       framedFor = want;
+      if (!uvView) cameraMoved();  // back in 3D, framed anew: a view-dependent mesh for this camera
     }
   }
   render();

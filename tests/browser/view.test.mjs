@@ -154,6 +154,34 @@ test('zooming onto an eye refines it, zooming out simplifies it; the budget hold
     assert.ok(out.near < near.near / 2, `faces near the eye: ${near.near} zoomed in, ${out.near} zoomed out`);
     assert.ok(out.near < 1.5 * far.near + 10, `${out.near} zoomed out again, ${far.near} before`);
 
+    // Drag the face around to see it from behind: its faces face away, so they go back toward
+    // the base (not all the way: a weld needs its coarser faces back-facing too, by a margin
+    // that grows with how much the surface turns inside them — view_criterion.h — and the face
+    // is curved); dragged back, the detail returns.
+    const drag = async (dx) => {
+      const c = await page.locator('#view canvas').boundingBox();
+      const x0 = c.x + c.width / 2 - dx / 2, y0 = c.y + c.height / 2;
+      await page.mouse.move(x0, y0);
+      await page.mouse.down();
+      for (let i = 1; i <= 10; ++i) {
+        await page.mouse.move(x0 + dx * i / 10, y0);
+        await page.waitForTimeout(30);
+      }
+      await page.mouse.up();
+    };
+    before = await requests(page);
+    await drag(-314);  // the azimuth turned by about pi
+    await settledAfter(page, before);
+    const behind = await facesNear(page, eye.uv, r);
+    assert.ok(behind.stats.view.moved);
+    await page.screenshot({ path: path.join(outputDir(), 'view-behind.png') });
+    assert.ok(behind.faces < 0.7 * out.faces, `${behind.faces} faces seen from behind (the base has ${behind.stats.base_faces}), ${out.faces} from the front`);
+    before = await requests(page);
+    await drag(314);
+    await settledAfter(page, before);
+    const front = await facesNear(page, eye.uv, r);
+    assert.ok(front.faces > 1.3 * behind.faces, `${front.faces} faces from the front again, ${behind.faces} behind`);
+
     // The budget slider: off by default; moved, the mesh holds N - 1 or N faces (N ± 2 asked),
     // zoomed in and out.
     assert.equal(await page.textContent('#budget-value'), 'off');
@@ -189,7 +217,7 @@ test('zooming onto an eye refines it, zooming out simplifies it; the budget hold
     assert.equal(last.v.lastError, null);
     console.log(`# faces within ${r} (u,v) of the eye: ${far.near} framed (${far.faces} in all), ${near.near} zoomed ` +
                 `in (${near.faces}), ${out.near} zoomed out (${out.faces}); budget ${budget}: ${held.near} -> ` +
-                `${heldNear.near} near the eye; ${last.v.requestCount} requests; the last zooming in: adapted in ` +
+                `${heldNear.near} near the eye; ${behind.faces} faces from behind, ${front.faces} from the front again; ${last.v.requestCount} requests; the last zooming in: adapted in ` +
                 `${(near.stats.seconds * 1e3).toFixed(1)} ms (set_view ${(near.stats.view.seconds * 1e3).toFixed(1)} ms, ` +
                 `${near.stats.view.splits} splits, ${near.stats.view.welds} welds), server ` +
                 `${(near.stats.server_seconds * 1e3).toFixed(1)} ms`);
