@@ -438,6 +438,32 @@ TEST(ServeView, AMovingCameraReadaptsOneStateIncrementally) {
   EXPECT_GT(faces_near(g, 0.35, 0.6, 0.1), faces_near(h, 0.35, 0.6, 0.1));
 }
 
+TEST(ServeView, ClientsWithDifferentCamerasShareOneStateOneRequestAtATime) {
+  Viewer viewer(bumps());
+  const adm::Vec3 bump(0.35, 0.6, 0.1);
+  std::vector<std::string> bodies;
+  for (int k = 0; k < 4; ++k) {
+    json j = camera_at(bump + adm::Vec3(0.1 * k, -0.3 - 0.3 * k, 0.5 + 0.6 * k), bump);
+    j["strategy"] = "view";
+    j["budget"] = k % 2 == 0 ? 0 : 1500;
+    bodies.push_back(j.dump());
+  }
+  std::atomic<int> failures{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < 6; ++i) {
+        const std::size_t k = static_cast<std::size_t>((t + i) % 4);
+        const Decoded d = decode(viewer.adapt(bodies[k]));
+        const double faces = d.stats["faces"].get<double>();
+        if (d.nf == 0 || (k % 2 == 1 && std::abs(faces - 1500) > 2)) ++failures;
+      }
+    });
+  for (std::thread& th : threads) th.join();
+  EXPECT_EQ(failures.load(), 0);
+  EXPECT_EQ(viewer.n_states(), 1u) << "the cameras and budgets share the one setting";
+}
+
 TEST(ServeBudget, TheBudgetIsCheckedAndHeld) {
   adm::serve::ViewerLimits limits;
   limits.max_faces = 20000;
