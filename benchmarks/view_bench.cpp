@@ -7,14 +7,17 @@
 //       50 +- 8 cm), one set_view() per frame, the parameters fixed.
 //   ReadaptViewTracking   the same, the parameters also moving as in ReadaptFaceTracking
 //       (set_view() then set_parameters(), both timed: a tracker with a moving viewer).
-//   Budget/20000   ROAM's fixed budget: the contour criterion's rank as the priority, 20,000
-//       faces, ReadaptFace's parameter path (jaw, smile, brows), one set_parameters() per frame.
+//   Budget/20000   ROAM's fixed budget at 20,000 faces with ReadaptFace/normals' criterion's
+//       rank as the priority (normals, 15 degrees) on its parameter path (jaw, smile, brows), one
+//       set_parameters() per frame: the budget's own cost next to the thresholds'.
+//   BudgetContour/20000   the same with the contour criterion's rank (3e-4 of the diagonal).
 //   BudgetView/20000   the view criterion's rank at 20,000 faces along ReadaptView's camera path.
 // Counters as ReadaptFace's (time_frames): median frame, splits and welds per frame (ROAM's
 // per-frame cost is proportional to the change in the mesh), faces.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <numbers>
 #include <vector>
 
 #include "adapt_common.h"
@@ -71,11 +74,18 @@ void readapt_view(benchmark::State& state, bool moving_parameters) {
   });
 }
 
-void budget_contour(benchmark::State& state) {
+void budget_readapt(benchmark::State& state, bool contour) {
   const adm::Model& m = *view_face().model;
-  adm::ContourOptions c;
-  c.avg_error = 3e-4;
-  adm::AdaptiveModel am(view_face().model, view_face().base, adm::contour_criterion(c), limits());
+  std::unique_ptr<adm::Criterion> criterion;
+  if (contour) {
+    adm::ContourOptions c;
+    c.avg_error = 3e-4;
+    criterion = adm::contour_criterion(c);
+  } else {
+    const double a = 15 * std::numbers::pi / 180;  // ReadaptFace/normals'
+    criterion = adm::normals_criterion({a, a, 0.1});
+  }
+  adm::AdaptiveModel am(view_face().model, view_face().base, std::move(criterion), limits());
   am.set_budget(static_cast<std::size_t>(state.range(0)));
   const std::size_t jaw = m.parameter("jaw_open"), sl = m.parameter("smile_left"), sr = m.parameter("smile_right"),
                     bl = m.parameter("brow_raise_left"), br = m.parameter("brow_raise_right");
@@ -99,5 +109,6 @@ void budget_view(benchmark::State& state) {
 
 BENCHMARK_CAPTURE(readapt_view, camera, false)->Name("ReadaptView")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
 BENCHMARK_CAPTURE(readapt_view, tracking, true)->Name("ReadaptViewTracking")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
-BENCHMARK(budget_contour)->Name("Budget")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(budget_readapt, normals, false)->Name("Budget")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(budget_readapt, contour, true)->Name("BudgetContour")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
 BENCHMARK(budget_view)->Name("BudgetView")->Arg(20000)->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
