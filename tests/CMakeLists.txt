@@ -57,7 +57,7 @@ gtest_discover_tests(adm_vision_detect_tests DISCOVERY_TIMEOUT 60 PROPERTIES LAB
 
 if(TARGET adm)
   add_executable(adm_cli_tests cli/cli_test.cpp)
-  target_link_libraries(adm_cli_tests PRIVATE adm::io GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_link_libraries(adm_cli_tests PRIVATE adm::io adm::render GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(adm_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(adm_cli_tests PRIVATE ADM_CLI="$<TARGET_FILE:adm>"
                              ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data" ADM_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")

@@ -15,6 +15,7 @@
 #include "adm/field/grid_field.h"
 #include "adm/io/mesh_io.h"
 #include "adm/io/model_io.h"
+#include "adm/render/image.h"
 #include "support/run_command.h"
 
 namespace {
@@ -306,6 +307,10 @@ std::string sheet_camera(double x, double y, double distance, bool fit = false) 
   return j.dump();
 }
 
+struct ArgsCase {
+  std::string args, message;
+};
+
 /// Faces of an OBJ whose centroid (x, y) lies in [x0, x1] x [y0, y1].
 std::size_t faces_in(const std::filesystem::path& obj, double x0, double x1, double y0, double y1) {
   const adm::Mesh m = adm::io::read_mesh(obj);
@@ -381,6 +386,49 @@ TEST(Cli, RefineWithABudgetKeepsThatManyFaces) {
   for (const auto& p : {cam, out}) std::filesystem::remove(p);
 }
 
+TEST(Cli, RefineWithTheTextureStrategyRefinesWhereTheImageHasDetail) {
+  // A grey texture with one black disc at (u,v) = (0.25, 0.75): texel (u W, (1 - v) H).
+  adm::render::Image img;
+  img.width = img.height = 256;
+  img.rgba.assign(4u * 256u * 256u, 160);
+  for (int y = 0; y < 256; ++y)
+    for (int x = 0; x < 256; ++x) {
+      const double du = (x + 0.5) / 256 - 0.25, dv = 1 - (y + 0.5) / 256 - 0.75;
+      auto* p = &img.rgba[4u * (256u * unsigned(y) + unsigned(x))];
+      if (du * du + dv * dv < 0.04 * 0.04) p[0] = p[1] = p[2] = 0;
+      p[3] = 255;
+    }
+  const auto tex = temp("texture.png"), out = temp("texture.obj");
+  adm::render::write_png(tex, img);
+  Result r = run("refine " + kBumps + " --strategy texture --texture " + tex.string() +
+                 " --texture-threshold 0.2 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["strategy"], "texture");
+  // The sheet's (x, y) is its (u,v): the disc's square is refined, the opposite one is not.
+  const std::size_t disc = faces_in(out, 0.15, 0.35, 0.65, 0.85), far = faces_in(out, 0.65, 0.85, 0.15, 0.35);
+  EXPECT_GT(disc, 4 * far) << disc << " faces at the disc, " << far << " far from it";
+  EXPECT_LE(far, 8u);  // the base's 64 faces put about 4 there; the restriction may force a few
+  // Combined with contour: at least what either asks for.
+  r = run("refine " + kBumps + " --strategy contour+texture --texture " + tex.string() +
+          " --texture-threshold 0.2 --json --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_GE(faces_in(out, 0.15, 0.35, 0.65, 0.85), disc);
+  // Errors: no image, an image for another strategy, a file that is not an image.
+  const ArgsCase cases[] = {
+      {"--strategy texture", "needs an image: --texture"},
+      {"--strategy contour --texture " + tex.string(), "--texture applies to the texture strategy"},
+      {"--strategy texture --texture /nonexistent/t.png", "/nonexistent/t.png"},
+      {"--strategy texture --texture " + kBumps, "is not a PNG or JPEG image"},
+  };
+  for (const ArgsCase& c : cases) {
+    r = run("refine " + kBumps + " " + c.args + " --out " + out.string());
+    EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
+    EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
+  }
+  std::filesystem::remove(tex);
+  std::filesystem::remove(out);
+}
+
 TEST(Cli, RefineRefusesBadViewAndBudgetOptionsWithExitCodeTwo) {
   const auto out = temp("bad-view.obj"), cam = temp("bad-cam.json"), good = temp("good-cam.json");
   std::ofstream(out) << "# a good file that must survive\n";
@@ -390,10 +438,7 @@ TEST(Cli, RefineRefusesBadViewAndBudgetOptionsWithExitCodeTwo) {
     j["camera"]["width"] = 0;
     std::ofstream(cam) << j.dump();
   }
-  struct Case {
-    std::string args, message;
-  };
-  const Case cases[] = {
+  const ArgsCase cases[] = {
       {"--strategy view", "needs a camera: --camera"},
       {"--strategy contour --camera " + good.string(), "--camera applies to the view strategy"},
       {"--strategy view --camera /nonexistent/cam.json", "/nonexistent/cam.json"},
@@ -404,7 +449,7 @@ TEST(Cli, RefineRefusesBadViewAndBudgetOptionsWithExitCodeTwo) {
       {"--strategy contour --budget 5000 --max-faces 1000", "exceeds --max-faces"},
       {"--strategy view --camera " + good.string() + " --pixels 0", "--pixels"},
   };
-  for (const Case& c : cases) {
+  for (const ArgsCase& c : cases) {
     const Result r = run("refine " + kBumps + " " + c.args + " --out " + out.string());
     EXPECT_EQ(r.code, 2) << c.args << ": " << r.out;
     EXPECT_NE(r.out.find(c.message), std::string::npos) << c.args << ": " << r.out;
