@@ -29,7 +29,7 @@ adm_target_defaults(adm-fit-study)
 # adm-view-study: the triangles the view criterion saves against the contour criterion at the
 # same screen-space error (BENCHMARKS.md, view-dependent adaptation).
 add_executable(adm-view-study view_study.cpp)
-target_link_libraries(adm-view-study PRIVATE adm::face adm::adapt adm::hierarchy adm::mesh adm::field
+target_link_libraries(adm-view-study PRIVATE adm::render adm::face adm::adapt adm::hierarchy adm::mesh adm::field
   nlohmann_json::nlohmann_json)
 target_compile_definitions(adm-view-study PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm-view-study)

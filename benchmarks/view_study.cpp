@@ -15,7 +15,8 @@
 //   eye    the right eye (MediaPipe 33 and 133) at 12 cm, frontal, 1280 x 720, 30 degrees;
 //   face   the whole face at 50 cm, frontal;
 //   turned the whole face at 50 cm, turned 40 degrees.
-// Prints a table, and with --json the same as JSON. --quick: tau 4 px, the eye only, 2
+// Prints a table, and with --json the same as JSON; --pictures DIR renders the view meshes at
+// tau = 1 through their camera and from the side (docs/adapt.md's pictures). --quick: tau 4 px, the eye only, 2
 // bisection steps (the CI smoke test: the programme runs and the view mesh passes its check).
 #include <Eigen/Geometry>
 
@@ -29,6 +30,8 @@
 
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/view_criterion.h"
+#include "adm/render/image.h"
+#include "adm/render/render.h"
 #include "view_common.h"
 
 namespace {
@@ -74,7 +77,50 @@ struct Row {
   double eps = 0;
 };
 
-Row study(const std::string& name, const ViewCamera& camera, double tau, int steps, Level max_level) {
+render::TriangleMesh triangles(const AdaptiveModel& am) {
+  render::TriangleMesh t;
+  const Mesh& m = am.mesh();
+  std::vector<std::uint32_t> index(m.vertices_size(), 0);
+  for (Vertex v : m.vertices()) {
+    index[v.idx()] = static_cast<std::uint32_t>(t.positions.size());
+    t.positions.push_back(m.point(v).cast<float>());
+    t.uv.push_back(am.hierarchy().uv(v).cast<float>());
+  }
+  for (Face f : m.faces()) {
+    const auto v = m.vertices(f);
+    t.triangles.push_back({index[v[0].idx()], index[v[1].idx()], index[v[2].idx()]});
+  }
+  return t;
+}
+
+/// The view mesh through the camera (textured, its edges drawn) and from the side (shaded,
+/// orthographic, turned `side_yaw` degrees), at half the camera's size: DIR/view-NAME-camera.png
+/// and DIR/view-NAME-side.png.
+void pictures(const std::string& dir, const std::string& name, const AdaptiveModel& am, const ViewCamera& camera,
+              float side_yaw) {
+  static const render::Image texture = render::read_png(std::filesystem::path(ADM_DATA_DIR) / "face" / "texture_hopper.png");
+  const render::TriangleMesh t = triangles(am);
+  render::RenderOptions o;
+  o.width = camera.width / 2;
+  o.height = camera.height / 2;
+  o.supersample = 3;
+  o.style = render::Style::kTexturedWireframe;
+  o.texture = &texture;
+  o.line_width = 0.6f;
+  o.wire = {0.05f, 0.1f, 0.35f, 1};
+  o.camera = render::PinholeCamera{camera.focal / 2, camera.cx / 2, camera.cy / 2, camera.rotation, camera.translation};
+  render::write_png(std::filesystem::path(dir) / ("view-" + name + "-camera.png"), render::render(t, o));
+  o.camera.reset();
+  o.style = render::Style::kShadedWireframe;
+  o.view = render::View{side_yaw, 10};
+  o.width = o.height = 480;
+  render::write_png(std::filesystem::path(dir) / ("view-" + name + "-side.png"), render::render(t, o));
+}
+
+std::string g_pictures;  // --pictures DIR
+
+Row study(const std::string& name, const ViewCamera& camera, double tau, int steps, Level max_level,
+          float side_yaw = 70) {
   const bench::ViewFace& face = bench::view_face();
   ViewOptions vo;
   vo.pixels = tau;
@@ -83,6 +129,7 @@ Row study(const std::string& name, const ViewCamera& camera, double tau, int ste
     AdaptiveModel am(face.model, face.base, view_criterion(camera, vo), limits(max_level));
     am.adapt();
     row.view = check(am, camera, vo, max_level);
+    if (!g_pictures.empty() && tau == 1.0) pictures(g_pictures, name, am, camera, side_yaw);
   }
   auto contour = [&](double eps) {
     ContourOptions co;
@@ -130,8 +177,10 @@ int main(int argc, char** argv) {
       quick = true;
     else if (std::strcmp(argv[i], "--json") == 0)
       json = true;
+    else if (std::strcmp(argv[i], "--pictures") == 0 && i + 1 < argc)
+      g_pictures = argv[++i];
     else {
-      std::fprintf(stderr, "usage: adm-view-study [--quick] [--json]\n");
+      std::fprintf(stderr, "usage: adm-view-study [--quick] [--json] [--pictures DIR]\n");
       return 2;
     }
   }
@@ -145,7 +194,7 @@ int main(int argc, char** argv) {
     for (double tau : {1.0, 0.5}) {
       rows.push_back(study("eye", bench::camera_on(eye, 12, 0, 0), tau, 6, max_level));
       rows.push_back(study("face", bench::camera_on(face.centre, 50, 0, 0), tau, 6, max_level));
-      rows.push_back(study("turned", bench::camera_on(face.centre, 50, 40, 0), tau, 6, max_level));
+      rows.push_back(study("turned", bench::camera_on(face.centre, 50, 40, 0), tau, 6, max_level, -75));
     }
   }
   int status = 0;
