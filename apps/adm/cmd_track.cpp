@@ -1,4 +1,4 @@
-// adm track VIDEO|DIR [--model pca|canonical|astronaut|hopper|MODEL.json] [--strategy contour|normals|uniform]
+// adm track VIDEO|DIR [--model pca|canonical|astronaut|hopper|MODEL.json] [--strategy S[+S...]] [--budget N]
 //           [--filter imm|kalman|one-euro|none] [--focal PX] [--redetect N] [--max-frames N]
 //           [--no-overlay] --out DIR [--json]
 // Tracks a face through a video (adm::vision::Tracker, docs/vision.md "Tracking"): per frame the
@@ -29,6 +29,7 @@
 
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
+#include "adm/adapt/texture_criterion.h"
 #include "adm/core/check.h"
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_surface.h"
@@ -52,9 +53,11 @@ using Clock = std::chrono::steady_clock;
 struct Options {
   std::string input, model = "pca", strategy = "contour", filter = "imm", out;
   double focal = 0;
+  std::size_t budget = 0;
   int redetect = 30;
   long max_frames = -1;
   bool overlay = true;
+  bool measure_mesh = false;
   bool json = false;
 };
 
@@ -62,15 +65,130 @@ double seconds_since(Clock::time_point t0) { return std::chrono::duration<double
 
 Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
-std::unique_ptr<Criterion> make_criterion(const std::string& strategy) {
-  // adm demo's thresholds (Figure 2).
-  if (strategy == "contour") return contour_criterion({1e-3, 0, 0.1, 2});
-  if (strategy == "normals") {
-    const double angle = 25 * std::numbers::pi / 180;
-    return normals_criterion({angle, angle, 0.1});
+// "contour+texture" -> {"contour", "texture"}, each known, none twice.
+std::vector<std::string> strategy_parts(const std::string& strategy) {
+  std::vector<std::string> parts;
+  std::size_t begin = 0;
+  for (;;) {
+    const std::size_t end = strategy.find('+', begin);
+    std::string part = strategy.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
+    if (part != "contour" && part != "normals" && part != "uniform" && part != "texture")
+      throw InvalidInput(detail::concat("--strategy ", strategy, ": unknown strategy '", part,
+                                        "' (expected contour, normals, uniform or texture, several joined by '+')"));
+    if (std::find(parts.begin(), parts.end(), part) != parts.end())
+      throw InvalidInput(detail::concat("--strategy ", strategy, ": '", part, "' is named twice"));
+    parts.push_back(std::move(part));
+    if (end == std::string::npos) return parts;
+    begin = end + 1;
   }
-  if (strategy == "uniform") return uniform_criterion(Level(4));
-  throw InvalidInput(detail::concat("--strategy ", strategy, ": expected contour, normals or uniform"));
+}
+
+bool uses_texture(const std::string& strategy) {
+  const auto parts = strategy_parts(strategy);
+  return std::find(parts.begin(), parts.end(), "texture") != parts.end();
+}
+
+/// The texture criterion's pyramid of the model's texture (the person's photo unwrapped into
+/// the canonical (u,v)), texels beyond the base's (u,v) domain left out.
+std::shared_ptr<const TexturePyramid> texture_pyramid(const LoadedModel& loaded, const Mesh& base,
+                                                      const std::string& strategy) {
+  if (loaded.texture.empty())
+    throw InvalidInput(detail::concat("--strategy ", strategy, ": the model has no texture (the canonical face has "
+                                      "none; use --model pca, hopper, astronaut or a person of adm fit --new-person)"));
+  const render::Image image = render::read_image(loaded.texture);
+  const std::vector<std::uint8_t> inside = texture_domain_mask(base, image.width, image.height);
+  return std::make_shared<const TexturePyramid>(TexturePyramid::from_rgba(image.rgba, image.width, image.height, inside));
+}
+
+/// adm demo's thresholds (Figure 2); the texture's tau 0.3 (docs/adapt.md).
+std::unique_ptr<Criterion> make_criterion(const std::string& strategy,
+                                          const std::shared_ptr<const TexturePyramid>& texture = nullptr) {
+  std::vector<std::unique_ptr<Criterion>> parts;
+  for (const std::string& part : strategy_parts(strategy)) {
+    if (part == "contour") {
+      parts.push_back(contour_criterion({1e-3, 0, 0.1, 2}));
+    } else if (part == "normals") {
+      const double angle = 25 * std::numbers::pi / 180;
+      parts.push_back(normals_criterion({angle, angle, 0.1}));
+    } else if (part == "uniform") {
+      parts.push_back(uniform_criterion(Level(4)));
+    } else {
+      ADM_CHECK(texture != nullptr, "--strategy ", strategy, ": no texture");
+      TextureOptions t;
+      t.threshold = 0.3;
+      parts.push_back(texture_criterion(texture, t));
+    }
+  }
+  if (parts.size() == 1) return std::move(parts.front());
+  return combined_criterion(std::move(parts));
+}
+
+/// How far the adapted mesh is from the model where the image has detail (--measure-mesh).
+struct MeshError {
+  double landmark_px = std::numeric_limits<double>::quiet_NaN();
+  double texture_px = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// The adapted mesh against the model seen through the fitted camera: at a (u,v) point, the
+/// distance in pixels between pi(R M(u,v) + t) and pi(R S(u,v) + t), M the mesh's
+/// piecewise-linear surface (the face holding (u,v), barycentric), S the model at the mesh's q.
+///   landmark_px  its RMS over the 468 landmarks' (u,v): the mesh the tracker outputs (the
+///                overlay, the glTF) against the fit where the landmarks are;
+///   texture_px   its RMS over a 96 x 96 grid of (u,v), each point weighted by the texture's
+///                gradient energy density there (TexturePyramid::density): how far the
+///                texture's features, mapped on the mesh, are drawn from where the model puts
+///                them — the texture's visible swimming, where it matters.
+/// NaN when no point lies in the mesh (or, for texture_px, the model has no texture).
+MeshError mesh_error(const AdaptiveModel& am, const std::vector<Vec2>& landmarks, const TexturePyramid* texture,
+                     const vision::Camera& camera, const vision::Pose& pose) {
+  const Mesh& m = am.mesh();
+  const Hierarchy& h = am.hierarchy();
+  // A uniform grid over (u,v) of the faces' bounding boxes.
+  constexpr int G = 64;
+  std::vector<std::vector<Face>> cells(G * G);
+  const auto cell = [](double x) { return std::clamp(static_cast<int>(x * G), 0, G - 1); };
+  for (Face f : m.faces()) {
+    Eigen::AlignedBox2d box;
+    for (Vertex x : m.vertices(f)) box.extend(h.uv(x));
+    for (int j = cell(box.min().y()); j <= cell(box.max().y()); ++j)
+      for (int i = cell(box.min().x()); i <= cell(box.max().x()); ++i) cells[std::size_t(j * G + i)].push_back(f);
+  }
+  // The squared pixel distance at uv, or NaN outside the mesh.
+  const auto error2 = [&](const Vec2& uv) {
+    for (Face f : cells[std::size_t(cell(uv.y()) * G + cell(uv.x()))]) {
+      const auto v = m.vertices(f);
+      const Vec2 a = h.uv(v[0]), b = h.uv(v[1]), c = h.uv(v[2]);
+      const double d = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
+      if (d == 0) continue;
+      const double l1 = ((uv - a).x() * (c - a).y() - (uv - a).y() * (c - a).x()) / d;
+      const double l2 = ((b - a).x() * (uv - a).y() - (b - a).y() * (uv - a).x()) / d;
+      const double l0 = 1 - l1 - l2;
+      constexpr double eps = -1e-12;
+      if (l0 < eps || l1 < eps || l2 < eps) continue;
+      const Vec3 M = l0 * m.point(v[0]) + l1 * m.point(v[1]) + l2 * m.point(v[2]);
+      const Vec3 S = am.surface().eval(uv);
+      return (vision::project(camera, pose, M) - vision::project(camera, pose, S)).squaredNorm();
+    }
+    return std::numeric_limits<double>::quiet_NaN();
+  };
+  MeshError out;
+  double sum = 0, weight = 0;
+  for (const Vec2& uv : landmarks)
+    if (const double e = error2(uv); std::isfinite(e)) sum += e, weight += 1;
+  if (weight > 0) out.landmark_px = std::sqrt(sum / weight);
+  if (texture != nullptr) {
+    constexpr int N = 96;
+    sum = weight = 0;
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        const Vec2 uv((i + 0.5) / N, (j + 0.5) / N);
+        const double rho = texture->density(uv);
+        if (!(rho > 0)) continue;
+        if (const double e = error2(uv); std::isfinite(e)) sum += rho * e, weight += rho;
+      }
+    if (weight > 0) out.texture_px = std::sqrt(sum / weight);
+  }
+  return out;
 }
 
 // The image less its last column and row where they are odd.
@@ -93,6 +211,7 @@ struct Record {
   bool detector_tracked = false;  // the crop came from the previous landmarks
   int faces = 0;
   std::size_t vertices = 0, faces_mesh = 0;
+  MeshError mesh_error;  // with --measure-mesh
   double decode = 0, detect = 0, fit = 0, filter = 0, adapt = 0;
 };
 
@@ -127,7 +246,8 @@ std::vector<Eigen::Vector3f> floats(const std::vector<Vec3>& v) {
 //   - The animation: per tracked or predicted frame, the weights, the head's rotation and its
 //     translation (camera coordinates: the camera at the origin looking down -z).
 void write_track_glb(const std::filesystem::path& path, const LoadedModel& loaded, const vision::LandmarkModel& lm,
-                     const face::FaceData& data, const std::string& strategy, const std::vector<Record>& records) {
+                     const face::FaceData& data, const std::string& strategy,
+                     const std::shared_ptr<const TexturePyramid>& texture, const std::vector<Record>& records) {
   const Model& model = *loaded.model;
   std::vector<const Record*> shown;
   for (const Record& r : records)
@@ -144,7 +264,7 @@ void write_track_glb(const std::filesystem::path& path, const LoadedModel& loade
   face::BaseMesh b = face::face_base_mesh(data);
   AdaptOptions adapt;
   adapt.max_level = Level(6);
-  AdaptiveModel am(loaded.model, std::move(b.rbmt), make_criterion(strategy), adapt, extreme);
+  AdaptiveModel am(loaded.model, std::move(b.rbmt), make_criterion(strategy, texture), adapt, extreme);
   am.adapt();
   const face::FaceOpenings openings = face::face_openings(data);
   const face::FaceSurface at_base = shown_at(am.mesh(), model, base, openings);
@@ -335,7 +455,7 @@ void write_report(const std::filesystem::path& path, const Json& summary, const 
 int run(const Options& o) {
   ADM_CHECK(o.redetect >= 1, "--redetect ", o.redetect, " must be at least 1");
   ADM_CHECK(o.max_frames == -1 || o.max_frames >= 1, "--max-frames ", o.max_frames, " must be at least 1");
-  (void)make_criterion(o.strategy);  // checks --strategy before anything is read
+  const bool textured = uses_texture(o.strategy);  // checks --strategy before anything is read
   vision::TrackerOptions topts;
   topts.filter = vision::track_filter_from_name(o.filter, "--filter");
   topts.fit.solver = vision::FitSolver::kDense;
@@ -365,8 +485,17 @@ int run(const Options& o) {
   vision::Detector detector;
   vision::Tracker tracker(lm, topts);
   face::BaseMesh base = face::face_base_mesh(data);
+  const std::shared_ptr<const TexturePyramid> texture =
+      textured ? texture_pyramid(loaded, base.rbmt, o.strategy) : nullptr;
+  const std::shared_ptr<const TexturePyramid> measure_texture =
+      texture || !o.measure_mesh || loaded.texture.empty() ? texture : texture_pyramid(loaded, base.rbmt, o.strategy);
   AdaptOptions adapt;
   adapt.max_level = Level(6);
+  if (o.budget > 0) {
+    const std::size_t base_faces = base.rbmt.n_faces();
+    if (o.budget < base_faces)
+      throw InvalidInput(detail::concat("--budget ", o.budget, ": below the base's ", base_faces, " faces"));
+  }
   std::unique_ptr<AdaptiveModel> am;
   std::optional<video::VideoWriter> writer;
   video::WriterOptions wo;
@@ -421,14 +550,18 @@ int run(const Options& o) {
     if (!rec.frame.q.empty()) {
       t0 = Clock::now();
       if (!am) {
-        am = std::make_unique<AdaptiveModel>(loaded.model, base.rbmt, make_criterion(o.strategy), adapt, rec.frame.q);
+        am = std::make_unique<AdaptiveModel>(loaded.model, base.rbmt, make_criterion(o.strategy, texture), adapt,
+                                             rec.frame.q);
+        if (o.budget > 0) am->set_budget(o.budget);
         am->adapt();
       } else {
         am->set_parameters(rec.frame.q);
       }
       rec.adapt = seconds_since(t0);
-      rec.vertices = am->mesh().vertices_size();
-      rec.faces_mesh = am->mesh().faces_size();
+      rec.vertices = am->mesh().n_vertices();
+      rec.faces_mesh = am->mesh().n_faces();
+      if (o.measure_mesh && camera)
+        rec.mesh_error = mesh_error(*am, data.uv, measure_texture.get(), *camera, rec.frame.pose);
       if (o.overlay && camera) {
         posed = am->mesh();
         for (Vertex v : posed.vertices())
@@ -502,6 +635,9 @@ int run(const Options& o) {
     j["identity_held"] = f.identity_held;
     j["detector"] = {{"faces", r.faces}, {"from_previous", r.detector_tracked}};
     j["mesh"] = {{"vertices", r.vertices}, {"faces", r.faces_mesh}};
+    if (o.measure_mesh)
+      j["mesh"]["error"] = {{"landmark_px", number(r.mesh_error.landmark_px)},
+                            {"texture_px", number(r.mesh_error.texture_px)}};
     j["seconds"] = {{"decode", r.decode}, {"detect", r.detect}, {"fit", r.fit}, {"filter", r.filter}, {"adapt", r.adapt}};
     const double st[] = {r.decode, r.detect, r.fit, r.filter, r.adapt};
     for (int i = 0; i < 5; ++i) stage[i].push_back(st[i]);
@@ -520,6 +656,18 @@ int run(const Options& o) {
   summary["lost"] = records.size() - n_tracked;
   summary["seconds_median"] = {{"decode", median(stage[0])}, {"detect", median(stage[1])}, {"fit", median(stage[2])},
                                {"filter", median(stage[3])}, {"adapt", median(stage[4])}};
+  {
+    std::vector<double> lpx, tpx, faces;
+    for (const Record& r : records) {
+      if (std::isfinite(r.mesh_error.landmark_px)) lpx.push_back(r.mesh_error.landmark_px);
+      if (std::isfinite(r.mesh_error.texture_px)) tpx.push_back(r.mesh_error.texture_px);
+      if (r.faces_mesh > 0) faces.push_back(static_cast<double>(r.faces_mesh));
+    }
+    const auto med = [&](const std::vector<double>& v) { return v.empty() ? Json(nullptr) : Json(median(v)); };
+    summary["mesh"] = {{"faces_median", med(faces)}};
+    if (o.measure_mesh)
+      summary["mesh"]["error_median"] = {{"landmark_px", med(lpx)}, {"texture_px", med(tpx)}};
+  }
   summary["frames_per_second"] = total > 0 ? static_cast<double>(records.size()) / total : 0.0;
   summary["detector_share"] = total > 0 ? std::accumulate(stage[1].begin(), stage[1].end(), 0.0) / total : 0.0;
   if (!reader.warning().empty()) summary["warning"] = reader.warning();
@@ -554,7 +702,7 @@ int run(const Options& o) {
   const std::string text = doc.dump(1) + "\n";
   io::write_atomically(out / "track.json", [&](std::ostream& os) { os << text; });
 
-  write_track_glb(out / "track.glb", loaded, lm, data, o.strategy, records);
+  write_track_glb(out / "track.glb", loaded, lm, data, o.strategy, texture, records);
   write_report(out / "report.html", summary, model, lm, records, strip);
 
   if (o.json) {
@@ -585,11 +733,18 @@ Command add_track(CLI::App& app) {
   sub->add_option("input", o->input, "a video file (MP4, WebM, AVI, Y4M, ...) or a folder of PNG/JPEG frames")
       ->required();
   sub->add_option("--model", o->model, "pca (default), canonical, astronaut, hopper or a model file (.json)");
-  sub->add_option("--strategy", o->strategy, "the mesh's criterion: contour (default), normals or uniform");
+  sub->add_option("--strategy", o->strategy,
+                  "the mesh's criterion: contour (default), normals, uniform or texture (the model's texture), several "
+                  "joined by '+' (e.g. contour+texture)");
+  sub->add_option("--budget", o->budget, "keep the mesh at N faces (ROAM's fixed budget) instead of the thresholds")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{2'000'000}));
   sub->add_option("--filter", o->filter, "imm (default), kalman, one-euro or none");
   sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated, then held)");
   sub->add_option("--redetect", o->redetect, "run the full face detector every N frames (default 30)");
   sub->add_option("--max-frames", o->max_frames, "stop after N frames");
+  sub->add_flag("--measure-mesh", o->measure_mesh,
+                "per frame, the mesh against the model through the fitted camera at the landmarks and where the "
+                "texture has detail (pixels; track.json's mesh.error)");
   sub->add_flag("!--no-overlay", o->overlay, "do not write overlay.mp4 (nor the report's strip)");
   sub->add_option("--out", o->out, "output directory")->required();
   sub->add_flag("--json", o->json, "print track.json on stdout");

@@ -201,6 +201,35 @@ TEST_F(Track, ATruncatedVideoIsTrackedToItsCutAndSaysSo) {
   EXPECT_TRUE(j["summary"]["warning"].is_string());
 }
 
+TEST_F(Track, TheTextureCriterionAndABudgetShapeTheMeshAndItIsMeasured) {
+  const fs::path out = dir_ / "textured";
+  const CommandResult r = run("track " + (dir_ / "face.mp4").string() +
+                              " --model hopper --strategy contour+texture --budget 3000 --measure-mesh --max-frames 8"
+                              " --no-overlay --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const json j = read_json(out / "track.json");
+  EXPECT_EQ(j["strategy"], "contour+texture");
+  for (const json& f : j["frames"]) {
+    if (f["mesh"]["faces"].get<std::size_t>() == 0) continue;  // no fit yet
+    EXPECT_GE(f["mesh"]["faces"].get<std::size_t>() + 2, 3000u);  // N - 1 or N, within the issue's +-2
+    EXPECT_LE(f["mesh"]["faces"].get<std::size_t>(), 3002u);
+    // A mesh of 3,000 faces is within a few pixels of the model at this size (the face spans
+    // about 200 px), at the landmarks and weighted by the texture's detail.
+    for (const char* k : {"landmark_px", "texture_px"}) {
+      ASSERT_TRUE(f["mesh"]["error"][k].is_number()) << k;
+      EXPECT_GE(f["mesh"]["error"][k].get<double>(), 0) << k;
+      EXPECT_LT(f["mesh"]["error"][k].get<double>(), 3) << k;
+    }
+  }
+  EXPECT_TRUE(j["summary"]["mesh"]["error_median"]["texture_px"].is_number());
+  // The canonical face has no texture.
+  const CommandResult c = run("track " + (dir_ / "face.mp4").string() +
+                              " --model canonical --strategy texture --max-frames 2 --no-overlay --out " +
+                              (dir_ / "bad-texture").string());
+  EXPECT_EQ(c.code, 2) << c.out;
+  EXPECT_NE(c.out.find("has no texture"), std::string::npos) << c.out;
+}
+
 TEST_F(Track, BadInputExitsTwoNamingTheFile) {
   const fs::path text = dir_ / "not-a-video.mp4";
   std::ofstream(text) << "this is not a video\n";
