@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numbers>
 #include <vector>
@@ -20,8 +21,14 @@ struct ViewRule {
   std::vector<std::array<double, 3>> weights;
   std::vector<std::array<std::uint32_t, 3>> cells;
   std::vector<std::array<std::uint32_t, 2>> neighbours;  // pairs of cells sharing an edge
+  // The weights again as structure of arrays, padded to a multiple of kPad with copies of
+  // point 0's (a repeated sample leaves the maximum unchanged): the error loop streams them.
+  std::vector<double> w0, w1, w2;
   [[nodiscard]] std::size_t size() const noexcept { return weights.size(); }
+  [[nodiscard]] std::size_t padded() const noexcept { return w0.size(); }
 };
+
+constexpr std::size_t kPad = 4;  // doubles per AVX2 vector
 
 const ViewRule& view_rule(int k) {
   static const std::array<ViewRule, 5> rules = [] {
@@ -56,6 +63,13 @@ const ViewRule& view_rule(int k) {
         for (std::size_t x = 0; x < 3; ++x) w[x] = (q.weights[c[0]][x] + q.weights[c[1]][x] + q.weights[c[2]][x]) / 3;
         q.weights.push_back(w);
       }
+      const std::size_t padded = (q.weights.size() + kPad - 1) / kPad * kPad;
+      for (std::size_t i = 0; i < padded; ++i) {
+        const auto& w = q.weights[i < q.weights.size() ? i : 0];
+        q.w0.push_back(w[0]);
+        q.w1.push_back(w[1]);
+        q.w2.push_back(w[2]);
+      }
     }
     return r;
   }();
@@ -75,55 +89,159 @@ void check_options(const ViewOptions& o) {
 
 Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return w[0] * uv[0] + w[1] * uv[1] + w[2] * uv[2]; }
 
+// x86-64 with ifunc: the per-sample loops also in an AVX2 version, chosen when the library
+// loads (as src/field/sampled_model.cpp's; AVX2 without FMA, so both versions do the same
+// double operations). Clang refuses target_clones with noinline: it has them only without.
+#if defined(__x86_64__) && defined(__clang__) && defined(__ELF__)
+#define ADM_VIEW_CLONES __attribute__((target_clones("avx2", "default")))
+#elif defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+#define ADM_VIEW_CLONES __attribute__((target_clones("avx2", "default"), noinline))
+#else
+#define ADM_VIEW_CLONES
+#endif
+
 /// The camera's quantities every classification needs.
 struct View {
   ViewCamera camera;
   std::array<FrustumPlane, 5> planes;
   Vec3 centre;
   double margin = 0;
-  explicit View(const ViewCamera& c, double m) : camera(c), planes(frustum_planes(c)), centre(c.centre()), margin(m) {}
+  double sin_margin = 0;
+  std::array<double, 9> r{};  // R, row-major
+  explicit View(const ViewCamera& c, double m)
+      : camera(c), planes(frustum_planes(c)), centre(c.centre()), margin(m), sin_margin(std::sin(m)) {
+    for (Eigen::Index i = 0; i < 3; ++i)
+      for (Eigen::Index j = 0; j < 3; ++j) r[std::size_t(3 * i + j)] = c.rotation(i, j);
+  }
 };
 
-/// True if triangle (a, b, c) faces away from the centre by more than `margin` (radians).
-/// A degenerate one faces nowhere: not away.
-bool faces_away(const View& v, const Vec3& a, const Vec3& b, const Vec3& c, double margin) {
-  if (margin >= std::numbers::pi / 2) return false;
-  const Vec3 n = (b - a).cross(c - a);
-  const Vec3 to = v.centre - (a + b + c) / 3;
-  const double ln = n.norm(), lt = to.norm();
-  if (!(ln > 0) || !(lt > 0)) return false;
-  return n.dot(to) < -std::sin(margin) * ln * lt;
-}
+/// Triangle (a, b, c) seen from the centre: n . to and the lengths |n|, |to| (n the
+/// counter-clockwise normal, to from the centroid to the centre).
+struct Facing {
+  double dot = 0, ln = 0, lt = 0;
+  Facing(const Vec3& centre, const Vec3& a, const Vec3& b, const Vec3& c) {
+    const Vec3 n = (b - a).cross(c - a);
+    const Vec3 to = centre - (a + b + c) / 3;
+    ln = n.norm();
+    lt = to.norm();
+    dot = n.dot(to);
+  }
+  /// True if the triangle faces away by more than `margin` (radians; sin_margin = its sine).
+  /// A degenerate one faces nowhere: not away.
+  [[nodiscard]] bool away(double margin, double sin_margin) const {
+    if (margin >= std::numbers::pi / 2) return false;
+    if (!(ln > 0) || !(lt > 0)) return false;
+    return dot < -sin_margin * ln * lt;
+  }
+};
 
 double angle(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
 
-/// classify()'s buffers: camera-space samples and cell normals.
+/// classify()'s buffers: camera-space samples (structure of arrays, padded like the rule's
+/// weights), cell normals and facings.
 struct Scratch {
-  std::vector<Vec3> X, normals;
+  std::vector<double> x, y, z, e;
+  std::vector<Vec3> normals;
+  std::vector<Facing> facings;
 };
+
+/// X = R S + t for the n samples S (x, y, z interleaved) into x[], y[], z[], then copies of
+/// sample 0 up to `padded`.
+ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const double* __restrict S, std::size_t n,
+                               std::size_t padded, double* __restrict x, double* __restrict y,
+                               double* __restrict z) {
+  const double r0 = r[0], r1 = r[1], r2 = r[2], r3 = r[3], r4 = r[4], r5 = r[5], r6 = r[6], r7 = r[7], r8 = r[8];
+  const double t0 = t[0], t1 = t[1], t2 = t[2];
+  for (std::size_t i = 0; i < n; ++i) {
+    const double sx = S[3 * i], sy = S[3 * i + 1], sz = S[3 * i + 2];
+    x[i] = r0 * sx + r1 * sy + r2 * sz + t0;
+    y[i] = r3 * sx + r4 * sy + r5 * sz + t1;
+    z[i] = r6 * sx + r7 * sy + r8 * sz + t2;
+  }
+  for (std::size_t i = n; i < padded; ++i) {
+    x[i] = x[0];
+    y[i] = y[0];
+    z[i] = z[0];
+  }
+}
+
+// kPad doubles, for the maximum's partial maxima (GCC's and Clang's vector extension:
+// SSE2 pairs in the default version, one AVX2 register in the other).
+typedef double Lanes __attribute__((vector_size(kPad * sizeof(double))));
+
+/// The largest squared projected error / f^2 over the samples (x, y, z camera space) of
+/// the flat triangle with camera-space corners Y (3 x, y, z triples): the flat point of
+/// sample i is the weights' combination of the corners (the map is affine), and the two
+/// pixels' difference is taken over one division, f (X_xy w_Y - Y_xy w_X) / (w_X w_Y), the
+/// depths w clamped to the near plane as ViewCamera::pixel does. No early exits; the
+/// errors go to e[] and their maximum is taken in kPad partial maxima by compare-select
+/// (which skips NaN as std::max(e2, v) does; no reassociation, no -ffast-math needed).
+ADM_VIEW_CLONES double max_error2(const double* __restrict w0, const double* __restrict w1,
+                                  const double* __restrict w2, const double* Yc, const double* __restrict x,
+                                  const double* __restrict y, const double* __restrict z, std::size_t padded,
+                                  double near, double* __restrict e) {
+  const double y0x = Yc[0], y0y = Yc[1], y0z = Yc[2], y1x = Yc[3], y1y = Yc[4], y1z = Yc[5], y2x = Yc[6],
+               y2y = Yc[7], y2z = Yc[8];
+  for (std::size_t k = 0; k < padded; ++k) {
+    const double fx = w0[k] * y0x + w1[k] * y1x + w2[k] * y2x;
+    const double fy = w0[k] * y0y + w1[k] * y1y + w2[k] * y2y;
+    const double fz = w0[k] * y0z + w1[k] * y1z + w2[k] * y2z;
+    const double wx = std::max(-z[k], near), wy = std::max(-fz, near);
+    const double dx = x[k] * wy - fx * wx, dy = y[k] * wy - fy * wx;
+    const double inv = 1 / (wx * wy);
+    e[k] = (dx * dx + dy * dy) * (inv * inv);
+  }
+  Lanes m{};
+  for (std::size_t k = 0; k < padded; k += kPad) {
+    Lanes v;
+    std::memcpy(&v, e + k, sizeof v);
+    m = m < v ? v : m;
+  }
+  double e2 = 0;
+  for (std::size_t j = 0; j < kPad; ++j) e2 = std::max(e2, m[j]);
+  return e2;
+}
 
 /// The rule applied to the samples S (world space) of a triangle with corners p.
 ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::array<Vec3, 3>& p,
                    Scratch& scratch) {
   ViewError out;
-  std::vector<Vec3>& X = scratch.X;
-  std::vector<Vec3>& normals = scratch.normals;
   const ViewCamera& c = v.camera;
-  const std::size_t n = q.size();
-  X.resize(n);
-  for (std::size_t i = 0; i < n; ++i) X[i] = c.to_camera(S[i]);
+  const std::size_t n = q.size(), padded = q.padded();
+  scratch.x.resize(padded);
+  scratch.y.resize(padded);
+  scratch.z.resize(padded);
+  scratch.e.resize(padded);
+  double* x = scratch.x.data();
+  double* y = scratch.y.data();
+  double* z = scratch.z.data();
+  static_assert(sizeof(Vec3) == 3 * sizeof(double));
+  to_camera(v.r.data(), c.translation.data(), S[0].data(), n, padded, x, y, z);
   for (const FrustumPlane& pl : v.planes) {
+    // Sample 0 inside (almost always, for a visible face) settles the plane at once.
+    const double ax = pl.a.x(), ay = pl.a.y(), az = pl.a.z(), d = pl.d;
     bool all_out = true;
-    for (std::size_t i = 0; i < n && all_out; ++i) all_out = pl.eval(X[i]) < 0;
+    for (std::size_t i = 0; i < n && all_out; ++i) all_out = ax * x[i] + ay * y[i] + az * z[i] + d < 0;
     if (all_out) {
       out.outside = true;
       return out;
     }
   }
   // The sampled surface's normal turns by up to ω between neighbouring cells, so inside a
-  // cell it may be up to about ω from the cell's: each cell must face away by δ + ω.
-  bool away = faces_away(v, p[0], p[1], p[2], v.margin);
+  // cell it may be up to about ω from the cell's: each cell must face away by δ + ω. A cell
+  // not away by δ is not away by δ + ω >= δ either, so ω is computed only when every cell is.
+  bool away = Facing(v.centre, p[0], p[1], p[2]).away(v.margin, v.sin_margin);
   if (away) {
+    std::vector<Facing>& facings = scratch.facings;
+    facings.clear();
+    for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
+      const auto& t = q.cells[k];
+      facings.emplace_back(v.centre, S[t[0]], S[t[1]], S[t[2]]);
+      away = facings.back().away(v.margin, v.sin_margin);
+    }
+  }
+  if (away) {
+    std::vector<Vec3>& normals = scratch.normals;
     normals.resize(q.cells.size());
     for (std::size_t k = 0; k < q.cells.size(); ++k) {
       const auto& t = q.cells[k];
@@ -131,29 +249,20 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
     }
     double omega = 0;
     for (const auto& [a, b] : q.neighbours) omega = std::max(omega, angle(normals[a], normals[b]));
-    for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
-      const auto& t = q.cells[k];
-      away = faces_away(v, S[t[0]], S[t[1]], S[t[2]], v.margin + omega);
-    }
+    const double margin = v.margin + omega, sin_margin = std::sin(margin);
+    for (std::size_t k = 0; k < q.cells.size() && away; ++k) away = scratch.facings[k].away(margin, sin_margin);
   }
   if (away) {
     out.back_facing = true;
     return out;
   }
-  // The flat triangle's point of sample i in camera space is the weights' combination of its
-  // corners' (the map is affine): 9 multiply-adds, no rotation per sample. The two pixels'
-  // difference is taken over one division: f (X_xy w_Y - Y_xy w_X) / (w_X w_Y), the depths
-  // w clamped to the near plane as ViewCamera::pixel does.
-  const std::array<Vec3, 3> Y{c.to_camera(p[0]), c.to_camera(p[1]), c.to_camera(p[2])};
-  double e2 = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto& w = q.weights[i];
-    const Vec3 y = w[0] * Y[0] + w[1] * Y[1] + w[2] * Y[2];
-    const double wx = std::max(-X[i].z(), c.near), wy = std::max(-y.z(), c.near);
-    const double dx = X[i].x() * wy - y.x() * wx, dy = X[i].y() * wy - y.y() * wx;
-    const double inv = 1 / (wx * wy);
-    e2 = std::max(e2, (dx * dx + dy * dy) * (inv * inv));
+  std::array<double, 9> Y{};
+  for (std::size_t k = 0; k < 3; ++k) {
+    const Vec3 yk = c.to_camera(p[k]);
+    for (std::size_t j = 0; j < 3; ++j) Y[3 * k + j] = yk[Eigen::Index(j)];
   }
+  const double e2 = max_error2(q.w0.data(), q.w1.data(), q.w2.data(), Y.data(), x, y, z, padded, c.near,
+                               scratch.e.data());
   out.pixels = c.focal * std::sqrt(e2);
   return out;
 }
