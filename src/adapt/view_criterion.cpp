@@ -202,6 +202,16 @@ ADM_VIEW_CLONES double max_error2(const double* __restrict w0, const double* __r
   return e2;
 }
 
+/// Asks for the cache lines of S[0, n) at once: a triangle's cached samples (744 bytes at
+/// k = 2) are mostly in memory when set_view reaches them, and one request per line keeps the
+/// misses in flight together rather than one after another.
+inline void prefetch(const Vec3* S, std::size_t n) {
+  const char* b = reinterpret_cast<const char*>(S);
+  const std::size_t bytes = n * sizeof(Vec3);
+  for (std::size_t o = 0; o < bytes; o += 64) __builtin_prefetch(b + o);
+  if (bytes > 0) __builtin_prefetch(b + bytes - 1);
+}
+
 /// The rule applied to the samples S (world space) of a triangle with corners p.
 ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::array<Vec3, 3>& p,
                    Scratch& scratch) {
@@ -285,13 +295,28 @@ class ViewCriterion final : public Criterion {
 
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
     const Mesh& m = h.mesh();
-    double r = 0;
+    // Each face's samples are found (and their cache lines requested) before either is
+    // classified, so the two triangles' misses overlap.
+    std::array<const Vec3*, 2> S{};
+    std::array<std::array<Vertex, 3>, 2> vs{};
+    std::array<std::uint32_t, 2> slots{};
+    std::size_t n = 0;
     for (unsigned i = 0; i < 2; ++i) {
       const Halfedge he = halfedge(e, i);
       if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
-      const auto v = m.vertices(m.face(he));
-      const ViewError err = classify(view_, *rule_, samples(s, h, faces_, m.face(he).idx(), v),
-                                     {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
+      vs[n] = m.vertices(m.face(he));
+      slots[n] = m.face(he).idx();
+      samples(s, h, faces_, slots[n], vs[n]);
+      ++n;
+    }
+    for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
+      S[i] = faces_.values.data() + std::size_t(slots[i]) * rule_->size();
+      prefetch(S[i], rule_->size());
+    }
+    double r = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto& v = vs[i];
+      const ViewError err = classify(view_, *rule_, S[i], {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
       if (!err.outside && !err.back_facing) r = std::max(r, err.pixels / o_.pixels);
     }
     return r;
@@ -309,14 +334,29 @@ class ViewCriterion final : public Criterion {
       ++k;
     }
     const Vertex p0 = ring[0], p1 = ring[2];
-    double r = std::numeric_limits<double>::infinity();
+    // As in refine_rank: every restored face's samples first, then the classifications.
+    std::array<const Vec3*, 4> S{};
+    std::array<std::array<Vertex, 3>, 4> vs{};
+    std::size_t n = 0;
     std::uint32_t slot = 2 * w.idx();
     for (Face f : m.faces(w)) {
       auto v = m.vertices(f);
       if (std::find(v.begin(), v.end(), p0) == v.end()) continue;
       std::replace(v.begin(), v.end(), w, p1);
-      const ViewError err = classify(view_, *rule_, samples(s, h, welds_, slot++, v),
-                                     {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
+      ADM_ASSERT(n < 4);
+      if (n == 4) break;
+      vs[n] = v;
+      samples(s, h, welds_, slot++, v);
+      ++n;
+    }
+    for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
+      S[i] = welds_.values.data() + (std::size_t(2) * w.idx() + i) * rule_->size();
+      prefetch(S[i], rule_->size());
+    }
+    double r = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < n; ++i) {
+      const auto& v = vs[i];
+      const ViewError err = classify(view_, *rule_, S[i], {m.point(v[0]), m.point(v[1]), m.point(v[2])}, scratch_);
       if (err.outside || err.back_facing) continue;
       r = std::min(r, err.pixels > 0 ? (1 - o_.hysteresis) * o_.pixels / err.pixels
                                      : std::numeric_limits<double>::infinity());
