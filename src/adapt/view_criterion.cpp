@@ -145,23 +145,30 @@ struct Scratch {
   std::vector<Facing> facings;
 };
 
-/// X = R S + t for the n samples S (x, y, z interleaved) into x[], y[], z[], then copies of
-/// sample 0 up to `padded`.
-ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const double* __restrict S, std::size_t n,
-                               std::size_t padded, double* __restrict x, double* __restrict y,
-                               double* __restrict z) {
+/// X = R S + t for the `padded` samples S (Samples' layout) into x[], y[], z[].
+ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const double* __restrict S, std::size_t padded,
+                               double* __restrict x, double* __restrict y, double* __restrict z) {
   const double r0 = r[0], r1 = r[1], r2 = r[2], r3 = r[3], r4 = r[4], r5 = r[5], r6 = r[6], r7 = r[7], r8 = r[8];
   const double t0 = t[0], t1 = t[1], t2 = t[2];
-  for (std::size_t i = 0; i < n; ++i) {
-    const double sx = S[3 * i], sy = S[3 * i + 1], sz = S[3 * i + 2];
+  const double* __restrict Sx = S;
+  const double* __restrict Sy = S + padded;
+  const double* __restrict Sz = S + 2 * padded;
+  for (std::size_t i = 0; i < padded; ++i) {
+    const double sx = Sx[i], sy = Sy[i], sz = Sz[i];
     x[i] = r0 * sx + r1 * sy + r2 * sz + t0;
     y[i] = r3 * sx + r4 * sy + r5 * sz + t1;
     z[i] = r6 * sx + r7 * sy + r8 * sz + t2;
   }
-  for (std::size_t i = n; i < padded; ++i) {
-    x[i] = x[0];
-    y[i] = y[0];
-    z[i] = z[0];
+}
+
+/// A triangle's world-space samples as structure of arrays: x[padded], y[padded], z[padded]
+/// (the rule's points, then copies of point 0 up to the rule's padded size).
+void to_samples(const Vec3* in, std::size_t n, std::size_t padded, double* out) {
+  for (std::size_t i = 0; i < padded; ++i) {
+    const Vec3& p = in[i < n ? i : 0];
+    out[i] = p.x();
+    out[padded + i] = p.y();
+    out[2 * padded + i] = p.z();
   }
 }
 
@@ -202,18 +209,18 @@ ADM_VIEW_CLONES double max_error2(const double* __restrict w0, const double* __r
   return e2;
 }
 
-/// Asks for the cache lines of S[0, n) at once: a triangle's cached samples (744 bytes at
-/// k = 2) are mostly in memory when set_view reaches them, and one request per line keeps the
-/// misses in flight together rather than one after another.
-inline void prefetch(const Vec3* S, std::size_t n) {
+/// Asks for the cache lines of a triangle's samples S (`padded` points) at once: they are
+/// mostly in memory when set_view reaches them (768 bytes at k = 2), and one request per
+/// line keeps the misses in flight together rather than one after another.
+inline void prefetch(const double* S, std::size_t padded) {
   const char* b = reinterpret_cast<const char*>(S);
-  const std::size_t bytes = n * sizeof(Vec3);
+  const std::size_t bytes = 3 * padded * sizeof(double);
   for (std::size_t o = 0; o < bytes; o += 64) __builtin_prefetch(b + o);
   if (bytes > 0) __builtin_prefetch(b + bytes - 1);
 }
 
-/// The rule applied to the samples S (world space) of a triangle with corners p.
-ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::array<Vec3, 3>& p,
+/// The rule applied to the samples S (world space, to_samples' layout) of a triangle with corners p.
+ViewError classify(const View& v, const ViewRule& q, const double* Sw, const std::array<Vec3, 3>& p,
                    Scratch& scratch) {
   ViewError out;
   const ViewCamera& c = v.camera;
@@ -225,8 +232,8 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
   double* x = scratch.x.data();
   double* y = scratch.y.data();
   double* z = scratch.z.data();
-  static_assert(sizeof(Vec3) == 3 * sizeof(double));
-  to_camera(v.r.data(), c.translation.data(), S[0].data(), n, padded, x, y, z);
+  to_camera(v.r.data(), c.translation.data(), Sw, padded, x, y, z);
+  const auto S = [Sw, padded](std::uint32_t i) { return Vec3(Sw[i], Sw[padded + i], Sw[2 * padded + i]); };
   for (const FrustumPlane& pl : v.planes) {
     // Sample 0 inside (almost always, for a visible face) settles the plane at once.
     const double ax = pl.a.x(), ay = pl.a.y(), az = pl.a.z(), d = pl.d;
@@ -246,7 +253,7 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
     facings.clear();
     for (std::size_t k = 0; k < q.cells.size() && away; ++k) {
       const auto& t = q.cells[k];
-      facings.emplace_back(v.centre, S[t[0]], S[t[1]], S[t[2]]);
+      facings.emplace_back(v.centre, S(t[0]), S(t[1]), S(t[2]));
       away = facings.back().away(v.margin, v.sin_margin);
     }
   }
@@ -255,7 +262,8 @@ ViewError classify(const View& v, const ViewRule& q, const Vec3* S, const std::a
     normals.resize(q.cells.size());
     for (std::size_t k = 0; k < q.cells.size(); ++k) {
       const auto& t = q.cells[k];
-      normals[k] = (S[t[1]] - S[t[0]]).cross(S[t[2]] - S[t[0]]);
+      const Vec3 s0 = S(t[0]);
+      normals[k] = (S(t[1]) - s0).cross(S(t[2]) - s0);
     }
     double omega = 0;
     for (const auto& [a, b] : q.neighbours) omega = std::max(omega, angle(normals[a], normals[b]));
@@ -297,7 +305,7 @@ class ViewCriterion final : public Criterion {
     const Mesh& m = h.mesh();
     // Each face's samples are found (and their cache lines requested) before either is
     // classified, so the two triangles' misses overlap.
-    std::array<const Vec3*, 2> S{};
+    std::array<const double*, 2> S{};
     std::array<std::array<Vertex, 3>, 2> vs{};
     std::array<std::uint32_t, 2> slots{};
     std::size_t n = 0;
@@ -310,8 +318,8 @@ class ViewCriterion final : public Criterion {
       ++n;
     }
     for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
-      S[i] = faces_.values.data() + std::size_t(slots[i]) * rule_->size();
-      prefetch(S[i], rule_->size());
+      S[i] = faces_.values.data() + std::size_t(slots[i]) * 3 * rule_->padded();
+      prefetch(S[i], rule_->padded());
     }
     double r = 0;
     for (std::size_t i = 0; i < n; ++i) {
@@ -335,7 +343,7 @@ class ViewCriterion final : public Criterion {
     }
     const Vertex p0 = ring[0], p1 = ring[2];
     // As in refine_rank: every restored face's samples first, then the classifications.
-    std::array<const Vec3*, 4> S{};
+    std::array<const double*, 4> S{};
     std::array<std::array<Vertex, 3>, 4> vs{};
     std::size_t n = 0;
     std::uint32_t slot = 2 * w.idx();
@@ -350,8 +358,8 @@ class ViewCriterion final : public Criterion {
       ++n;
     }
     for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
-      S[i] = welds_.values.data() + (std::size_t(2) * w.idx() + i) * rule_->size();
-      prefetch(S[i], rule_->size());
+      S[i] = welds_.values.data() + (std::size_t(2) * w.idx() + i) * 3 * rule_->padded();
+      prefetch(S[i], rule_->padded());
     }
     double r = std::numeric_limits<double>::infinity();
     for (std::size_t i = 0; i < n; ++i) {
@@ -371,19 +379,20 @@ class ViewCriterion final : public Criterion {
     std::uint32_t epoch = 0;  // the q of `values` (0: none; epoch_ starts at 1)
   };
   /// Triangles kept per slot: keys, their samples (slot k's rule point i in SampledModel
-  /// slot k n + i) and S there at the key's epoch (values[k n + i]).
+  /// slot k n + i) and S there at the key's epoch (values[3 k m, 3 (k + 1) m), m the rule's
+  /// padded size, in to_samples' layout, for classify to stream).
   struct Store {
     std::vector<Key> keys;
     std::unique_ptr<SampledModel> model;
-    std::vector<Vec3> values;
+    std::vector<double> values;
   };
 
   /// The samples of the triangle with corners v kept in `slot` of `store`: taken anew (the
   /// fields sampled at the rule's points into the store's SampledModel) unless the slot holds
   /// the same (u,v) corners; re-evaluated from those samples once per q.
-  const Vec3* samples(const DeformableSurface& s, const Hierarchy& h, Store& store, std::uint32_t slot,
-                      const std::array<Vertex, 3>& v) {
-    const std::size_t n = rule_->size();
+  const double* samples(const DeformableSurface& s, const Hierarchy& h, Store& store, std::uint32_t slot,
+                        const std::array<Vertex, 3>& v) {
+    const std::size_t n = rule_->size(), stride = 3 * rule_->padded();
     if (!store.model) {
       store.model = std::make_unique<SampledModel>(s.model(), SampledModelOptions{1});
       model_ = &s.model();
@@ -391,11 +400,11 @@ class ViewCriterion final : public Criterion {
     ADM_ASSERT(model_ == &s.model());
     if (slot >= store.keys.size()) {
       store.keys.resize(std::max<std::size_t>(std::size_t(slot) + 1, 2 * store.keys.size()));
-      store.values.resize(store.keys.size() * n);
+      store.values.resize(store.keys.size() * stride);
     }
     Key& key = store.keys[slot];
     const std::array<Vec2, 3> uv{h.uv(v[0]), h.uv(v[1]), h.uv(v[2])};
-    Vec3* out = store.values.data() + std::size_t(slot) * n;
+    double* out = store.values.data() + std::size_t(slot) * stride;
     const auto first = static_cast<SampledModel::Slot>(std::size_t(slot) * n);
     if (!key.held || key.uv != uv) {
       if (key.held)
@@ -413,7 +422,9 @@ class ViewCriterion final : public Criterion {
       key.uv = uv;
     }
     if (key.epoch != epoch_) {
-      store.model->eval_range(s.parameters(), first, {out, n});
+      eval_.resize(n);
+      store.model->eval_range(s.parameters(), first, eval_);
+      to_samples(eval_.data(), n, rule_->padded(), out);
       s.count_field_evaluations(n);
       key.epoch = epoch_;
     }
@@ -429,6 +440,7 @@ class ViewCriterion final : public Criterion {
   Scratch scratch_;
   std::vector<SampledModel::Slot> slots_;
   std::vector<Vec2> uvs_;
+  std::vector<Vec3> eval_;
 };
 
 }  // namespace
@@ -446,8 +458,10 @@ ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& came
   const ViewRule& q = view_rule(options.quadrature_level);
   std::vector<Vec3> S(q.size());
   for (std::size_t i = 0; i < q.size(); ++i) S[i] = s.eval(at(q.weights[i], uv));
+  std::vector<double> soa(3 * q.padded());
+  to_samples(S.data(), S.size(), q.padded(), soa.data());
   Scratch scratch;
-  return classify(View(camera, options.silhouette_margin), q, S.data(), p, scratch);
+  return classify(View(camera, options.silhouette_margin), q, soa.data(), p, scratch);
 }
 
 }  // namespace adm

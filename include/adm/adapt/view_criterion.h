@@ -55,8 +55,9 @@
 // the float samples, within the SampledModel's bound (about 1e-7 of the surface's size).
 // A rank costs O(samples) projections. Memory: slots are per face index and two per vertex
 // index, and the storage spans every slot up to the highest in use (faces_size() and
-// 2 vertices_size() triangles), each of 31 points at k = 2, a point taking 24 bytes plus the
-// SampledModel's 12 (n + 1) for n linear terms (about 1.8 KiB per face and 3.6 KiB per vertex
+// 2 vertices_size() triangles), each of 31 points at k = 2, a point taking 24 bytes (S in
+// double, as x, y and z arrays padded to a multiple of 4 points: 32 at k = 2) plus the
+// SampledModel's 12 (n + 1) for n linear terms (about 1.8 KiB per face and 3.7 KiB per vertex
 // index for n = 2).
 #pragma once
 
