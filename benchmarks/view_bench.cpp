@@ -29,7 +29,7 @@ namespace {
 
 using adm::bench::view_face;
 
-constexpr double kViewPixels = 0.35;  // tau: about 20,000 faces at the path's start
+constexpr double kViewPixels = 0.27;  // tau: about 20,000 faces at the path's start
 
 adm::ViewCamera camera_at(int frame) {
   const double t = frame / 60.0;

@@ -145,14 +145,19 @@ struct Scratch {
   std::vector<Facing> facings;
 };
 
-/// X = R S + t for the `padded` samples S (Samples' layout) into x[], y[], z[].
-ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const double* __restrict S, std::size_t padded,
+/// The kept samples' precision: float, the precision of the SampledModel they come from (its
+/// bound, about 1e-7 of the surface's size, is of the order of a float's rounding of a
+/// coordinate), half double's memory traffic when set_view re-projects them all.
+using Sample = float;
+
+/// X = R S + t for the `padded` samples S (Samples' layout) into x[], y[], z[], in double.
+ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const Sample* __restrict S, std::size_t padded,
                                double* __restrict x, double* __restrict y, double* __restrict z) {
   const double r0 = r[0], r1 = r[1], r2 = r[2], r3 = r[3], r4 = r[4], r5 = r[5], r6 = r[6], r7 = r[7], r8 = r[8];
   const double t0 = t[0], t1 = t[1], t2 = t[2];
-  const double* __restrict Sx = S;
-  const double* __restrict Sy = S + padded;
-  const double* __restrict Sz = S + 2 * padded;
+  const Sample* __restrict Sx = S;
+  const Sample* __restrict Sy = S + padded;
+  const Sample* __restrict Sz = S + 2 * padded;
   for (std::size_t i = 0; i < padded; ++i) {
     const double sx = Sx[i], sy = Sy[i], sz = Sz[i];
     x[i] = r0 * sx + r1 * sy + r2 * sz + t0;
@@ -163,12 +168,12 @@ ADM_VIEW_CLONES void to_camera(const double* r, const double* t, const double* _
 
 /// A triangle's world-space samples as structure of arrays: x[padded], y[padded], z[padded]
 /// (the rule's points, then copies of point 0 up to the rule's padded size).
-void to_samples(const Vec3* in, std::size_t n, std::size_t padded, double* out) {
+void to_samples(const Vec3* in, std::size_t n, std::size_t padded, Sample* out) {
   for (std::size_t i = 0; i < padded; ++i) {
     const Vec3& p = in[i < n ? i : 0];
-    out[i] = p.x();
-    out[padded + i] = p.y();
-    out[2 * padded + i] = p.z();
+    out[i] = static_cast<Sample>(p.x());
+    out[padded + i] = static_cast<Sample>(p.y());
+    out[2 * padded + i] = static_cast<Sample>(p.z());
   }
 }
 
@@ -212,15 +217,15 @@ ADM_VIEW_CLONES double max_error2(const double* __restrict w0, const double* __r
 /// Asks for the cache lines of a triangle's samples S (`padded` points) at once: they are
 /// mostly in memory when set_view reaches them (768 bytes at k = 2), and one request per
 /// line keeps the misses in flight together rather than one after another.
-inline void prefetch(const double* S, std::size_t padded) {
+inline void prefetch(const Sample* S, std::size_t padded) {
   const char* b = reinterpret_cast<const char*>(S);
-  const std::size_t bytes = 3 * padded * sizeof(double);
+  const std::size_t bytes = 3 * padded * sizeof(Sample);
   for (std::size_t o = 0; o < bytes; o += 64) __builtin_prefetch(b + o);
   if (bytes > 0) __builtin_prefetch(b + bytes - 1);
 }
 
 /// The rule applied to the samples S (world space, to_samples' layout) of a triangle with corners p.
-ViewError classify(const View& v, const ViewRule& q, const double* Sw, const std::array<Vec3, 3>& p,
+ViewError classify(const View& v, const ViewRule& q, const Sample* Sw, const std::array<Vec3, 3>& p,
                    Scratch& scratch) {
   ViewError out;
   const ViewCamera& c = v.camera;
@@ -233,7 +238,9 @@ ViewError classify(const View& v, const ViewRule& q, const double* Sw, const std
   double* y = scratch.y.data();
   double* z = scratch.z.data();
   to_camera(v.r.data(), c.translation.data(), Sw, padded, x, y, z);
-  const auto S = [Sw, padded](std::uint32_t i) { return Vec3(Sw[i], Sw[padded + i], Sw[2 * padded + i]); };
+  const auto S = [Sw, padded](std::uint32_t i) {
+    return Vec3(double(Sw[i]), double(Sw[padded + i]), double(Sw[2 * padded + i]));
+  };
   for (const FrustumPlane& pl : v.planes) {
     // Sample 0 inside (almost always, for a visible face) settles the plane at once.
     const double ax = pl.a.x(), ay = pl.a.y(), az = pl.a.z(), d = pl.d;
@@ -305,7 +312,7 @@ class ViewCriterion final : public Criterion {
     const Mesh& m = h.mesh();
     // Each face's samples are found (and their cache lines requested) before either is
     // classified, so the two triangles' misses overlap.
-    std::array<const double*, 2> S{};
+    std::array<const Sample*, 2> S{};
     std::array<std::array<Vertex, 3>, 2> vs{};
     std::array<std::uint32_t, 2> slots{};
     std::size_t n = 0;
@@ -343,7 +350,7 @@ class ViewCriterion final : public Criterion {
     }
     const Vertex p0 = ring[0], p1 = ring[2];
     // As in refine_rank: every restored face's samples first, then the classifications.
-    std::array<const double*, 4> S{};
+    std::array<const Sample*, 4> S{};
     std::array<std::array<Vertex, 3>, 4> vs{};
     std::size_t n = 0;
     std::uint32_t slot = 2 * w.idx();
@@ -384,13 +391,13 @@ class ViewCriterion final : public Criterion {
   struct Store {
     std::vector<Key> keys;
     std::unique_ptr<SampledModel> model;
-    std::vector<double> values;
+    std::vector<Sample> values;
   };
 
   /// The samples of the triangle with corners v kept in `slot` of `store`: taken anew (the
   /// fields sampled at the rule's points into the store's SampledModel) unless the slot holds
   /// the same (u,v) corners; re-evaluated from those samples once per q.
-  const double* samples(const DeformableSurface& s, const Hierarchy& h, Store& store, std::uint32_t slot,
+  const Sample* samples(const DeformableSurface& s, const Hierarchy& h, Store& store, std::uint32_t slot,
                         const std::array<Vertex, 3>& v) {
     const std::size_t n = rule_->size(), stride = 3 * rule_->padded();
     if (!store.model) {
@@ -404,7 +411,7 @@ class ViewCriterion final : public Criterion {
     }
     Key& key = store.keys[slot];
     const std::array<Vec2, 3> uv{h.uv(v[0]), h.uv(v[1]), h.uv(v[2])};
-    double* out = store.values.data() + std::size_t(slot) * stride;
+    Sample* out = store.values.data() + std::size_t(slot) * stride;
     const auto first = static_cast<SampledModel::Slot>(std::size_t(slot) * n);
     if (!key.held || key.uv != uv) {
       if (key.held)
@@ -458,7 +465,7 @@ ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& came
   const ViewRule& q = view_rule(options.quadrature_level);
   std::vector<Vec3> S(q.size());
   for (std::size_t i = 0; i < q.size(); ++i) S[i] = s.eval(at(q.weights[i], uv));
-  std::vector<double> soa(3 * q.padded());
+  std::vector<Sample> soa(3 * q.padded());  // rounded as the criterion keeps them
   to_samples(S.data(), S.size(), q.padded(), soa.data());
   Scratch scratch;
   return classify(View(camera, options.silhouette_margin), q, soa.data(), p, scratch);

@@ -52,12 +52,13 @@
 // (no evaluation of the model); a new q (invalidate()) re-evaluates a triangle's S from its
 // field samples when it is next ranked (no field evaluated again; counted in
 // field_evaluations() as one per point, like the contour criterion's). S then comes from
-// the float samples, within the SampledModel's bound (about 1e-7 of the surface's size).
+// the float samples, within the SampledModel's bound (about 1e-7 of the surface's size), and
+// is kept in float (a rounding of the same order; the projection is in double).
 // A rank costs O(samples) projections. Memory: slots are per face index and two per vertex
 // index, and the storage spans every slot up to the highest in use (faces_size() and
-// 2 vertices_size() triangles), each of 31 points at k = 2, a point taking 24 bytes (S in
-// double, as x, y and z arrays padded to a multiple of 4 points: 32 at k = 2) plus the
-// SampledModel's 12 (n + 1) for n linear terms (about 1.8 KiB per face and 3.7 KiB per vertex
+// 2 vertices_size() triangles), each of 31 points at k = 2, a point taking 12 bytes (S in
+// float, as x, y and z arrays padded to a multiple of 4 points: 32 at k = 2) plus the
+// SampledModel's 12 (n + 1) for n linear terms (about 1.5 KiB per face and 3.0 KiB per vertex
 // index for n = 2).
 #pragma once
 
@@ -88,7 +89,8 @@ struct ViewError {
   bool back_facing = false;  ///< facing away by more than the silhouette margin
   double pixels = 0;         ///< ê_px, the largest projected error of the samples
 };
-/// Evaluates s.eval() (Model::eval, in double) at the rule's points of the (u,v) triangle `uv` with corners `p`.
+/// Evaluates s.eval() (Model::eval, in double) at the rule's points of the (u,v) triangle `uv` with corners `p`,
+/// rounded to float as the criterion keeps its samples, then classifies as the criterion does.
 /// \throws InvalidInput as view_criterion.
 [[nodiscard]] ViewError view_triangle_error(const DeformableSurface& s, const ViewCamera& camera,
                                             const std::array<Vec2, 3>& uv, const std::array<Vec3, 3>& p,
