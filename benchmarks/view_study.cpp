@@ -170,7 +170,7 @@ Row study(const std::string& name, const ViewCamera& camera, double tau, int ste
 
 }  // namespace
 
-int main(int argc, char** argv) {
+int run(int argc, char** argv) {
   bool quick = false, json = false;
   for (int i = 1; i < argc; ++i) {
     if (std::strcmp(argv[i], "--quick") == 0)
@@ -184,6 +184,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  if (!g_pictures.empty()) std::filesystem::create_directories(g_pictures);
   const bench::ViewFace& face = bench::view_face();
   const Vec3 eye = face.model->eval(face.model->defaults(), face.eye_uv);
   const Level max_level = 16;
@@ -220,4 +221,13 @@ int main(int argc, char** argv) {
   }
   if (json) std::printf("%s\n", out.dump(2).c_str());
   return status;
+}
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "adm-view-study: error: %s\n", e.what());
+    return 2;
+  }
 }
