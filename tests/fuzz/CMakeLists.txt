@@ -4,7 +4,7 @@
 # once, so a fixed crash stays fixed), and a bounded run of ADM_FUZZ_SECONDS from that corpus.
 set(ADM_FUZZ_SECONDS 10 CACHE STRING "Seconds of each harness's bounded fuzzing run in ctest")
 
-set(fuzz_targets obj ply exr png jpeg gltf model landmarks serve)
+set(fuzz_targets obj ply exr png jpeg gltf model landmarks camera serve)
 set(fuzz_libs_obj adm::io)
 set(fuzz_libs_ply adm::io)
 set(fuzz_libs_exr adm::io)
@@ -13,6 +13,7 @@ set(fuzz_libs_jpeg adm::render)
 set(fuzz_libs_gltf adm::io)
 set(fuzz_libs_model adm::io)
 set(fuzz_libs_landmarks adm::vision)
+set(fuzz_libs_camera adm::vision)
 set(fuzz_libs_serve adm_serve adm::io)
 
 set(corpus_root ${CMAKE_CURRENT_SOURCE_DIR}/corpus)
