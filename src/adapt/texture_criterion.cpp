@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "adm/core/check.h"
+#include "stars.h"
 
 namespace adm {
 
@@ -293,38 +294,21 @@ class TextureCriterion final : public Criterion {
   double refine_rank(const DeformableSurface&, const Hierarchy& h, Edge e) override {
     const Mesh& m = h.mesh();
     double r = 0;
-    for (unsigned i = 0; i < 2; ++i) {
-      const Halfedge he = halfedge(e, i);
-      if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
-      const Face f = m.face(he);
+    detail::for_each_block_face(m, e, [&](Face f) {
       if (f.idx() >= faces_.size()) faces_.resize(std::size_t(f.idx()) + 64);
       r = std::max(r, root_energy(h, faces_[f.idx()], m.vertices(f)) / o_.threshold);
-    }
+    });
     return r;
   }
 
   double simplify_rank(const DeformableSurface&, const Hierarchy& h, Vertex w) override {
     const Mesh& m = h.mesh();
-    // The faces the weld restores: each fine face (p0, w, a) with parent p0 becomes (p0, p1, a)
-    // (w lies on p0-p1, so the cyclic order is kept; see criteria.cpp). w's ring starts at a
-    // parent and the other parent is two steps on (I3; at the boundary I2).
-    std::array<Vertex, 4> ring{};
-    std::size_t k = 0;
-    for (Vertex x : m.vertices(w)) {
-      ADM_ASSERT(k < 4);
-      if (k < 4) ring[k] = x;
-      ++k;
-    }
-    const Vertex p0 = ring[0], p1 = ring[2];
+    // The faces the weld restores (stars.h), each in its own cache slot.
+    const detail::CoarseFaces c = detail::coarse_faces(m, w);
     if (2 * std::size_t(w.idx()) + 2 > welds_.size()) welds_.resize(2 * std::size_t(w.idx()) + 128);
     double r = std::numeric_limits<double>::infinity();
-    std::size_t slot = 2 * std::size_t(w.idx());
-    for (Face f : m.faces(w)) {
-      auto v = m.vertices(f);
-      if (std::find(v.begin(), v.end(), p0) == v.end()) continue;
-      std::replace(v.begin(), v.end(), w, p1);
-      ADM_ASSERT(slot < 2 * std::size_t(w.idx()) + 2);
-      const double root = root_energy(h, welds_[slot++], v);
+    for (std::size_t i = 0; i < c.n_faces; ++i) {
+      const double root = root_energy(h, welds_[2 * std::size_t(w.idx()) + i], c.faces[i]);
       if (root > 0) r = std::min(r, (1 - o_.hysteresis) * o_.threshold / root);
     }
     return r;

@@ -9,6 +9,7 @@
 
 #include "adm/core/check.h"
 #include "adm/field/sampled_model.h"
+#include "stars.h"
 
 namespace adm {
 
@@ -316,14 +317,12 @@ class ViewCriterion final : public Criterion {
     std::array<std::array<Vertex, 3>, 2> vs{};
     std::array<std::uint32_t, 2> slots{};
     std::size_t n = 0;
-    for (unsigned i = 0; i < 2; ++i) {
-      const Halfedge he = halfedge(e, i);
-      if (m.is_boundary(he) || m.halfedge(m.face(he)) != he) continue;
-      vs[n] = m.vertices(m.face(he));
-      slots[n] = m.face(he).idx();
+    detail::for_each_block_face(m, e, [&](Face f) {
+      vs[n] = m.vertices(f);
+      slots[n] = f.idx();
       samples(s, h, faces_, slots[n], vs[n]);
       ++n;
-    }
+    });
     for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
       S[i] = faces_.values.data() + std::size_t(slots[i]) * 3 * rule_->padded();
       prefetch(S[i], rule_->padded());
@@ -339,31 +338,13 @@ class ViewCriterion final : public Criterion {
 
   double simplify_rank(const DeformableSurface& s, const Hierarchy& h, Vertex w) override {
     const Mesh& m = h.mesh();
-    // The faces the weld restores: each fine face (p0, w, a) with parent p0 becomes
-    // (p0, p1, a) — w lies on p0-p1, so the cyclic order is kept (see criteria.cpp).
-    std::array<Vertex, 4> ring{};
-    std::size_t k = 0;
-    for (Vertex x : m.vertices(w)) {
-      ADM_ASSERT(k < 4);
-      if (k < 4) ring[k] = x;
-      ++k;
-    }
-    const Vertex p0 = ring[0], p1 = ring[2];
-    // As in refine_rank: every restored face's samples first, then the classifications.
-    std::array<const Sample*, 4> S{};
-    std::array<std::array<Vertex, 3>, 4> vs{};
-    std::size_t n = 0;
-    std::uint32_t slot = 2 * w.idx();
-    for (Face f : m.faces(w)) {
-      auto v = m.vertices(f);
-      if (std::find(v.begin(), v.end(), p0) == v.end()) continue;
-      std::replace(v.begin(), v.end(), w, p1);
-      ADM_ASSERT(n < 4);
-      if (n == 4) break;
-      vs[n] = v;
-      samples(s, h, welds_, slot++, v);
-      ++n;
-    }
+    // The faces the weld restores (stars.h); every restored face's samples first, then the
+    // classifications, as in refine_rank.
+    const detail::CoarseFaces c = detail::coarse_faces(m, w);
+    std::array<const Sample*, 2> S{};
+    const auto& vs = c.faces;
+    const std::size_t n = c.n_faces;
+    for (std::size_t i = 0; i < n; ++i) samples(s, h, welds_, 2 * w.idx() + std::uint32_t(i), vs[i]);
     for (std::size_t i = 0; i < n; ++i) {  // after every samples(): it may move the store
       S[i] = welds_.values.data() + (std::size_t(2) * w.idx() + i) * 3 * rule_->padded();
       prefetch(S[i], rule_->padded());
