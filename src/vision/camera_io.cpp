@@ -3,10 +3,9 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 #include "adm/core/check.h"
+#include "json_reader.h"
 
 namespace adm::vision {
 
@@ -17,27 +16,8 @@ using Json = nlohmann::json;
 constexpr int kMaxSide = 8192;  // adm::render::kMaxImageSide (vision does not depend on render)
 
 // Every error names the source and the JSON path.
-struct Parser {
-  const std::string& source;
-
-  [[noreturn]] void fail(const std::string& path, const std::string& what) const {
-    detail::throw_invalid_input(detail::concat(source, ": ", path, ": ", what));
-  }
-  const Json& object(const Json& j, const std::string& path) const {
-    if (!j.is_object()) fail(path, detail::concat("expected an object, found ", j.type_name()));
-    return j;
-  }
-  const Json& member(const Json& obj, const std::string& path, const char* key) const {
-    const auto it = obj.find(key);
-    if (it == obj.end()) fail(path, detail::concat("missing member \"", key, "\""));
-    return *it;
-  }
-  double number(const Json& j, const std::string& path) const {
-    if (!j.is_number()) fail(path, detail::concat("expected a number, found ", j.type_name()));
-    const double x = j.get<double>();
-    if (!std::isfinite(x)) fail(path, "the number is not finite");
-    return x;
-  }
+struct Parser : internal::JsonReader {
+  using JsonReader::number;
   double number(const Json& obj, const std::string& path, const char* key) const {
     return number(member(obj, path, key), detail::concat(path, ".", key));
   }
@@ -61,12 +41,10 @@ struct Parser {
 }  // namespace
 
 ViewCamera camera_from_json(const Json& doc, const std::string& source, const std::string& path) {
-  const Parser P{source};
+  const Parser P{{source}};
   P.object(doc, path);
   const std::string fpath = path + ".format";
-  const Json& f = P.member(doc, path, "format");
-  if (!f.is_string()) P.fail(fpath, detail::concat("expected a string, found ", f.type_name()));
-  const std::string format = f.get<std::string>();
+  const std::string format = P.string(P.member(doc, path, "format"), fpath);
   const bool fit = format == "adm-fit";
   if (!fit && format != "adm-camera")
     P.fail(fpath, detail::concat("\"", format, "\" is neither \"adm-camera\" nor \"adm-fit\""));
@@ -111,28 +89,12 @@ ViewCamera camera_from_json(const Json& doc, const std::string& source, const st
 }
 
 ViewCamera parse_camera(std::string_view text, const std::string& source) {
-  const Parser P{source};
-  Json doc;
-  try {
-    // Deeper nesting than a camera or fit document has is refused as the parser meets it.
-    const Json::parser_callback_t depth_cap = [&P](int depth, Json::parse_event_t, Json&) {
-      if (depth > kMaxCameraJsonDepth) P.fail("$", detail::concat("JSON nested deeper than ", kMaxCameraJsonDepth, " levels"));
-      return true;
-    };
-    doc = Json::parse(text.begin(), text.end(), depth_cap);
-  } catch (const Json::exception& e) {
-    P.fail("$", detail::concat("not valid JSON (", e.what(), ")"));
-  }
+  const Json doc = Parser{{source}}.parse(text, kMaxCameraJsonDepth);
   return camera_from_json(doc, source, "$");
 }
 
 ViewCamera read_camera(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IOError(detail::concat("cannot open ", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw IOError(detail::concat("cannot read ", path.string()));
-  return parse_camera(ss.str(), path.string());
+  return parse_camera(internal::read_text(path), path.string());
 }
 
 std::string format_camera(const ViewCamera& c) {

@@ -8,6 +8,7 @@
 
 #include "adm/core/check.h"
 #include "adm/io/atomic_file.h"
+#include "json_reader.h"
 
 namespace adm::vision {
 
@@ -21,27 +22,7 @@ constexpr int kMaxSide = 8192;  // adm::render::kMaxImageSide (vision does not d
 constexpr std::size_t kMinPresent = 6;
 
 // Parsing helpers: every error names the source and the JSON path.
-struct Parser {
-  const std::string& source;
-
-  [[noreturn]] void fail(const std::string& path, const std::string& what) const {
-    detail::throw_invalid_input(detail::concat(source, ": ", path, ": ", what));
-  }
-  const Json& member(const Json& obj, const std::string& path, const char* key) const {
-    const auto it = obj.find(key);
-    if (it == obj.end()) fail(path, detail::concat("missing member \"", key, "\""));
-    return *it;
-  }
-  double number(const Json& j, const std::string& path) const {
-    if (!j.is_number()) fail(path, detail::concat("expected a number, found ", j.type_name()));
-    const double x = j.get<double>();
-    if (!std::isfinite(x)) fail(path, "the number is not finite");
-    return x;
-  }
-  std::string string(const Json& j, const std::string& path) const {
-    if (!j.is_string()) fail(path, detail::concat("expected a string, found ", j.type_name()));
-    return j.get<std::string>();
-  }
+struct Parser : internal::JsonReader {
   int integer(const Json& j, const std::string& path) const {
     if (!j.is_number_integer() && !j.is_number_unsigned())
       fail(path, detail::concat("expected an integer, found ", j.dump()));
@@ -60,19 +41,9 @@ std::size_t Landmarks::n_present() const {
 }
 
 Landmarks parse_landmarks(std::string_view text, const std::string& source) {
-  const Parser P{source};
-  Json doc;
-  try {
-    // An adm-landmarks document is 3 deep ($.points[i][c]): deeper nesting is refused as the
-    // parser meets it, before a hostile document is built (or printed in a message).
-    const Json::parser_callback_t depth_cap = [&P](int depth, Json::parse_event_t, Json&) {
-      if (depth > kMaxLandmarksJsonDepth) P.fail("$", detail::concat("JSON nested deeper than ", kMaxLandmarksJsonDepth, " levels"));
-      return true;
-    };
-    doc = Json::parse(text.begin(), text.end(), depth_cap);
-  } catch (const Json::exception& e) {
-    P.fail("$", detail::concat("not valid JSON (", e.what(), ")"));
-  }
+  const Parser P{{source}};
+  // An adm-landmarks document is 3 deep ($.points[i][c]).
+  const Json doc = P.parse(text, kMaxLandmarksJsonDepth);
   if (!doc.is_object()) P.fail("$", detail::concat("expected an object, found ", doc.type_name()));
   Landmarks out;
   if (const std::string f = P.string(P.member(doc, "$", "format"), "$.format"); f != kFormat)
@@ -142,12 +113,7 @@ Landmarks parse_landmarks(std::string_view text, const std::string& source) {
 }
 
 Landmarks read_landmarks(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw IOError(detail::concat("cannot open ", path.string()));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw IOError(detail::concat("cannot read ", path.string()));
-  return parse_landmarks(ss.str(), path.string());
+  return parse_landmarks(internal::read_text(path), path.string());
 }
 
 std::string format_landmarks(const Landmarks& l) {
