@@ -112,6 +112,29 @@ export function launchBrowser() {
   });
 }
 
+/// A page of the viewer at `url`, ready (window.admViewer.ready): its page errors and console
+/// errors collected in `problems` (a test asserts it stays empty), and window.__maxInFlight
+/// counting the most POST /api/adapt requests the page ever had in flight at once.
+export async function openViewer(browser, url, { readyTimeout = 30000, viewport = { width: 1000, height: 640 } } = {}) {
+  const page = await browser.newPage({ viewport });
+  const problems = [];
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+  page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
+  await page.addInitScript(() => {
+    const original = window.fetch;
+    let inFlight = 0;
+    window.__maxInFlight = 0;
+    window.fetch = async (...args) => {
+      const adapt = String(args[0]).includes('api/adapt');
+      if (adapt) window.__maxInFlight = Math.max(window.__maxInFlight, ++inFlight);
+      try { return await original(...args); } finally { if (adapt) --inFlight; }
+    };
+  });
+  await page.goto(url);
+  await page.waitForFunction(() => window.admViewer && window.admViewer.ready, null, { timeout: readyTimeout });
+  return { page, problems };
+}
+
 /// Landmarks a detector would report for the canonical face itself: its 468 vertices seen from
 /// 45 cm by a 512 x 512 camera with the default 63° vertical field of view (docs/vision.md).
 export function canonicalLandmarks() {

@@ -6,7 +6,7 @@ import assert from 'node:assert/strict';
 import path from 'node:path';
 import { test } from 'node:test';
 
-import { launchBrowser, outputDir, startServer } from './support.mjs';
+import { launchBrowser, openViewer, outputDir, startServer } from './support.mjs';
 
 // The face's left eye (the subject's right) in (u,v): the box of its rim (viewer.test.mjs).
 const kEyeBox = [0.27, 0.43, 0.59, 0.655];
@@ -80,23 +80,9 @@ test('zooming onto an eye refines it, zooming out simplifies it; the budget hold
     await server.stop('SIGTERM');
     throw e;
   }
-  const problems = [];
   try {
-    const page = await browser.newPage({ viewport: { width: 1000, height: 640 } });
-    page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
-    page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
-    await page.addInitScript(() => {
-      const original = window.fetch;
-      let inFlight = 0;
-      window.__maxInFlight = 0;
-      window.fetch = async (...args) => {
-        const adapt = String(args[0]).includes('api/adapt');
-        if (adapt) window.__maxInFlight = Math.max(window.__maxInFlight, ++inFlight);
-        try { return await original(...args); } finally { if (adapt) --inFlight; }
-      };
-    });
-    await page.goto(server.url);
-    await page.waitForFunction(() => window.admViewer && window.admViewer.ready, null, { timeout: 30000 });
+    // Every page error is a failure; never two POST /api/adapt in flight (window.__maxInFlight).
+    const { page, problems } = await openViewer(browser, server.url, { readyTimeout: 30000 });
     await settled(page);
     const eye = await findEye(page);
     assert.ok(eye.n > 10, `${eye.n} vertices on the eye's rim`);

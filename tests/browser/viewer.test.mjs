@@ -5,7 +5,7 @@ import assert from 'node:assert/strict';
 import path from 'node:path';
 import { test } from 'node:test';
 
-import { launchBrowser, outputDir, startServer } from './support.mjs';
+import { launchBrowser, openViewer, outputDir, startServer } from './support.mjs';
 
 const state = (page) => page.evaluate(() => {
   const v = window.admViewer;
@@ -75,24 +75,9 @@ test('the viewer draws the model, re-adapts on a slider, switches strategy', { t
     await server.stop('SIGTERM');  // or node waits for the child forever
     throw e;
   }
-  const problems = [];
   try {
-    const page = await browser.newPage({ viewport: { width: 1000, height: 640 } });
-    page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
-    page.on('console', (m) => { if (m.type() === 'error') problems.push(`console: ${m.text()}`); });
-    // Count concurrent POST /api/adapt to check the page never has two in flight.
-    await page.addInitScript(() => {
-      const original = window.fetch;
-      let inFlight = 0;
-      window.__maxInFlight = 0;
-      window.fetch = async (...args) => {
-        const adapt = String(args[0]).includes('api/adapt');
-        if (adapt) window.__maxInFlight = Math.max(window.__maxInFlight, ++inFlight);
-        try { return await original(...args); } finally { if (adapt) --inFlight; }
-      };
-    });
-    await page.goto(server.url);
-    await page.waitForFunction(() => window.admViewer && window.admViewer.ready, null, { timeout: 20000 });
+    // Every page error is a failure; never two POST /api/adapt in flight (window.__maxInFlight).
+    const { page, problems } = await openViewer(browser, server.url, { readyTimeout: 20000 });
     await settled(page);
     const first = await state(page);
     assert.equal(first.lastError, null);
