@@ -16,6 +16,7 @@
 #include "adm/face/face_data.h"
 #include "adm/field/vector_field.h"
 #include "adm/render/image.h"
+#include "support/restored_faces.h"
 #include "support/shapes.h"
 
 namespace adm {
@@ -379,19 +380,8 @@ std::array<Vec2, 3> uv_of(const AdaptiveModel& am, const std::array<Vertex, 3>& 
   return {am.hierarchy().uv(v[0]), am.hierarchy().uv(v[1]), am.hierarchy().uv(v[2])};
 }
 
-/// The faces the weld of w restores (w weldable: its ring starts at a parent, I3).
-std::vector<std::array<Vertex, 3>> coarse_faces(const Mesh& m, Vertex w) {
-  std::vector<Vertex> ring;
-  for (Vertex r : m.vertices(w)) ring.push_back(r);
-  std::vector<std::array<Vertex, 3>> out;
-  for (Face f : m.faces(w)) {
-    auto vs = m.vertices(f);
-    if (std::find(vs.begin(), vs.end(), ring[0]) == vs.end()) continue;
-    std::replace(vs.begin(), vs.end(), w, ring[2]);
-    out.push_back(vs);
-  }
-  return out;
-}
+/// The faces the weld of w restores (support/restored_faces.h).
+std::vector<std::array<Vertex, 3>> coarse_faces(const Mesh& m, Vertex w) { return test::restored_faces(m, w); }
 
 /// Distance in (u,v) from p to the triangle (0 inside).
 double uv_distance(const std::array<Vec2, 3>& t, const Vec2& p) { return std::max(0.0, signed_distance(t, p)); }

@@ -15,6 +15,7 @@
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/view_criterion.h"
 #include "adm/vision/camera.h"
+#include "support/restored_faces.h"
 #include "support/shapes.h"
 
 namespace adm {
@@ -142,19 +143,8 @@ DenseView dense_view(const AdaptiveModel& am, const ViewCamera& c, const std::ar
   return out;
 }
 
-/// The faces the weld of w restores (w weldable: its ring starts at a parent, I3).
-std::vector<std::array<Vertex, 3>> coarse_faces(const Mesh& m, Vertex w) {
-  std::vector<Vertex> ring;
-  for (Vertex r : m.vertices(w)) ring.push_back(r);
-  std::vector<std::array<Vertex, 3>> out;
-  for (Face f : m.faces(w)) {
-    auto vs = m.vertices(f);
-    if (std::find(vs.begin(), vs.end(), ring[0]) == vs.end()) continue;
-    std::replace(vs.begin(), vs.end(), w, ring[2]);
-    out.push_back(vs);
-  }
-  return out;
-}
+/// The faces the weld of w restores (support/restored_faces.h).
+std::vector<std::array<Vertex, 3>> coarse_faces(const Mesh& m, Vertex w) { return test::restored_faces(m, w); }
 
 /// The number of weldable vertices whose restored faces face well away from `eye` (every
 /// corner and dense sample's normal on the rest sphere more than 45 degrees beyond edge-on):
