@@ -27,6 +27,7 @@
 #include "adm/face/base_mesh.h"
 #include "adm/face/face_model.h"
 #include "adapt_common.h"
+#include "face_paths.h"
 
 namespace {
 
@@ -80,32 +81,13 @@ void paper_scale_face(benchmark::State& state, Strategy strategy) {
 void readapt_face(benchmark::State& state, Strategy strategy) {
   const adm::Model& m = *face().model;
   adm::AdaptiveModel am(face().model, face().base, criterion(strategy, true), limits(strategy, true));
-  const std::size_t jaw = m.parameter("jaw_open"), sl = m.parameter("smile_left"), sr = m.parameter("smile_right"),
-                    bl = m.parameter("brow_raise_left"), br = m.parameter("brow_raise_right");
-  adm::bench::time_readapt(state, am, [&](double t) {
-    std::vector<double> q = m.defaults();
-    q[jaw] = 0.35 - 0.35 * std::cos(1.7 * t);
-    q[sl] = q[sr] = 0.5 - 0.5 * std::cos(1.1 * t);
-    q[bl] = 0.5 - 0.5 * std::cos(2.3 * t);
-    q[br] = 0.5 - 0.5 * std::cos(1.9 * t);
-    return q;
-  });
+  adm::bench::time_readapt(state, am, [&](double t) { return adm::bench::face_muscle_path(m, t); });
 }
 
 void readapt_face_tracking(benchmark::State& state, Strategy strategy) {
   const adm::Model& m = *face().model;
   adm::AdaptiveModel am(face().model, face().base, criterion(strategy, true), limits(strategy, true));
-  const std::size_t P = m.parameters().size();
-  adm::bench::time_readapt(state, am, [&](double t) {
-    // Each parameter around 0.3 of its range, by +-0.1, at its own frequency and phase.
-    std::vector<double> q = m.defaults();
-    for (std::size_t k = 0; k < P; ++k) {
-      const adm::Parameter& p = m.parameters()[k];
-      const double x = 0.3 + 0.1 * std::sin((1.3 + 0.37 * double(k)) * t + double(k));
-      q[k] = p.min + x * (p.max - p.min);
-    }
-    return q;
-  });
+  adm::bench::time_readapt(state, am, [&](double t) { return adm::bench::face_tracking_path(m, t); });
 }
 
 /// Groups of kGroup points, each inside one small triangle of a base face (the rule's spread

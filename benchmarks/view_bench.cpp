@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "adapt_common.h"
+#include "face_paths.h"
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/view_criterion.h"
 #include "view_common.h"
@@ -35,17 +36,6 @@ adm::ViewCamera camera_at(int frame) {
   const double t = frame / 60.0;
   return adm::bench::camera_on(view_face().centre, 50 + 8 * std::sin(0.5 * t), 20 * std::sin(0.9 * t),
                                8 * std::sin(0.7 * t));
-}
-
-std::vector<double> tracking_q(double t) {
-  const adm::Model& m = *view_face().model;
-  std::vector<double> q = m.defaults();
-  for (std::size_t k = 0; k < q.size(); ++k) {
-    const adm::Parameter& p = m.parameters()[k];
-    const double x = 0.3 + 0.1 * std::sin((1.3 + 0.37 * double(k)) * t + double(k));
-    q[k] = p.min + x * (p.max - p.min);
-  }
-  return q;
 }
 
 std::unique_ptr<adm::Criterion> view() {
@@ -66,7 +56,7 @@ void readapt_view(benchmark::State& state, bool moving_parameters) {
   adm::bench::time_frames(state, am, [&](int frame) {
     adm::AdaptiveStats s = am.set_view(camera_at(frame));
     if (moving_parameters) {
-      const adm::AdaptiveStats p = am.set_parameters(tracking_q(frame / 60.0));
+      const adm::AdaptiveStats p = am.set_parameters(adm::bench::face_tracking_path(*view_face().model, frame / 60.0));
       s.adapt.splits += p.adapt.splits;
       s.adapt.welds += p.adapt.welds;
     }
@@ -87,16 +77,7 @@ void budget_readapt(benchmark::State& state, bool contour) {
   }
   adm::AdaptiveModel am(view_face().model, view_face().base, std::move(criterion), limits());
   am.set_budget(static_cast<std::size_t>(state.range(0)));
-  const std::size_t jaw = m.parameter("jaw_open"), sl = m.parameter("smile_left"), sr = m.parameter("smile_right"),
-                    bl = m.parameter("brow_raise_left"), br = m.parameter("brow_raise_right");
-  adm::bench::time_readapt(state, am, [&](double t) {  // ReadaptFace's path
-    std::vector<double> q = m.defaults();
-    q[jaw] = 0.35 - 0.35 * std::cos(1.7 * t);
-    q[sl] = q[sr] = 0.5 - 0.5 * std::cos(1.1 * t);
-    q[bl] = 0.5 - 0.5 * std::cos(2.3 * t);
-    q[br] = 0.5 - 0.5 * std::cos(1.9 * t);
-    return q;
-  });
+  adm::bench::time_readapt(state, am, [&](double t) { return adm::bench::face_muscle_path(m, t); });
 }
 
 void budget_view(benchmark::State& state) {
