@@ -83,7 +83,12 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
         const std::string token(raw[k]);
         char* stop = nullptr;
         const double x = std::strtod(token.c_str(), &stop);
-        if (stop != token.c_str() && !(std::abs(x) <= static_cast<double>(kMaxSkinNumber)))
+        // tinyobjloader computes mantissa * 10^exponent itself: "0e3108" is 0 * inf = NaN to it
+        // (found by fuzz_obj), and a mantissa of hundreds of digits is inf. So the numbers must
+        // also be short, with a small exponent.
+        const std::size_t e = token.find_first_of("eE");
+        const bool wild = token.size() > 32 || (e != std::string::npos && std::abs(std::strtol(token.c_str() + e + 1, nullptr, 10)) > 30);
+        if (stop != token.c_str() && (wild || !(std::abs(x) <= static_cast<double>(kMaxSkinNumber))))
           throw InvalidInput(name + ":" + std::to_string(line_no) + ": 'vw' (a skin weight, which adm ignores) holds '" +
                              std::string(raw[k]) + "', beyond the " + std::to_string(kMaxSkinNumber) +
                              " its numbers may reach");

@@ -133,7 +133,9 @@ TEST(Obj, ASkinWeightLineWithAHugeJointIdIsRefusedNamingItsLine) {
   const std::string triangle = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
   test::write_text(dir / "ok.obj", triangle + "vw 0 1 0.5 2 0.5\n");
   EXPECT_EQ(io::read_mesh(dir / "ok.obj").n_faces(), 1u);
-  for (const char* line : {"vw 0 01e308\n", "vw 0 1e308abc 0.5\n", "vw 0 nan 1\n", "vw 0 0 0.5 # 1e400\n"}) {
+  // "0e3108" is 0 * inf = NaN to tinyobjloader's own parser (found by fuzz_obj); a long mantissa is inf.
+  for (const char* line : {"vw 0 01e308\n", "vw 0 1e308abc 0.5\n", "vw 0 nan 1\n", "vw 0 0 0.5 # 1e400\n", "vw 0 0e3108\n",
+                           "vw 0 -0E400 1\n", "vw 0 0.0000000000000000000000000000000000000001 1\n"}) {
     test::write_text(dir / "huge.obj", triangle + line);
     ADM_EXPECT_INVALID((void)io::read_mesh(dir / "huge.obj"), "huge.obj:5: 'vw'");
   }
