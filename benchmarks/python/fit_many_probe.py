@@ -1,5 +1,6 @@
 """Where fit_many's time goes on a LocalCluster (BENCHMARKS.md, "Python bindings"): for 1 and 2
-single-threaded worker processes, two runs over the same N synthetic landmark files on one
+single-threaded worker processes of adm.vision.local_cluster (or, --dask-defaults, a
+LocalCluster with Dask's default settings), two runs over the same N synthetic landmark files on one
 cluster (the first after a warm-up of 4 fits per worker), each split into submission, gathering
 and the DataFrame, next to the fits' own summed wall time per worker; then, for 2 workers, the
 CPU time each Python process of the machine spent during one run (the client, with the
@@ -34,6 +35,8 @@ def python_cpu_seconds():
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=int, default=1200, help="landmark files")
+    ap.add_argument("--dask-defaults", action="store_true",
+                    help="a LocalCluster with Dask's default settings instead of adm.vision.local_cluster")
     args = ap.parse_args()
     import distributed
     import pandas
@@ -48,9 +51,13 @@ def main():
             paths.append(os.path.join(tmp, f"case{seed:04d}.json"))
             landmarks.write(paths[-1])
         for workers in (1, 2):
-            cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=None)
-            client = distributed.Client(cluster)
+            if args.dask_defaults:
+                cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                   dashboard_address=None)
+                client = distributed.Client(cluster)
+            else:  # fit_many's own cluster
+                client = vision.local_cluster(workers)
+                cluster = client.cluster
             try:
                 client.wait_for_workers(workers)
                 vision.fit_many(paths[: 4 * workers], client=client, chunk_size=1)  # as the throughput script
@@ -60,7 +67,8 @@ def main():
                     size = max(1, -(-len(paths) // (16 * workers)))  # fit_many's default chunks
                     chunks = [paths[i:i + size] for i in range(0, len(paths), size)]
                     futures = client.map(vision._fit_rows, chunks, model="pca",
-                                         free="pose,camera,expression,identity", options={}, pure=False)
+                                         free="pose,camera,expression,identity", options={},
+                                         malloc_threshold=4 << 20, pure=False)  # fit_many's default
                     t1 = time.perf_counter()
                     rows = [r for chunk in client.gather(futures) for r in chunk]
                     t2 = time.perf_counter()

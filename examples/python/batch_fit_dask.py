@@ -39,9 +39,8 @@ def main():
     if args.scheduler:
         client, cluster = distributed.Client(args.scheduler), None
     else:
-        cluster = distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                                           dashboard_address=None)
-        client = distributed.Client(cluster)
+        client = adm.vision.local_cluster(args.workers)  # a LocalCluster set up for many short tasks
+        cluster = client.cluster
     workers = len(client.nthreads())
     try:
         t0 = time.perf_counter()

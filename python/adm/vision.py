@@ -32,6 +32,7 @@ __all__ = [
     "detect",
     "fit",
     "fit_many",
+    "local_cluster",
     "landmark_model",
     "synthesize",
     "track",
@@ -175,14 +176,88 @@ def _fit_row(path, model: str, free: str, options: Dict[str, Any]) -> Dict[str, 
     return row
 
 
-def _fit_rows(paths: List[str], model: str, free: str, options: Dict[str, Any]) -> List[Dict[str, Any]]:
+_malloc_lock = threading.Lock()
+_malloc_set: Optional[int] = None
+
+
+def _set_malloc_thresholds(threshold: int) -> bool:
+    """Sets glibc's trim and mmap thresholds of this process to `threshold` bytes (once per
+    process; a later call with another value sets them again). Returns False where the C
+    library has no mallopt (not glibc), and leaves the process as it was.
+
+    Why fit_many does this in its workers: Dask's nanny starts every worker with
+    MALLOC_TRIM_THRESHOLD_=65536 (distributed.yaml, nanny.pre-spawn-environ), so that freed
+    memory goes back to the OS at once. Setting any threshold turns off glibc's adaptive mmap
+    threshold, so every block over 128 KiB is a fresh mmap and is unmapped when freed. A fit
+    frees and allocates about 370 KB of such blocks (the solver's Jacobians and work space), so
+    each fit page-faults 90 zeroed pages back in and takes 1.6 times as long (2.7 instead of
+    1.7 ms, a third of it in the kernel: benchmarks/python/fit_many_probe.py). A threshold of a
+    few MiB keeps that memory in the heap between fits, and returns anything above it."""
+    global _malloc_set
+    with _malloc_lock:
+        if _malloc_set == threshold:
+            return True
+        import ctypes
+        try:
+            libc = ctypes.CDLL(None)
+            mallopt = libc.mallopt
+        except (OSError, AttributeError):
+            return False
+        mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
+        mallopt.restype = ctypes.c_int
+        m_trim_threshold, m_mmap_threshold = -1, -3  # <malloc.h>
+        if not (mallopt(m_trim_threshold, threshold) and mallopt(m_mmap_threshold, threshold)):
+            return False
+        _malloc_set = threshold
+        return True
+
+
+def _fit_rows(paths: List[str], model: str, free: str, options: Dict[str, Any],
+              malloc_threshold: Optional[int] = None) -> List[Dict[str, Any]]:
     """A chunk of fit_many's rows (one Dask task)."""
+    if malloc_threshold:
+        _set_malloc_thresholds(malloc_threshold)
     return [_fit_row(p, model, free, options) for p in paths]
+
+
+#: The Dask settings local_cluster() starts its processes with: the settings a batch of
+#: millisecond tasks gains from on a small machine, where every wake-up of a cluster process
+#: takes a core from a fit. Measured on 2 cores (BENCHMARKS.md, "Python bindings"): 1.76x from 1
+#: to 2 workers with Dask's defaults, 1.85x with these.
+THROUGHPUT_CONFIG: Dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,  # the statistical profiler samples every 10 ms
+    "distributed.admin.tick.interval": "100ms",  # each process's event-loop watchdog (20 ms)
+    "distributed.worker.memory.monitor-interval": "1s",  # the workers' memory polling (100 ms)
+}
+
+
+def local_cluster(n_workers: Optional[int] = None, **kwargs):
+    """A distributed.Client of a new LocalCluster for fit_many on this machine: n_workers
+    single-threaded worker processes (default: one per core), no dashboard, started under
+    THROUGHPUT_CONFIG (dask.config.set while the cluster and the client are made; their
+    processes keep it). kwargs go to LocalCluster (they override threads_per_worker,
+    processes, dashboard_address). Close it with client.close() and client.cluster.close(), or
+    use it in a `with` block (closes the client; then close client.cluster)."""
+    import dask
+    import distributed  # python3-distributed
+
+    if n_workers is not None and n_workers < 1:
+        raise ValueError(f"n_workers {n_workers}: expected at least 1")
+    args = dict(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                dashboard_address=None)
+    args.update(kwargs)
+    with dask.config.set(THROUGHPUT_CONFIG):
+        cluster = distributed.LocalCluster(**args)
+        try:
+            return distributed.Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
 
 
 def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str = "pca",
              free: str = "pose,camera,expression,identity", chunk_size: Optional[int] = None,
-             as_dataframe: bool = True, **options):
+             as_dataframe: bool = True, malloc_threshold: Optional[int] = 4 << 20, **options):
     """Fits every input (landmark files or photos) on a Dask cluster and returns one row per
     input, in order: a pandas DataFrame (a list of dicts when pandas is missing or
     as_dataframe=False). Columns: path, error (None, or "ExceptionType: message" for an input
@@ -193,7 +268,7 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
 
     client  a distributed.Client; or a scheduler address ("tcp://host:8786"), connected to for
             this call; or None: the current default client if there is one, else a temporary
-            LocalCluster of one single-threaded worker process per core, closed afterwards.
+            local_cluster() (one single-threaded worker process per core), closed afterwards.
     model   a face variant name or a model file (.json) that every worker can read (paths are
             resolved by the workers: give absolute paths on a multi-machine cluster, and install
             adm on every machine)
@@ -201,11 +276,20 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
             worker waits long for the last one): a fit of landmarks takes milliseconds, less
             than the scheduler's cost of a task, so inputs go to the workers in chunks; a
             photo's detection takes about a second, so chunk_size=1 balances photos best.
+    malloc_threshold  bytes, up to 32 MiB (default 4 MiB; None or 0: leave the workers as they are): each
+            worker process, on its first task, sets glibc's trim and mmap thresholds to this.
+            Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536, which makes every fit
+            map and unmap its solver's work space (about 370 KB) and take 1.6 times as long;
+            with 4 MiB a worker keeps at most that much freed memory in its heap. The setting
+            stays for the worker process's life.
     options as fit().
 
     Each worker builds the face models once (a few seconds) and keeps them for its next fits."""
     import distributed  # python3-distributed
 
+    if malloc_threshold is not None and not 0 <= malloc_threshold <= 32 << 20:
+        raise ValueError(f"malloc_threshold {malloc_threshold}: expected 0 to 32 MiB (glibc's largest mmap "
+                         f"threshold), or None")
     items = [os.fspath(p) for p in paths]
     model = os.fspath(model)
     own_cluster = None
@@ -214,9 +298,8 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
         try:
             client = distributed.default_client()
         except ValueError:
-            own_cluster = distributed.LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
-                                                   processes=True, dashboard_address=None)
-            client = own_client = distributed.Client(own_cluster)
+            client = own_client = local_cluster()
+            own_cluster = client.cluster
     elif isinstance(client, str):
         client = own_client = distributed.Client(client)
     try:
@@ -226,13 +309,19 @@ def fit_many(paths: Iterable[Union[str, os.PathLike]], client=None, model: str =
         if chunk_size < 1:
             raise ValueError(f"chunk_size {chunk_size}: expected at least 1")
         chunks = [items[i:i + chunk_size] for i in range(0, len(items), chunk_size)]
-        futures = client.map(_fit_rows, chunks, model=model, free=free, options=options, pure=False)
+        futures = client.map(_fit_rows, chunks, model=model, free=free, options=options,
+                             malloc_threshold=malloc_threshold, pure=False)
         rows: List[Dict[str, Any]] = []
-        for chunk, fut in zip(chunks, futures):
-            try:
-                rows.extend(fut.result())
-            except Exception as e:  # noqa: BLE001 (a worker died: its rows say so)
-                rows.extend({"path": p, "error": f"{type(e).__name__}: {e}"} for p in chunk)
+        try:  # one round trip for all the chunks (_fit_rows never raises)
+            for part in client.gather(futures):
+                rows.extend(part)
+        except Exception:  # noqa: BLE001 (a worker died: the rows of its chunks say so)
+            rows = []
+            for chunk, fut in zip(chunks, futures):
+                try:
+                    rows.extend(fut.result())
+                except Exception as e:  # noqa: BLE001
+                    rows.extend({"path": p, "error": f"{type(e).__name__}: {e}"} for p in chunk)
     finally:
         if own_client is not None:
             own_client.close()

@@ -58,3 +58,49 @@ def test_rows_without_pandas_and_by_address(inputs, client):
     assert [row["path"] for row in rows] == inputs[:4]
     assert all(isinstance(row, dict) for row in rows) and rows[0]["error"] is None
     assert np.isfinite(rows[0]["nme"])
+
+
+def test_local_cluster_and_the_workers_allocator(inputs):
+    """local_cluster starts its workers under THROUGHPUT_CONFIG, and fit_many sets their glibc
+    thresholds: a fit then reuses its heap instead of page-faulting its work space in again
+    (Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which maps and unmaps every block
+    over 128 KiB)."""
+    landmarks = [p for p in inputs if p.endswith(".json") and "case" in p][:8]
+
+    def faults_per_fit():
+        import os
+        import resource
+
+        import adm as worker_adm
+
+        worker_adm.vision.fit(landmarks[0])  # the models are built, the heap has grown
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for p in landmarks:
+            worker_adm.vision.fit(p)
+        after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        return (after - before) / len(landmarks), "MALLOC_TRIM_THRESHOLD_" in os.environ
+
+    with pytest.raises(ValueError, match="n_workers 0"):
+        adm.vision.local_cluster(0)
+    c = adm.vision.local_cluster(1)
+    try:
+        wanted = dict(adm.vision.THROUGHPUT_CONFIG)
+
+        def settings():
+            import dask
+
+            return {k: dask.config.get(k) for k in wanted}
+
+        assert list(c.run(settings).values()) == [wanted]
+        (untuned, dask_trims), = c.run(faults_per_fit).values()
+        rows = adm.vision.fit_many(landmarks, client=c, as_dataframe=False)
+        assert all(r["error"] is None for r in rows)
+        (tuned, _), = c.run(faults_per_fit).values()
+        assert tuned < 10, f"{tuned} page faults per fit after fit_many set the thresholds"
+        if dask_trims:  # Dask's default (distributed.yaml): the faults the setting removes
+            assert untuned > 4 * tuned + 20, (untuned, tuned)
+        with pytest.raises(ValueError, match="malloc_threshold"):
+            adm.vision.fit_many(landmarks, client=c, malloc_threshold=64 << 20)
+    finally:
+        c.close()
+        c.cluster.close()
