@@ -90,7 +90,9 @@ FitOptions g_options;
                "  --e2e-only              only the end-to-end study\n"
                "  --save-renders DIR      write the end-to-end renders (with the landmarks drawn) there\n"
                "  --json FILE             also write every figure as JSON\n"
-               "  --solver S              auto (default), ceres or dense: FitOptions::solver\n";
+               "  --solver S              auto (default), ceres or dense: FitOptions::solver\n"
+               "  --silhouette-weight W   FitOptions::silhouette_weight (default 0.25)\n"
+               "  --loss L                huber (default), cauchy or none: FitOptions::loss\n";
   std::exit(code);
 }
 
@@ -115,6 +117,14 @@ Args parse(int argc, char** argv) {
       if (v == "auto") g_options.solver = FitSolver::kAuto;
       else if (v == "ceres") g_options.solver = FitSolver::kCeres;
       else if (v == "dense") g_options.solver = FitSolver::kDense;
+      else usage(2);
+    }
+    else if (s == "--silhouette-weight") g_options.silhouette_weight = std::stod(value());
+    else if (s == "--loss") {
+      const std::string v = value();
+      if (v == "huber") g_options.loss = RobustLoss::kHuber;
+      else if (v == "cauchy") g_options.loss = RobustLoss::kCauchy;
+      else if (v == "none") g_options.loss = RobustLoss::kNone;
       else usage(2);
     }
     else if (s == "-h" || s == "--help") usage(0);
