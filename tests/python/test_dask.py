@@ -62,13 +62,32 @@ def test_rows_without_pandas_and_by_address(inputs, client):
 
 def test_local_cluster_and_the_workers_allocator(inputs):
     """local_cluster starts its workers under THROUGHPUT_CONFIG, and fit_many sets their glibc
-    thresholds: a fit then reuses its heap instead of page-faulting its work space in again
-    (Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which maps and unmaps every block
-    over 128 KiB)."""
+    thresholds. Dask starts workers with MALLOC_TRIM_THRESHOLD_=65536, which turns off glibc's
+    adaptive mmap threshold: a block over 128 KiB is mapped afresh each time and its pages fault
+    in again. With fit_many's 4 MiB a freed 1 MiB block is reused from the heap, and a fit
+    reuses its work space."""
     landmarks = [p for p in inputs if p.endswith(".json") and "case" in p][:8]
 
+    def faults_of_a_reused_block():
+        import ctypes
+        import resource
+
+        libc = ctypes.CDLL(None)
+        libc.malloc.restype = ctypes.c_void_p
+        libc.malloc.argtypes = [ctypes.c_size_t]
+        libc.free.argtypes = [ctypes.c_void_p]
+
+        def touch():
+            p = libc.malloc(1 << 20)
+            ctypes.memset(p, 1, 1 << 20)
+            libc.free(p)
+
+        touch()
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        touch()
+        return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
     def faults_per_fit():
-        import os
         import resource
 
         import adm as worker_adm
@@ -77,8 +96,12 @@ def test_local_cluster_and_the_workers_allocator(inputs):
         before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         for p in landmarks:
             worker_adm.vision.fit(p)
-        after = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        return (after - before) / len(landmarks), "MALLOC_TRIM_THRESHOLD_" in os.environ
+        return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / len(landmarks)
+
+    def trims():
+        import os
+
+        return os.environ.get("MALLOC_TRIM_THRESHOLD_")
 
     with pytest.raises(ValueError, match="n_workers 0"):
         adm.vision.local_cluster(0)
@@ -92,13 +115,16 @@ def test_local_cluster_and_the_workers_allocator(inputs):
             return {k: dask.config.get(k) for k in wanted}
 
         assert list(c.run(settings).values()) == [wanted]
-        (untuned, dask_trims), = c.run(faults_per_fit).values()
+        (dask_trims,) = c.run(trims).values()
+        (before,) = c.run(faults_of_a_reused_block).values()
         rows = adm.vision.fit_many(landmarks, client=c, as_dataframe=False)
         assert all(r["error"] is None for r in rows)
-        (tuned, _), = c.run(faults_per_fit).values()
-        assert tuned < 10, f"{tuned} page faults per fit after fit_many set the thresholds"
-        if dask_trims:  # Dask's default (distributed.yaml): the faults the setting removes
-            assert untuned > 4 * tuned + 20, (untuned, tuned)
+        (after,) = c.run(faults_of_a_reused_block).values()
+        assert after < 16, f"a reused 1 MiB block faulted {after} pages in after fit_many set the thresholds"
+        if dask_trims:  # Dask's default (distributed.yaml): the block was mapped afresh
+            assert before >= 200, before
+        (per_fit,) = c.run(faults_per_fit).values()
+        assert per_fit < 10, f"{per_fit} page faults per fit after fit_many set the thresholds"
         with pytest.raises(ValueError, match="malloc_threshold"):
             adm.vision.fit_many(landmarks, client=c, malloc_threshold=64 << 20)
     finally:
