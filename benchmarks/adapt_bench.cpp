@@ -9,6 +9,8 @@
 //       along a smooth path, one set_parameters() per frame (re-evaluation, invalidation,
 //       simplification, refinement), timed per frame; splits and welds per frame reported.
 //       Targets: median frame <= 2 ms (normals), <= 16 ms (contour).
+//   Readapt/contour-refresh-all  Readapt/contour without the support-aware refresh
+//       (skip_unchanged = false): the A/B of its bookkeeping (these fields have no support box).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -72,15 +74,20 @@ adm::Mesh paper_base() {
   return m;
 }
 
-enum Strategy { kUniform, kNormals, kContour };
+/// kContourRefreshAll: the contour criterion without the support-aware refresh
+/// (ContourOptions::skip_unchanged = false), for the A/B of its bookkeeping on a model whose
+/// analytic fields have no known support (every triangle is re-evaluated either way).
+enum Strategy { kUniform, kNormals, kContour, kContourRefreshAll };
 
 std::unique_ptr<adm::Criterion> criterion(Strategy s, bool readapt) {
   switch (s) {
     case kUniform: return adm::uniform_criterion(4);  // 392 -> 6,272 faces
     case kNormals: return adm::normals_criterion({readapt ? 0.052 : 0.12, readapt ? 0.052 : 0.12, 0.1});
-    case kContour: {
+    case kContour:
+    case kContourRefreshAll: {
       adm::ContourOptions o;
       o.avg_error = readapt ? 3.4e-5 : 6e-4;
+      o.skip_unchanged = s == kContour;
       return adm::contour_criterion(o);
     }
   }
@@ -108,5 +115,10 @@ BENCHMARK_CAPTURE(paper_scale, normals, kNormals)->Name("AdaptPaperScale/normals
 BENCHMARK_CAPTURE(paper_scale, contour, kContour)->Name("AdaptPaperScale/contour")->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(readapt, normals, kNormals)->Name("Readapt/normals")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
 BENCHMARK_CAPTURE(readapt, contour, kContour)->Name("Readapt/contour")->UseManualTime()->Unit(benchmark::kMillisecond)->Iterations(120);
+BENCHMARK_CAPTURE(readapt, contour_refresh_all, kContourRefreshAll)
+    ->Name("Readapt/contour-refresh-all")
+    ->UseManualTime()
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(120);
 
 }  // namespace
