@@ -176,17 +176,20 @@ double number_in(const Json& j, const std::string& field, double min, double max
   return x;
 }
 
-/// The members of object j other than `known` and `ignored`: refused, naming them.
-void check_members(const Json& j, const std::string& field, const std::set<std::string>& known,
-                   const std::set<std::string>& ignored = {}) {
+/// The members of object j: each of `required` must be there; the others must be in `optional`
+/// (read if present) or `ignored` (informational), or they are refused, naming them.
+void check_members(const Json& j, const std::string& field, const std::set<std::string>& required,
+                   const std::set<std::string>& optional, const std::set<std::string>& ignored) {
   if (!j.is_object()) bad(field, "expected an object, got " + std::string(j.type_name()));
   for (const auto& [key, value] : j.items())
-    if (!known.contains(key) && !ignored.contains(key)) {
-      std::vector<std::string> names(known.begin(), known.end());
+    if (!required.contains(key) && !optional.contains(key) && !ignored.contains(key)) {
+      std::vector<std::string> names(required.begin(), required.end());
+      names.insert(names.end(), optional.begin(), optional.end());
+      std::sort(names.begin(), names.end());
       bad(field + "." + key, "unknown member (expected " + names_of(names) + ")");
     }
-  for (const std::string& key : known)
-    if (key != "near" && !j.contains(key)) bad(field + "." + key, "missing");
+  for (const std::string& key : required)
+    if (!j.contains(key)) bad(field + "." + key, "missing");
 }
 
 /// The largest coordinate, pixel position or focal length a camera may have.
@@ -194,18 +197,19 @@ constexpr double kMaxCameraValue = 1e6;
 /// The largest viewport side, pixels (as an image's in POST /api/fit).
 constexpr double kMaxViewportPixels = 8192;
 
-/// The camera of a request: its "pose" {rotation, translation} and "camera" {focal, cx, cy,
-/// width, height, near?} — fit.json's members (include/adm/vision/fit_io.h), whose other,
+/// The camera of a request: its "pose" {rotation, translation, scale?} and "camera" {focal, cx,
+/// cy, width, height, near?} — fit.json's members (include/adm/vision/fit_io.h), whose other,
 /// informational members (yaw, focal_std, vertical_fov_degrees, ...) are accepted and ignored.
+/// A scale s (X = s R p + t) is folded into the translation, t / s, as vision::read_camera does.
 ViewCamera parse_camera(const Json& pose, const Json& camera) {
-  static const std::set<std::string> kPose{"rotation", "translation"};
+  static const std::set<std::string> kPose{"rotation", "translation"}, kPoseOptional{"scale"};
   static const std::set<std::string> kPoseIgnored{"yaw",      "pitch",     "roll",         "yaw_std",
                                                   "pitch_std", "roll_std", "rotation_std", "translation_std",
-                                                  "scale",    "scale_std"};
-  static const std::set<std::string> kCamera{"focal", "cx", "cy", "width", "height", "near"};
+                                                  "scale_std"};
+  static const std::set<std::string> kCamera{"focal", "cx", "cy", "width", "height"}, kCameraOptional{"near"};
   static const std::set<std::string> kCameraIgnored{"focal_std", "estimated", "vertical_fov_degrees"};
-  check_members(pose, "pose", kPose, kPoseIgnored);
-  check_members(camera, "camera", kCamera, kCameraIgnored);
+  check_members(pose, "pose", kPose, kPoseOptional, kPoseIgnored);
+  check_members(camera, "camera", kCamera, kCameraOptional, kCameraIgnored);
   ViewCamera c;
   const Json& rotation = pose["rotation"];
   if (!rotation.is_array() || rotation.size() != 3) bad("pose.rotation", "expected 3 rows of 3 numbers");
@@ -230,9 +234,13 @@ ViewCamera parse_camera(const Json& pose, const Json& camera) {
     field += ']';
     c.translation[Eigen::Index(k)] = number_in(translation[k], field, -kMaxCameraValue, kMaxCameraValue, false);
   }
-  if (pose.contains("scale") && !pose["scale"].is_null() &&
-      !(pose["scale"].is_number() && std::abs(pose["scale"].get<double>() - 1) <= 1e-9))
-    bad("pose.scale", "a pose with a scale other than 1 (a 3D similarity fit) is not a camera pose");
+  if (pose.contains("scale") && !pose["scale"].is_null()) {
+    // fit.json's X = s R p + t: R p + t / s projects to the same pixels (as read_camera does,
+    // adm/vision/camera_io.h, so a fit's file means the same camera to adm refine and here).
+    const double scale = number_in(pose["scale"], "pose.scale", 0, kMaxCameraValue, false);
+    if (!(scale > 0)) bad("pose.scale", "must be above 0");
+    c.translation /= scale;
+  }
   c.focal = number_in(camera["focal"], "camera.focal", 0, kMaxCameraValue, false);
   if (!(c.focal > 0)) bad("camera.focal", "must be above 0");
   c.cx = number_in(camera["cx"], "camera.cx", -kMaxCameraValue, kMaxCameraValue, false);

@@ -333,7 +333,10 @@ TEST(ServeView, CameraMembersAreCheckedNamingTheField) {
     j["pose"]["translation"][2] = nullptr;
     EXPECT_EQ(refused_field(viewer, j.dump()), "pose.translation[2]");
   }
-  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", 2}}}})), "pose.scale");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", 0}}}})), "pose.scale");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", -2}}}})), "pose.scale");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", "2"}}}})), "pose.scale");
+  EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"scale", 2e6}}}})), "pose.scale");
   EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"spin", 2}}}})), "pose.spin");
   EXPECT_EQ(refused_field(viewer, with(view, {{"pose", {{"translation", nullptr}}}})), "pose.translation");
   EXPECT_EQ(refused_field(viewer, with(view, {{"camera", {{"focal", 0}}}})), "camera.focal");
@@ -382,6 +385,28 @@ std::size_t faces_near(const Decoded& d, double u, double v, double r) {
     n += std::hypot(cu - u, cv - v) < r ? 1u : 0u;
   }
   return n;
+}
+
+TEST(ServeView, APoseScaleIsFoldedIntoTheTranslationAsReadCameraDoes) {
+  // fit.json's X = s R p + t: the camera of (R, t, s) is the camera of (R, t / s, 1), the
+  // reading vision::read_camera gives `adm refine --camera` (CameraIo tests).
+  const adm::Vec3 bump(0.35, 0.6, 0.1);
+  json plain = camera_at(bump + adm::Vec3(0, -0.3, 0.6), bump);
+  plain["strategy"] = "view";
+  plain["thresholds"] = {{"pixels", 0.5}};
+  json scaled = plain;
+  scaled["pose"]["scale"] = 2.0;
+  for (auto& x : scaled["pose"]["translation"]) x = 2.0 * x.get<double>();  // t / 2 is the plain one
+  Viewer a(bumps()), b(bumps()), c(bumps());
+  const Decoded p = decode(a.adapt(plain.dump()));
+  const Decoded q = decode(b.adapt(scaled.dump()));
+  EXPECT_EQ(q.nf, p.nf);
+  EXPECT_EQ(q.indices, p.indices);
+  EXPECT_EQ(q.positions, p.positions);
+  // Without the scale the doubled translation is another camera, twice as far: coarser.
+  json unscaled = scaled;
+  unscaled["pose"].erase("scale");
+  EXPECT_LT(decode(c.adapt(unscaled.dump())).nf, p.nf);
 }
 
 TEST(ServeView, AMovingCameraReadaptsOneStateIncrementally) {
