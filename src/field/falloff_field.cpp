@@ -199,11 +199,159 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
       return;
     }
   }
+  const std::size_t n_elements = region_.kind == FalloffRegion::Kind::kPolyline ? scaled_.size() - 1 : scaled_.size();
+  if (!uv.empty() && n_elements <= kMaxCulled && walls_.size() <= kMaxCulled && joints_.size() <= kMaxCulled) {
+    eval_culled(uv, out, lo, hi);
+    return;
+  }
   for (std::size_t i = 0; i < uv.size(); ++i) {
     const Vec2 p = uv[i].cwiseProduct(options_.scale);
     // weight()'s first test, without its checks (done above).
     if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) out[i] = Vec3::Zero();
     else out[i] = eval(uv[i]);
+  }
+}
+
+// eval() at every point of a batch whose scaled points lie in the box [lo, hi], with the
+// region's elements, the polygon's edges and the walls that cannot matter anywhere in the box
+// left out. Each test left out is one whose outcome is known for the whole box, and the tests
+// kept run in eval()'s order with its arguments, so every value is eval()'s bit for bit:
+//   - the nearest element: every point of the box is within U = min over the elements of
+//     their largest distance to a corner of the box (the distance to a point or a segment is
+//     convex, so its maximum over the box is at a corner). An element farther than U from the
+//     box (its bounding box's distance, a lower bound), with a relative margin of 1e-9 far
+//     above the rounding, is strictly farther from every point than its nearest element, so
+//     it is never straight()'s minimum (nor its first minimum, the nearest point it returns);
+//   - the even-odd test: an edge entirely above or below the box in y never crosses a point's
+//     ray (the comparisons are exact); one spanning the box's y range crosses every ray when it
+//     lies right of the box, and none when it lies left of it (by a margin above the rounding
+//     of its intersection); the others are tested per point. The parity is the XOR of them all;
+//   - the walls: the path from a point to its nearest region point lies in the box grown by
+//     U. A wall whose line has that grown box strictly on one side (by a margin above the
+//     rounding of cross2) leaves both ends of every such path on one side, so crosses() is
+//     false; a joint outside the grown box (by a margin) is not strictly inside any such path,
+//     so through_joint() is false. When a kept wall blocks, around_barriers() runs in full.
+void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, const Vec2& lo, const Vec2& hi) const {
+  const std::vector<Vec2>& pts = scaled_;
+  const FalloffRegion::Kind kind = region_.kind;
+  const std::size_t np = pts.size();
+  // Element e: the point pts[e] (kPoints), the segment pts[e], pts[e + 1] (kPolyline), the edge
+  // pts[prev(e)], pts[e] (kPolygon), each with straight()'s argument order.
+  const auto ends = [&](std::size_t e) -> std::pair<const Vec2&, const Vec2&> {
+    switch (kind) {
+      case FalloffRegion::Kind::kPoints: return {pts[e], pts[e]};
+      case FalloffRegion::Kind::kPolyline: return {pts[e], pts[e + 1]};
+      case FalloffRegion::Kind::kPolygon: break;
+    }
+    return {pts[e == 0 ? np - 1 : e - 1], pts[e]};
+  };
+  const std::size_t n_elements = kind == FalloffRegion::Kind::kPolyline ? np - 1 : np;
+  const std::array<Vec2, 4> corners{lo, Vec2(hi.x(), lo.y()), Vec2(lo.x(), hi.y()), hi};
+  const auto distance_to = [&](const Vec2& c, std::size_t e) {
+    const auto [a, b] = ends(e);
+    return kind == FalloffRegion::Kind::kPoints ? (c - a).norm() : (c - detail::nearest_on_segment(c, a, b)).norm();
+  };
+  std::array<double, kMaxCulled> lower{};
+  double upper = std::numeric_limits<double>::infinity();
+  for (std::size_t e = 0; e < n_elements; ++e) {
+    double far = 0;
+    for (const Vec2& c : corners) far = std::max(far, distance_to(c, e));
+    upper = std::min(upper, far);
+    const auto [a, b] = ends(e);
+    const Vec2 smin = a.cwiseMin(b), smax = a.cwiseMax(b);
+    const Vec2 gap = (smin - hi).cwiseMax(lo - smax).cwiseMax(Vec2::Zero());
+    lower[e] = gap.norm();
+  }
+  const double cut = upper * (1 + 1e-9) + 1e-100;
+  std::array<std::uint8_t, kMaxCulled> near{};
+  std::size_t n_near = 0;
+  for (std::size_t e = 0; e < n_elements; ++e)
+    if (lower[e] <= cut) near[n_near++] = static_cast<std::uint8_t>(e);
+  // The polygon's edges in ray_crosses(p, pts[i], pts[j]) order: j = prev(i).
+  bool parity = false;
+  std::array<std::uint8_t, kMaxCulled> maybe{};
+  std::size_t n_maybe = 0;
+  if (kind == FalloffRegion::Kind::kPolygon)
+    for (std::size_t i = 0; i < np; ++i) {
+      const Vec2& a = pts[i];
+      const Vec2& b = pts[i == 0 ? np - 1 : i - 1];
+      if ((a.y() > hi.y() && b.y() > hi.y()) || (a.y() <= lo.y() && b.y() <= lo.y())) continue;  // never
+      const bool spans = (a.y() > hi.y() && b.y() <= lo.y()) || (b.y() > hi.y() && a.y() <= lo.y());
+      const double m = 1e-9 * (std::abs(a.x()) + std::abs(b.x())) + 1e-100;
+      if (spans && std::max(a.x(), b.x()) + m < lo.x()) continue;  // left of every point: never
+      if (spans && std::min(a.x(), b.x()) - m > hi.x()) {
+        parity = !parity;  // right of every point: always
+        continue;
+      }
+      maybe[n_maybe++] = static_cast<std::uint8_t>(i);
+    }
+  // The walls and joints that a path from the box to its nearest region points may meet.
+  std::array<std::uint8_t, kMaxCulled> walls{}, joints{};
+  std::size_t n_walls = 0, n_joints = 0;
+  if (!walls_.empty()) {
+    const Vec2 glo = lo.array() - cut, ghi = hi.array() + cut;
+    const std::array<Vec2, 4> grown{glo, Vec2(ghi.x(), glo.y()), Vec2(glo.x(), ghi.y()), ghi};
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      const auto& [a, b] = walls_[w];
+      const Vec2 d = b - a;
+      double smallest = std::numeric_limits<double>::infinity(), largest = -smallest, reach = 0;
+      for (const Vec2& c : grown) {
+        const double side = detail::cross2(d, c - a);
+        smallest = std::min(smallest, side);
+        largest = std::max(largest, side);
+        reach = std::max(reach, (c - a).lpNorm<1>());
+      }
+      const double m = 1e-9 * d.lpNorm<1>() * reach + 1e-100;
+      if (smallest > m || largest < -m) continue;  // the grown box on one side of the wall's line
+      walls[n_walls++] = static_cast<std::uint8_t>(w);
+    }
+    const double m = 1e-9 * (1 + std::max(glo.cwiseAbs().maxCoeff(), ghi.cwiseAbs().maxCoeff()));
+    for (std::size_t j = 0; j < joints_.size(); ++j) {
+      const Vec2& c = joints_[j][1];
+      if ((c.array() < glo.array() - m).any() || (c.array() > ghi.array() + m).any()) continue;
+      joints[n_joints++] = static_cast<std::uint8_t>(j);
+    }
+  }
+  const auto blocked_near = [&](const Vec2& a, const Vec2& b) {
+    for (std::size_t k = 0; k < n_walls; ++k)
+      if (const auto& [p, q] = walls_[walls[k]]; crosses(a, b, p, q)) return true;
+    for (std::size_t k = 0; k < n_joints; ++k)
+      if (const auto& [p, j, q] = joints_[joints[k]]; through_joint(a, b, p, j, q)) return true;
+    return false;
+  };
+  for (std::size_t i = 0; i < uv.size(); ++i) {
+    const Vec2 p = uv[i].cwiseProduct(options_.scale);
+    // weight(), test by test.
+    if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) {
+      out[i] = Vec3::Zero();
+      continue;
+    }
+    bool inside = parity;
+    for (std::size_t k = 0; k < n_maybe; ++k) {
+      const std::size_t e = maybe[k];
+      inside ^= detail::ray_crosses(p, pts[e], pts[e == 0 ? np - 1 : e - 1]);
+    }
+    Vec2 q = p;
+    double d = 0;
+    if (!inside) {
+      double d2 = std::numeric_limits<double>::infinity();
+      for (std::size_t k = 0; k < n_near; ++k) {
+        const auto [a, b] = ends(near[k]);
+        const Vec2 c = kind == FalloffRegion::Kind::kPoints ? a : detail::nearest_on_segment(p, a, b);
+        if (const double e = (p - c).squaredNorm(); e < d2) {
+          d2 = e;
+          q = c;
+        }
+      }
+      d = std::sqrt(d2);
+    }
+    if (d >= radius_) {
+      out[i] = Vec3::Zero();
+      continue;
+    }
+    const double path = walls_.empty() || d == 0 || !blocked_near(p, q) ? d : around_barriers(p, q, d);
+    const double w = falloff_profile(path / radius_);
+    out[i] = w == 0 ? Vec3::Zero() : Vec3(w * (direction_field_ ? direction_field_->eval(uv[i]) : direction_));
   }
 }
 

@@ -16,6 +16,7 @@
 #include "adm/face/face_surface.h"
 #include "adm/hierarchy/hierarchy.h"
 #include "adm/mesh/build.h"
+#include "support/small_batches.h"
 
 namespace adm::face {
 namespace {
@@ -128,6 +129,21 @@ TEST(FaceBaseMesh, ValidRbmtWithTheMouthAndEyesAsHolesAndNoInvertedTriangle) {
   EXPECT_EQ(again.rbmt.n_faces(), greedy.rbmt.n_faces());
   for (Vertex v : again.rbmt.vertices()) EXPECT_EQ(again.rbmt.point(v), greedy.rbmt.point(v));
   EXPECT_THROW((void)face_base_mesh(data(), {.fill_spacing = 0}), InvalidInput);
+}
+
+TEST(FaceMuscles, SmallBatchesOfEveryFieldAreEvalBitForBit) {
+  // The contour criterion evaluates the muscles by batches inside small triangles
+  // (FalloffField::eval_batch culls what cannot matter in a batch's box): the shipped fields,
+  // the jaw's 16-gon and its wall along the mouth's slit included.
+  const FaceMuscles& m = models().muscles;
+  std::vector<const FalloffField*> fields{m.jaw_weight.get()};
+  for (const Muscle& muscle : m.muscles) fields.push_back(muscle.field.get());
+  unsigned seed = 31;
+  for (const FalloffField* f : fields) {
+    std::vector<Vec2> features = f->region().points;
+    for (const auto& wall : f->options().barriers) features.insert(features.end(), wall.begin(), wall.end());
+    test::expect_small_batches_match(*f, seed++, 3000, features);
+  }
 }
 
 TEST(FaceMuscles, EveryFieldIsExactlyZeroBeyondItsRadiusAndLeftMirrorsRight) {

@@ -14,6 +14,7 @@
 #include "adm/field/grid_field.h"
 #include "adm/field/model.h"
 #include "adm/field/sampled_model.h"
+#include "support/small_batches.h"
 
 namespace adm {
 namespace {
@@ -121,6 +122,30 @@ TEST(BatchEval, FalloffBatchIsEvalBitForBitAndZeroOutsideItsSupport) {
   std::vector<Vec2> bad{{0.5, 0.3}, {std::numeric_limits<double>::infinity(), 0.2}};
   std::vector<Vec3> out(2);
   EXPECT_THROW(f.eval_batch(bad, out), InvalidInput);
+}
+
+TEST(BatchEval, FalloffSmallBatchesAreEvalBitForBitOnEveryRegionKind) {
+  // The batch culls the region's elements, the polygon's edges and the walls that cannot
+  // matter in the batch's box (falloff_field.cpp): small batches everywhere, and batches on
+  // the geometry itself, where culling is most delicate.
+  const auto jaw = jaw_like();
+  std::vector<Vec2> features = jaw->region().points;
+  for (const auto& wall : jaw->options().barriers) features.insert(features.end(), wall.begin(), wall.end());
+  test::expect_small_batches_match(*jaw, 21, 4000, features);
+  // A polyline (a brow), in a stretched metric, with a wall across it.
+  const FalloffRegion brow{FalloffRegion::Kind::kPolyline, {{0.2, 0.7}, {0.35, 0.78}, {0.5, 0.8}, {0.65, 0.78}, {0.8, 0.7}}};
+  const FalloffField polyline(brow, 0.12, Vec3(0, 1, 0.2), FalloffOptions{Vec2(1, 1.3), {{{0.5, 0.6}, {0.5, 0.95}}}});
+  features = brow.points;
+  features.push_back({0.5, 0.6});
+  features.push_back({0.5, 0.95});
+  test::expect_small_batches_match(polyline, 22, 4000, features);
+  // Points; and a concave polygon (an L) with a direction field and no wall.
+  const FalloffRegion dots{FalloffRegion::Kind::kPoints, {{0.3, 0.3}, {0.7, 0.35}, {0.5, 0.5}}};
+  const FalloffField points(dots, 0.2, Vec3(0.1, 0.2, 0.3));
+  test::expect_small_batches_match(points, 23, 3000, dots.points);
+  const FalloffRegion ell{FalloffRegion::Kind::kPolygon, {{0.2, 0.2}, {0.8, 0.2}, {0.8, 0.4}, {0.4, 0.4}, {0.4, 0.8}, {0.2, 0.8}}};
+  const FalloffField concave(ell, 0.1, std::make_shared<ConstantField>(Vec3(1, -2, 0.5)), FalloffOptions{Vec2(2, 1), {}});
+  test::expect_small_batches_match(concave, 24, 4000, ell.points);
 }
 
 /// A face-like model: a bicubic rest grid, local muscles (falloffs), a linear combination, a
