@@ -200,7 +200,10 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
     }
   }
   const std::size_t n_elements = region_.kind == FalloffRegion::Kind::kPolyline ? scaled_.size() - 1 : scaled_.size();
-  if (!uv.empty() && n_elements <= kMaxCulled && walls_.size() <= kMaxCulled && joints_.size() <= kMaxCulled) {
+  // Culling costs about four points' evaluations (each element's bounds at the box's corners),
+  // so only batches of kMinCulled points or more pay for it (a split's vertex comes alone).
+  if (uv.size() >= kMinCulled && n_elements <= kMaxCulled && walls_.size() <= kMaxCulled &&
+      joints_.size() <= kMaxCulled) {
     eval_culled(uv, out, lo, hi);
     return;
   }

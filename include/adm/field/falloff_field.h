@@ -80,8 +80,9 @@ class FalloffField final : public VectorField {
   /// eval_batch() for a batch whose scaled points lie in [lo, hi], with the tests whose outcome
   /// is known for the whole box left out (eval()'s values bit for bit; falloff_field.cpp).
   void eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, const Vec2& lo, const Vec2& hi) const;
-  /// The most region elements, walls and joints eval_culled() takes (more: point by point).
-  static constexpr std::size_t kMaxCulled = 64;
+  /// The most region elements, walls and joints eval_culled() takes (more: point by point),
+  /// and the fewest points of a batch it is used for (fewer: point by point).
+  static constexpr std::size_t kMaxCulled = 64, kMinCulled = 16;
   /// The distance from p (scaled frame) given its straight distance d to the nearest region
   /// point q: d itself, or the shortest way around the barriers when they block p-q.
   [[nodiscard]] double around_barriers(const Vec2& p, const Vec2& q, double d) const;
