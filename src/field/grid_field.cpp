@@ -46,20 +46,50 @@ Vec3 stencil(const Vec3* first, std::size_t w, const std::array<double, 4>& wi, 
 static_assert(sizeof(Vec3) == 3 * sizeof(double));
 // The same sums with (x, y, z) in the first three lanes of a vector: per lane the same
 // multiplications and additions in the same order as stencil() (no FMA: none is enabled here
-// and adm_field is built with -ffp-contract=off), so the results are bit-identical. The masked
-// loads never touch the double after a sample's z (it may be past the grid's end).
-__attribute__((target("avx2"))) void stencil_avx2(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
-                                                  const std::array<double, 4>& wj, Vec3& out) {
+// and adm_field is built with -ffp-contract=off), so the results are bit-identical. The
+// fourth lane holds whatever follows a sample's z and is never stored.
+__attribute__((target("avx2"))) inline void stencil_avx2(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
+                                                         const std::array<double, 4>& wj, Vec3& out) {
   const __m256i xyz = _mm256_setr_epi64x(-1, -1, -1, 0);
   __m256d v = _mm256_setzero_pd();
   for (std::size_t a = 0; a < 4; ++a) {
     const double* r = first[a * w].data();
     __m256d row = _mm256_setzero_pd();
-    for (std::size_t b = 0; b < 4; ++b)
-      row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[b]), _mm256_maskload_pd(r + 3 * b, xyz)));
+    // Samples 0..2 of the row: a plain load of four doubles, whose fourth is the next sample's x
+    // (in the stencil, so finite; its lane is never stored). Sample 3: masked, its fourth
+    // double may be a sample outside the stencil (masked, any value) or past the grid's end.
+    for (std::size_t b = 0; b < 3; ++b)
+      row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[b]), _mm256_loadu_pd(r + 3 * b)));
+    row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[3]), _mm256_maskload_pd(r + 9, xyz)));
     v = _mm256_add_pd(v, _mm256_mul_pd(_mm256_set1_pd(wi[a]), row));
   }
   _mm256_maskstore_pd(out.data(), xyz, v);
+}
+
+/// GridField::eval_batch's loop for a bicubic grid, compiled for AVX2 as a whole (the cell, the
+/// weights and the stencil inlined): the interior points by stencil_avx2, the others (the
+/// border, the mask, a non-finite uv) by eval().
+__attribute__((target("avx2"))) void bicubic_batch_avx2(const GridField& g, const Vec3* samples, int h, int w,
+                                                         const std::uint8_t* valid, std::span<const Vec2> uv,
+                                                         std::span<Vec3> out) {
+  const auto ws = static_cast<std::size_t>(w);
+  for (std::size_t k = 0; k < uv.size(); ++k) {
+    const Vec2& p = uv[k];
+    if (std::isfinite(p.x()) && std::isfinite(p.y())) {
+      int i = 0, j = 0;
+      double s = 0, t = 0;
+      cell(p.y(), h, i, t);
+      cell(p.x(), w, j, s);
+      if (i >= 1 && i + 2 < h && j >= 1 && j + 2 < w) {
+        const std::size_t first = static_cast<std::size_t>(i - 1) * ws + static_cast<std::size_t>(j - 1);
+        if (valid == nullptr || valid[first + ws + 1] != 0) {
+          stencil_avx2(samples + first, ws, catmull_rom(t), catmull_rom(s), out[k]);
+          continue;
+        }
+      }
+    }
+    out[k] = g.eval(p);
+  }
 }
 
 bool has_avx2() {
@@ -182,7 +212,10 @@ Vec3 GridField::eval(const Vec2& uv) const {
 void GridField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
 #if defined(ADM_GRID_AVX2)
-  const bool avx2 = has_avx2();
+  if (interp_ == Interpolation::kBicubic && has_avx2()) {
+    bicubic_batch_avx2(*this, s_.data(), h_, w_, mask_.empty() ? nullptr : stencil_valid_.data(), uv, out);
+    return;
+  }
 #endif
   const auto w = static_cast<std::size_t>(w_);
   for (std::size_t k = 0; k < uv.size(); ++k) {
@@ -195,12 +228,6 @@ void GridField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const 
       if (i >= 1 && i + 2 < h_ && j >= 1 && j + 2 < w_) {
         const std::size_t first = static_cast<std::size_t>(i - 1) * w + static_cast<std::size_t>(j - 1);
         if (mask_.empty() || stencil_valid_[first + w + 1] != 0) {
-#if defined(ADM_GRID_AVX2)
-          if (avx2) {
-            stencil_avx2(s_.data() + first, w, catmull_rom(t), catmull_rom(s), out[k]);
-            continue;
-          }
-#endif
           out[k] = stencil(s_.data() + first, w, catmull_rom(t), catmull_rom(s));
           continue;
         }
