@@ -9,11 +9,18 @@
 
 namespace adm {
 
-double falloff_profile(double t) {
+namespace {
+
+// falloff_profile(), inlined in the batch loop.
+inline double profile(double t) {
   if (!(t > 0)) return 1;
   if (t >= 1) return 0;
   return std::clamp(1 - t * t * t * (t * (6 * t - 15) + 10), 0.0, 1.0);
 }
+
+}  // namespace
+
+double falloff_profile(double t) { return profile(t); }
 
 namespace {
 
@@ -148,6 +155,10 @@ double FalloffField::distance(const Vec2& uv) const {
 
 double FalloffField::around_barriers(const Vec2& p, const Vec2& q, double d) const {
   if (walls_.empty() || d == 0 || !blocked(p, q)) return d;
+  return around_walls(p);
+}
+
+double FalloffField::around_walls(const Vec2& p) const {
   double best = std::numeric_limits<double>::infinity();
   for (const auto& [e, de] : ends_)
     if (std::isfinite(de) && !blocked(p, e)) best = std::min(best, (p - e).norm() + de);
@@ -352,8 +363,9 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
       out[i] = Vec3::Zero();
       continue;
     }
-    const double path = walls_.empty() || d == 0 || !blocked_near(p, q) ? d : around_barriers(p, q, d);
-    const double w = falloff_profile(path / radius_);
+    // around_barriers(p, q, d), its first test on the walls that can block (the same answer).
+    const double path = walls_.empty() || d == 0 || !blocked_near(p, q) ? d : around_walls(p);
+    const double w = profile(path / radius_);
     out[i] = w == 0 ? Vec3::Zero() : Vec3(w * (direction_field_ ? direction_field_->eval(uv[i]) : direction_));
   }
 }

@@ -86,6 +86,8 @@ class FalloffField final : public VectorField {
   /// The distance from p (scaled frame) given its straight distance d to the nearest region
   /// point q: d itself, or the shortest way around the barriers when they block p-q.
   [[nodiscard]] double around_barriers(const Vec2& p, const Vec2& q, double d) const;
+  /// around_barriers() once p's straight path is known to be blocked: around a wall's end.
+  [[nodiscard]] double around_walls(const Vec2& p) const;
 
   FalloffRegion region_;
   double radius_;
