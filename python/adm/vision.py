@@ -222,8 +222,8 @@ def _fit_rows(paths: List[str], model: str, free: str, options: Dict[str, Any],
 
 #: The Dask settings local_cluster() starts its processes with: the settings a batch of
 #: millisecond tasks gains from on a small machine, where every wake-up of a cluster process
-#: takes a core from a fit. Measured on 2 cores (BENCHMARKS.md, "Python bindings"): 1.76x from 1
-#: to 2 workers with Dask's defaults, 1.85x with these.
+#: takes a core from a fit. Measured on 2 cores (BENCHMARKS.md, "Python bindings"): 1.77x from 1
+#: to 2 workers with Dask's defaults, 1.87x with these.
 THROUGHPUT_CONFIG: Dict[str, Any] = {
     "distributed.worker.profile.enabled": False,  # the statistical profiler samples every 10 ms
     "distributed.admin.tick.interval": "100ms",  # each process's event-loop watchdog (20 ms)

@@ -244,7 +244,8 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
 //     U. A wall whose line has that grown box strictly on one side (by a margin above the
 //     rounding of cross2) leaves both ends of every such path on one side, so crosses() is
 //     false; a joint outside the grown box (by a margin) is not strictly inside any such path,
-//     so through_joint() is false. When a kept wall blocks, around_barriers() runs in full.
+//     so through_joint() is false. When a kept wall blocks, the way around (around_walls())
+//     is found as around_barriers() finds it, over every wall.
 void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, const Vec2& lo, const Vec2& hi) const {
   const std::vector<Vec2>& pts = scaled_;
   const FalloffRegion::Kind kind = region_.kind;
