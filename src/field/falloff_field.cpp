@@ -7,6 +7,11 @@
 #include "adm/core/check.h"
 #include "adm/core/planar.h"
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define ADM_FALLOFF_AVX2 1
+#include <immintrin.h>
+#endif
+
 namespace adm {
 
 namespace {
@@ -52,6 +57,74 @@ bool through_joint(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& j, c
   const double da = cross2(d, a - p), db = cross2(d, b - p);
   return (da > 0 && db < 0) || (da < 0 && db > 0);
 }
+
+#if defined(ADM_FALLOFF_AVX2)
+bool has_avx2() {
+  static const bool yes = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return yes;
+}
+
+/// eval() of a field whose region is points, without walls, with a constant direction, four
+/// points at a time for the first uv.size() / 4 * 4 points (the caller does the rest): per lane
+/// the operations of weight() and eval() in their order (the support box test, the nearest of
+/// `near` points by (p - q).squaredNorm() = dx dx + dy dy with the first minimum kept, sqrt,
+/// the radius test, d / radius, the profile's expression and its clamp, w * direction, and
+/// +0 where eval() returns Vec3::Zero()), so the values are bit for bit eval()'s. No FMA
+/// (adm_field is built with -ffp-contract=off and these are separate multiplies and adds).
+__attribute__((target("avx2"))) std::size_t points_avx2(std::span<const Vec2> uv, std::span<Vec3> out,
+                                                        const Vec2& scale, const Vec2& slo, const Vec2& shi,
+                                                        const Vec2* near, std::size_t n_near, double radius,
+                                                        const Vec3& direction) {
+  const std::size_t n4 = uv.size() / 4 * 4;
+  const __m256d sx = _mm256_set1_pd(scale.x()), sy = _mm256_set1_pd(scale.y());
+  const __m256d lox = _mm256_set1_pd(slo.x()), loy = _mm256_set1_pd(slo.y());
+  const __m256d hix = _mm256_set1_pd(shi.x()), hiy = _mm256_set1_pd(shi.y());
+  const __m256d r = _mm256_set1_pd(radius), zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1);
+  const __m256d six = _mm256_set1_pd(6), fifteen = _mm256_set1_pd(15), ten = _mm256_set1_pd(10);
+  const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+  alignas(32) double w[4];
+  for (std::size_t i = 0; i < n4; i += 4) {
+    const double* q = uv[i].data();  // u0 v0 u1 v1 | u2 v2 u3 v3
+    const __m256d a = _mm256_loadu_pd(q), b = _mm256_loadu_pd(q + 4);
+    const __m256d u = _mm256_permute4x64_pd(_mm256_unpacklo_pd(a, b), 0xD8);  // u0 u1 u2 u3
+    const __m256d v = _mm256_permute4x64_pd(_mm256_unpackhi_pd(a, b), 0xD8);
+    const __m256d px = _mm256_mul_pd(u, sx), py = _mm256_mul_pd(v, sy);
+    // weight()'s first test: out where any coordinate is <= lo or >= hi.
+    const __m256d outside = _mm256_or_pd(
+        _mm256_or_pd(_mm256_cmp_pd(px, lox, _CMP_LE_OQ), _mm256_cmp_pd(py, loy, _CMP_LE_OQ)),
+        _mm256_or_pd(_mm256_cmp_pd(px, hix, _CMP_GE_OQ), _mm256_cmp_pd(py, hiy, _CMP_GE_OQ)));
+    __m256d d2 = inf;
+    for (std::size_t k = 0; k < n_near; ++k) {
+      const __m256d dx = _mm256_sub_pd(px, _mm256_set1_pd(near[k].x()));
+      const __m256d dy = _mm256_sub_pd(py, _mm256_set1_pd(near[k].y()));
+      const __m256d e = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+      d2 = _mm256_blendv_pd(d2, e, _mm256_cmp_pd(e, d2, _CMP_LT_OQ));
+    }
+    const __m256d d = _mm256_sqrt_pd(d2);
+    const __m256d beyond = _mm256_cmp_pd(d, r, _CMP_GE_OQ);
+    // falloff_profile(d / radius): 1 where !(t > 0), 0 where t >= 1, else the clamped polynomial.
+    // min(d, radius) leaves t as it is where d < radius (the lanes kept) and keeps the others
+    // from overflowing (d / radius, then t^3), which eval() never computes and which would
+    // raise FE_OVERFLOW where floating-point traps are on.
+    const __m256d t = _mm256_div_pd(_mm256_min_pd(d, r), r);
+    const __m256d t3 = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
+    const __m256d inner = _mm256_add_pd(_mm256_mul_pd(t, _mm256_sub_pd(_mm256_mul_pd(six, t), fifteen)), ten);
+    const __m256d poly = _mm256_sub_pd(one, _mm256_mul_pd(t3, inner));
+    // std::clamp(x, 0, 1): x < 0 ? 0 : (1 < x ? 1 : x).
+    __m256d prof = _mm256_blendv_pd(poly, one, _mm256_cmp_pd(one, poly, _CMP_LT_OQ));
+    prof = _mm256_blendv_pd(prof, zero, _mm256_cmp_pd(poly, zero, _CMP_LT_OQ));
+    prof = _mm256_blendv_pd(prof, zero, _mm256_cmp_pd(t, one, _CMP_GE_OQ));
+    prof = _mm256_blendv_pd(prof, one, _mm256_cmp_pd(t, zero, _CMP_NGT_UQ));
+    prof = _mm256_blendv_pd(prof, zero, _mm256_or_pd(outside, beyond));
+    _mm256_store_pd(w, prof);
+    for (std::size_t k = 0; k < 4; ++k) out[i + k] = w[k] == 0 ? Vec3::Zero() : Vec3(w[k] * direction);
+  }
+  return n4;
+}
+#endif
 
 }  // namespace
 
@@ -334,7 +407,15 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
       if (const auto& [p, j, q] = joints_[joints[k]]; through_joint(a, b, p, j, q)) return true;
     return false;
   };
-  for (std::size_t i = 0; i < uv.size(); ++i) {
+  std::size_t first = 0;
+#if defined(ADM_FALLOFF_AVX2)
+  if (kind == FalloffRegion::Kind::kPoints && walls_.empty() && !direction_field_ && has_avx2()) {
+    std::array<Vec2, kMaxCulled> points;
+    for (std::size_t k = 0; k < n_near; ++k) points[k] = pts[near[k]];
+    first = points_avx2(uv, out, options_.scale, support_lo_, support_hi_, points.data(), n_near, radius_, direction_);
+  }
+#endif
+  for (std::size_t i = first; i < uv.size(); ++i) {
     const Vec2 p = uv[i].cwiseProduct(options_.scale);
     // weight(), test by test.
     if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) {
