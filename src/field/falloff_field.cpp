@@ -108,7 +108,7 @@ __attribute__((target("avx2"))) std::size_t points_avx2(std::span<const Vec2> uv
     // falloff_profile(d / radius): 1 where !(t > 0), 0 where t >= 1, else the clamped polynomial.
     // min(d, radius) leaves t as it is where d < radius (the lanes kept) and keeps the others
     // from overflowing (d / radius, then t^3), which eval() never computes and which would
-    // raise FE_OVERFLOW where floating-point traps are on.
+    // raise FE_OVERFLOW in a process that traps it.
     const __m256d t = _mm256_div_pd(_mm256_min_pd(d, r), r);
     const __m256d t3 = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
     const __m256d inner = _mm256_add_pd(_mm256_mul_pd(t, _mm256_sub_pd(_mm256_mul_pd(six, t), fifteen)), ten);

@@ -143,9 +143,9 @@ TEST(BatchEval, FalloffSmallBatchesAreEvalBitForBitOnEveryRegionKind) {
   const FalloffRegion dots{FalloffRegion::Kind::kPoints, {{0.3, 0.3}, {0.7, 0.35}, {0.5, 0.5}}};
   const FalloffField points(dots, 0.2, Vec3(0.1, 0.2, 0.3));
   test::expect_small_batches_match(points, 23, 3000, dots.points);
-  // A radius so small that d / radius overflows everywhere but on the points: the batch must
-  // not compute what eval() never does (with floating-point traps on, as in the sanitizer
-  // build's tests, an overflow would stop the test).
+  // A radius so small that d / radius overflows everywhere but on the points: the same values
+  // (the four-lane loop computes the profile of lanes that eval() returns early for, from
+  // min(d, radius), so that they raise no overflow under a caller's floating-point traps).
   const FalloffField needle(dots, 1e-300, Vec3(1, 0, 0));
   test::expect_small_batches_match(needle, 25, 200, dots.points);
   const FalloffRegion ell{FalloffRegion::Kind::kPolygon, {{0.2, 0.2}, {0.8, 0.2}, {0.8, 0.4}, {0.4, 0.4}, {0.4, 0.8}, {0.2, 0.8}}};
