@@ -6,11 +6,7 @@
 
 #include "adm/core/check.h"
 #include "adm/core/planar.h"
-
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define ADM_FALLOFF_AVX2 1
-#include <immintrin.h>
-#endif
+#include "avx2.h"
 
 namespace adm {
 
@@ -58,15 +54,7 @@ bool through_joint(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& j, c
   return (da > 0 && db < 0) || (da < 0 && db > 0);
 }
 
-#if defined(ADM_FALLOFF_AVX2)
-bool has_avx2() {
-  static const bool yes = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return yes;
-}
-
+#if defined(ADM_FIELD_AVX2)
 /// eval() of a field whose region is points, without walls, with a constant direction, four
 /// points at a time for the first uv.size() / 4 * 4 points (the caller does the rest): per lane
 /// the operations of weight() and eval() in their order (the support box test, the nearest of
@@ -408,8 +396,8 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
     return false;
   };
   std::size_t first = 0;
-#if defined(ADM_FALLOFF_AVX2)
-  if (kind == FalloffRegion::Kind::kPoints && walls_.empty() && !direction_field_ && has_avx2()) {
+#if defined(ADM_FIELD_AVX2)
+  if (kind == FalloffRegion::Kind::kPoints && walls_.empty() && !direction_field_ && detail::has_avx2()) {
     std::array<Vec2, kMaxCulled> points;
     for (std::size_t k = 0; k < n_near; ++k) points[k] = pts[near[k]];
     first = points_avx2(uv, out, options_.scale, support_lo_, support_hi_, points.data(), n_near, radius_, direction_);

@@ -6,11 +6,7 @@
 #include <cmath>
 
 #include "adm/core/check.h"
-
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define ADM_GRID_AVX2 1
-#include <immintrin.h>
-#endif
+#include "avx2.h"
 
 namespace adm {
 
@@ -42,7 +38,42 @@ Vec3 stencil(const Vec3* first, std::size_t w, const std::array<double, 4>& wi, 
   return v;
 }
 
-#if defined(ADM_GRID_AVX2)
+/// stencil() as GridField::eval_batch's loop takes it.
+struct StencilScalar {
+  void operator()(const Vec3* first, std::size_t w, const std::array<double, 4>& wi, const std::array<double, 4>& wj,
+                  Vec3& out) const {
+    out = stencil(first, w, wi, wj);
+  }
+};
+
+/// GridField::eval_batch's loop for a bicubic grid: the interior points by `stencil_of` (the same
+/// sums as eval()'s), the others (the border, the mask, a non-finite uv) by eval(). Always
+/// inlined, so that a caller compiled for AVX2 compiles it for AVX2 too.
+template <class Stencil>
+[[gnu::always_inline]] inline void bicubic_batch(const GridField& g, const Vec3* samples, int h, int w,
+                                                 const std::uint8_t* valid, std::span<const Vec2> uv,
+                                                 std::span<Vec3> out, Stencil stencil_of) {
+  const auto ws = static_cast<std::size_t>(w);
+  for (std::size_t k = 0; k < uv.size(); ++k) {
+    const Vec2& p = uv[k];
+    if (std::isfinite(p.x()) && std::isfinite(p.y())) {
+      int i = 0, j = 0;
+      double s = 0, t = 0;
+      cell(p.y(), h, i, t);
+      cell(p.x(), w, j, s);
+      if (i >= 1 && i + 2 < h && j >= 1 && j + 2 < w) {
+        const std::size_t first = static_cast<std::size_t>(i - 1) * ws + static_cast<std::size_t>(j - 1);
+        if (valid == nullptr || valid[first + ws + 1] != 0) {
+          stencil_of(samples + first, ws, catmull_rom(t), catmull_rom(s), out[k]);
+          continue;
+        }
+      }
+    }
+    out[k] = g.eval(p);
+  }
+}
+
+#if defined(ADM_FIELD_AVX2)
 static_assert(sizeof(Vec3) == 3 * sizeof(double));
 // The same sums with (x, y, z) in the first three lanes of a vector: per lane the same
 // multiplications and additions in the same order as stencil() (no FMA: none is enabled here
@@ -66,38 +97,18 @@ __attribute__((target("avx2"))) inline void stencil_avx2(const Vec3* first, std:
   _mm256_maskstore_pd(out.data(), xyz, v);
 }
 
-/// GridField::eval_batch's loop for a bicubic grid, compiled for AVX2 as a whole (the cell, the
-/// weights and the stencil inlined): the interior points by stencil_avx2, the others (the
-/// border, the mask, a non-finite uv) by eval().
+/// GridField::eval_batch's bicubic loop (below) compiled for AVX2 as a whole, the cell, the
+/// weights and stencil_avx2 inlined.
+struct StencilAvx2 {
+  __attribute__((target("avx2"))) void operator()(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
+                                                  const std::array<double, 4>& wj, Vec3& out) const {
+    stencil_avx2(first, w, wi, wj, out);
+  }
+};
 __attribute__((target("avx2"))) void bicubic_batch_avx2(const GridField& g, const Vec3* samples, int h, int w,
                                                          const std::uint8_t* valid, std::span<const Vec2> uv,
                                                          std::span<Vec3> out) {
-  const auto ws = static_cast<std::size_t>(w);
-  for (std::size_t k = 0; k < uv.size(); ++k) {
-    const Vec2& p = uv[k];
-    if (std::isfinite(p.x()) && std::isfinite(p.y())) {
-      int i = 0, j = 0;
-      double s = 0, t = 0;
-      cell(p.y(), h, i, t);
-      cell(p.x(), w, j, s);
-      if (i >= 1 && i + 2 < h && j >= 1 && j + 2 < w) {
-        const std::size_t first = static_cast<std::size_t>(i - 1) * ws + static_cast<std::size_t>(j - 1);
-        if (valid == nullptr || valid[first + ws + 1] != 0) {
-          stencil_avx2(samples + first, ws, catmull_rom(t), catmull_rom(s), out[k]);
-          continue;
-        }
-      }
-    }
-    out[k] = g.eval(p);
-  }
-}
-
-bool has_avx2() {
-  static const bool yes = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return yes;
+  bicubic_batch(g, samples, h, w, valid, uv, out, StencilAvx2{});
 }
 #endif
 
@@ -211,30 +222,18 @@ Vec3 GridField::eval(const Vec2& uv) const {
 
 void GridField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
-#if defined(ADM_GRID_AVX2)
-  if (interp_ == Interpolation::kBicubic && has_avx2()) {
-    bicubic_batch_avx2(*this, s_.data(), h_, w_, mask_.empty() ? nullptr : stencil_valid_.data(), uv, out);
+  if (interp_ != Interpolation::kBicubic) {
+    for (std::size_t k = 0; k < uv.size(); ++k) out[k] = eval(uv[k]);
+    return;
+  }
+  const std::uint8_t* valid = mask_.empty() ? nullptr : stencil_valid_.data();
+#if defined(ADM_FIELD_AVX2)
+  if (detail::has_avx2()) {
+    bicubic_batch_avx2(*this, s_.data(), h_, w_, valid, uv, out);
     return;
   }
 #endif
-  const auto w = static_cast<std::size_t>(w_);
-  for (std::size_t k = 0; k < uv.size(); ++k) {
-    const Vec2& p = uv[k];
-    int i = 0, j = 0;
-    double s = 0, t = 0;
-    if (interp_ == Interpolation::kBicubic && std::isfinite(p.x()) && std::isfinite(p.y())) {
-      cell(p.y(), h_, i, t);
-      cell(p.x(), w_, j, s);
-      if (i >= 1 && i + 2 < h_ && j >= 1 && j + 2 < w_) {
-        const std::size_t first = static_cast<std::size_t>(i - 1) * w + static_cast<std::size_t>(j - 1);
-        if (mask_.empty() || stencil_valid_[first + w + 1] != 0) {
-          out[k] = stencil(s_.data() + first, w, catmull_rom(t), catmull_rom(s));
-          continue;
-        }
-      }
-    }
-    out[k] = eval(p);  // the border, the mask, bilinear grids and the errors
-  }
+  bicubic_batch(*this, s_.data(), h_, w_, valid, uv, out, StencilScalar{});
 }
 
 std::shared_ptr<const GridField> GridField::bake(const VectorField& field, int height, int width,
