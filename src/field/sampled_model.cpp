@@ -81,6 +81,104 @@ ADM_VECTOR_CLONES void combine(const float* block, const float* c, std::size_t n
   combine_block(block, c, n, acc);
 }
 
+// ---- the steps after the lead, over lanes ---------------------------------------------------
+// Each step is written once, over N points in SoA double arrays, and used with N = 1 (a single
+// point, with or without its Jacobian) and N = kL (a block, compiled for AVX2 as well): the
+// same operations on each element in the same order, so the same bits, for any N, ISA and
+// point set.
+
+constexpr double kQuarterPi = 0.78539816339744830962;
+
+// cos a and sin a: for |a| <= pi/4 their Taylor polynomials to a^16 and a^15 (truncation below
+// 0.1 ulp; Horner in a^2, within a few ulps of the true values), libm's beyond. At a = 0
+// exactly 1 and 0, so a zero angle is the identity.
+[[gnu::always_inline]] inline void sin_cos_small(double a, double& c, double& s) {
+  const double z = a * a;
+  s = a + a * z *
+              (-1.0 / 6 + z * (1.0 / 120 + z * (-1.0 / 5040 + z * (1.0 / 362880 + z * (-1.0 / 39916800 +
+                  z * (1.0 / 6227020800 + z * (-1.0 / 1307674368000)))))));
+  c = 1 + z * (-0.5 + z * (1.0 / 24 + z * (-1.0 / 720 + z * (1.0 / 40320 + z * (-1.0 / 3628800 +
+          z * (1.0 / 479001600 + z * (-1.0 / 87178291200 + z * (1.0 / 20922789888000))))))));
+}
+template <std::size_t N>
+[[gnu::always_inline]] inline void sin_cos_lanes(const double* a, double* c, double* s) {
+  for (std::size_t l = 0; l < N; ++l) sin_cos_small(a[l], c[l], s[l]);
+  for (std::size_t l = 0; l < N; ++l)
+    if (!(std::abs(a[l]) <= kQuarterPi)) {
+      c[l] = std::cos(a[l]);
+      s[l] = std::sin(a[l]);
+    }
+}
+
+// p += q v for a term whose samples for the N points are v[0], v[kL], v[2 kL] (x, y, z).
+template <std::size_t N>
+[[gnu::always_inline]] inline void linear_lanes(const float* __restrict v, double qk, double* __restrict x,
+                                                double* __restrict y, double* __restrict z) {
+  for (std::size_t l = 0; l < N; ++l) {
+    x[l] += qk * double(v[l]);
+    y[l] += qk * double(v[kL + l]);
+    z[l] += qk * double(v[2 * kL + l]);
+  }
+}
+
+// p = R p + t.
+template <std::size_t N>
+[[gnu::always_inline]] inline void rigid_lanes(const Eigen::Matrix3d& R, const Vec3& t, double* __restrict x,
+                                               double* __restrict y, double* __restrict z) {
+  for (std::size_t l = 0; l < N; ++l) {
+    const double a = x[l], b = y[l], c = z[l];
+    x[l] = R(0, 0) * a + R(0, 1) * b + R(0, 2) * c + t.x();
+    y[l] = R(1, 0) * a + R(1, 1) * b + R(1, 2) * c + t.y();
+    z[l] = R(2, 0) * a + R(2, 1) * b + R(2, 2) * c + t.z();
+  }
+}
+
+// p = o + rotate(p - o) about the unit axis a by the angle q w (Rodrigues, as
+// detail::rotate), w[l stride] the weights; a zero angle leaves p bit for bit, so a block
+// whose weights are all zero is skipped whole. cs: the cosines and sines used (may be null).
+template <std::size_t N>
+[[gnu::always_inline]] inline void rotation_lanes(const double* __restrict w, std::size_t stride, double qk,
+                                                  const Vec3& o, const Vec3& a, double* __restrict x,
+                                                  double* __restrict y, double* __restrict z,
+                                                  double* __restrict cs = nullptr) {
+  alignas(32) double angle[N], ca[N], sa[N];
+  bool any = false;
+  for (std::size_t l = 0; l < N; ++l) {
+    angle[l] = qk * w[l * stride];
+    any |= angle[l] != 0;
+  }
+  if (!any) {
+    if (cs) cs[0] = 1, cs[1] = 0;
+    return;
+  }
+  sin_cos_lanes<N>(angle, ca, sa);
+  const double ax = a.x(), ay = a.y(), az = a.z(), ox = o.x(), oy = o.y(), oz = o.z();
+  for (std::size_t l = 0; l < N; ++l) {
+    const double vx = x[l] - ox, vy = y[l] - oy, vz = z[l] - oz;
+    const double c = ca[l], s = sa[l], k = 1 - c;
+    const double dot = ax * vx + ay * vy + az * vz;
+    const double rx = vx * c + (ay * vz - az * vy) * s + ax * dot * k;
+    const double ry = vy * c + (az * vx - ax * vz) * s + ay * dot * k;
+    const double rz = vz * c + (ax * vy - ay * vx) * s + az * dot * k;
+    const bool turn = angle[l] != 0;
+    x[l] = turn ? ox + rx : x[l];
+    y[l] = turn ? oy + ry : y[l];
+    z[l] = turn ? oz + rz : z[l];
+  }
+  if (cs) cs[0] = ca[0], cs[1] = sa[0];
+}
+
+ADM_VECTOR_CLONES void linear_block(const float* v, double qk, double* x, double* y, double* z) {
+  linear_lanes<kL>(v, qk, x, y, z);
+}
+ADM_VECTOR_CLONES void rigid_block(const Eigen::Matrix3d& R, const Vec3& t, double* x, double* y, double* z) {
+  rigid_lanes<kL>(R, t, x, y, z);
+}
+ADM_VECTOR_CLONES void rotation_block(const double* w, std::size_t stride, double qk, const Vec3& o, const Vec3& a,
+                                      double* x, double* y, double* z) {
+  rotation_lanes<kL>(w, stride, qk, o, a, x, y, z);
+}
+
 // Stores of 16-byte chunks to out (16-byte aligned) that bypass the caches; an sfence per
 // thread ends them. Without SSE2, plain stores.
 #if defined(__SSE2__)
@@ -385,15 +483,13 @@ SampledModel::Prepared SampledModel::prepare(std::span<const double> q) const {
   return pre;
 }
 
-// The steps after the lead, in double, with the same expressions as Model::eval.
+// The steps after the lead for one point, in double, by the lane kernels (so bit for bit as a
+// block's), with the Jacobian's columns carried along when J is given.
 void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p,
                           Eigen::Map<Jacobian>* J) const {
   const float* lane = samples_.data() + s / kL * block_floats() + s % kL;
-  const auto term = [&](std::size_t t) {
-    const float* v = lane + (t + 1) * kColumn;
-    return Vec3(v[0], v[kL], v[2 * kL]);
-  };
   const auto col = [](std::size_t k) { return static_cast<Eigen::Index>(k); };
+  double* x = p.data();
   for (std::size_t i = 0; i < steps_.size(); ++i) {
     const Step& st = steps_[i];
     switch (st.kind) {
@@ -401,15 +497,15 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
       case Model::Kind::kAddVector: break;  // not used as steps
       case Model::Kind::kLinear:
         for (std::size_t t = st.first; t < st.first + st.count; ++t) {
-          const Vec3 v = term(t);
-          p += q[term_k_[t]] * v;
-          if (J) J->col(col(term_k_[t])) += v;
+          const float* v = lane + (t + 1) * kColumn;
+          linear_lanes<1>(v, q[term_k_[t]], x, x + 1, x + 2);
+          if (J) J->col(col(term_k_[t])) += Vec3(v[0], v[kL], v[2 * kL]);
         }
         break;
       case Model::Kind::kRigid: {
         const Eigen::Matrix3d& R = pre.rotation[i];
         const Vec3 in = p;
-        p = R * in + Vec3(q[st.ks[3]], q[st.ks[4]], q[st.ks[5]]);
+        rigid_lanes<1>(R, Vec3(q[st.ks[3]], q[st.ks[4]], q[st.ks[5]]), x, x + 1, x + 2);
         if (J) {
           const double rx = q[st.ks[0]], ry = q[st.ks[1]], rz = q[st.ks[2]];
           *J = R * *J;
@@ -423,10 +519,11 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
       case Model::Kind::kWeightedRotation: {
         const double w = weights_[s * weight_fields_.size() + st.weight];
         const double angle = q[st.ks[0]] * w;
-        const double ca = angle == 0 ? 1.0 : std::cos(angle), sa = angle == 0 ? 0.0 : std::sin(angle);
-        p = st.centre + detail::rotate(p - st.centre, st.axis, ca, sa);
+        double cs[2];
+        rotation_lanes<1>(&w, 1, q[st.ks[0]], st.centre, st.axis, x, x + 1, x + 2, cs);
+        const double ca = cs[0], sa = cs[1];
         // The Jacobian's columns rotated alike (by the rotation's matrix; not at all where the
-        // angle is 0, which rotate() leaves bit for bit), plus the angle's own column.
+        // angle is 0, which leaves the point bit for bit), plus the angle's own column.
         if (J && angle != 0) {
           const Vec3& a = st.axis;
           Eigen::Matrix3d Rw = (1 - ca) * a * a.transpose();
@@ -442,6 +539,31 @@ void SampledModel::finish(const Prepared& pre, std::span<const double> q, Slot s
         if (J && w != 0) J->col(col(st.ks[0])) += w * st.axis.cross(p - st.centre);
         break;
       }
+    }
+  }
+}
+
+// The steps after the lead for the 16 lanes of block b (x, y, z: SoA double), as finish()
+// does for each.
+void SampledModel::finish_block(const Prepared& pre, std::span<const double> q, std::size_t b, double* x, double* y,
+                                double* z) const {
+  const float* block = samples_.data() + b * block_floats();
+  const std::size_t nw = weight_fields_.size();
+  for (std::size_t i = 0; i < steps_.size(); ++i) {
+    const Step& st = steps_[i];
+    switch (st.kind) {
+      case Model::Kind::kConstant:
+      case Model::Kind::kAddVector: break;  // not used as steps
+      case Model::Kind::kLinear:
+        for (std::size_t t = st.first; t < st.first + st.count; ++t)
+          linear_block(block + (t + 1) * kColumn, q[term_k_[t]], x, y, z);
+        break;
+      case Model::Kind::kRigid:
+        rigid_block(pre.rotation[i], Vec3(q[st.ks[3]], q[st.ks[4]], q[st.ks[5]]), x, y, z);
+        break;
+      case Model::Kind::kWeightedRotation:
+        rotation_block(weights_.data() + b * kL * nw + st.weight, nw, q[st.ks[0]], st.centre, st.axis, x, y, z);
+        break;
     }
   }
 }
@@ -493,6 +615,16 @@ void SampledModel::eval(std::span<const double> q, std::span<Vec3> out, std::spa
   }
 }
 
+// The 16 lanes of block b through the lead and the steps, into x, y, z (free lanes hold
+// whatever their zero samples give).
+void SampledModel::block_points(const Prepared& pre, std::span<const double> q, std::size_t b, double* x, double* y,
+                                double* z) const {
+  alignas(64) float acc[kColumn];
+  combine(samples_.data() + b * block_floats(), pre.c.data(), lead_, acc);
+  for (std::size_t l = 0; l < kL; ++l) x[l] = acc[l], y[l] = acc[kL + l], z[l] = acc[2 * kL + l];
+  if (!steps_.empty()) finish_block(pre, q, b, x, y, z);
+}
+
 template <class Out>
 void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const {
   const Prepared pre = prepare(q);
@@ -512,14 +644,11 @@ void SampledModel::eval_all(std::span<const double> q, std::span<Out> out) const
         combine_to(block, pre.c.data(), lead_, triples + 3 * b * kL, streaming);
         continue;
       }
-      alignas(64) float acc[kColumn];
-      combine(block, pre.c.data(), lead_, acc);
+      alignas(64) double x[kL], y[kL], z[kL];
+      block_points(pre, q, b, x, y, z);
       for (std::size_t l = 0; l < kL; ++l) {
         const std::size_t s = b * kL + l;
-        if (live_[s] != 1) continue;
-        Vec3 p(acc[l], acc[kL + l], acc[2 * kL + l]);
-        if (!linear) finish(pre, q, static_cast<Slot>(s), p, nullptr);
-        store(out[s], p);
+        if (live_[s] == 1) store(out[s], Vec3(x[l], y[l], z[l]));
       }
     }
     if (streaming) stream_fence();
@@ -535,12 +664,20 @@ void SampledModel::eval_range(std::span<const double> q, std::size_t first, std:
   if (out.empty()) return;
   const std::size_t stride = block_floats();
   const std::size_t last = first + out.size();
+  // A block the range covers whole runs its steps over all 16 lanes at once; the ends of the
+  // range, lane by lane (the same kernels, so the same bits).
   for (std::size_t b = first / kL; b * kL < last; ++b) {
     if (block_live_[b] == 0) continue;
-    // The block's lead run as in eval_all (the same function, so the same float operations).
+    const std::size_t l0 = std::max(first, b * kL) - b * kL, l1 = std::min(last, (b + 1) * kL) - b * kL;
+    if (l0 == 0 && l1 == kL) {
+      alignas(64) double x[kL], y[kL], z[kL];
+      block_points(pre, q, b, x, y, z);
+      for (std::size_t l = 0; l < kL; ++l)
+        if (live_[b * kL + l] == 1) out[b * kL + l - first] = Vec3(x[l], y[l], z[l]);
+      continue;
+    }
     alignas(64) float acc[kColumn];
     combine(samples_.data() + b * stride, pre.c.data(), lead_, acc);
-    const std::size_t l0 = std::max(first, b * kL) - b * kL, l1 = std::min(last, (b + 1) * kL) - b * kL;
     for (std::size_t l = l0; l < l1; ++l) {
       const std::size_t s = b * kL + l;
       if (live_[s] != 1) continue;

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <numbers>
 #include <limits>
 #include <numeric>
 #include <random>
@@ -64,6 +66,32 @@ Case linear_only() {
   return c;
 }
 
+// Terms of small support (falloff fields: exactly zero outside their discs, so most blocks skip
+// most terms), a weighted rotation that turns by up to 2.5 radians (beyond the polynomial
+// sine's quarter turn) and a rigid pose.
+Case sparse() {
+  Case c;
+  Model& m = c.model;
+  c.rest = analytic_field([](const Vec2& q) { return Vec3(q.x() - 0.5, q.y() - 0.5, 0.3 * q.x() * q.y()); });
+  auto n = m.add_constant(c.rest);
+  for (int i = 0; i < 7; ++i) {
+    const std::size_t k = m.add_parameter({"bump_" + std::to_string(i), 0, -2, 2, ""});
+    const Vec2 centre(0.1 + 0.13 * i, 0.85 - 0.11 * i);
+    auto f = std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {centre}}, 0.04 + 0.03 * (i % 3),
+                                            Vec3(0.2, -0.1 * i, 0.5));
+    c.terms.emplace_back(k, f);
+    n = m.add_vector(n, k, f);
+  }
+  const std::size_t jaw = m.add_parameter({"jaw", 0, -2.5, 2.5, ""});
+  auto weight = std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {{0.5, 0.3}}}, 0.35,
+                                               Vec3(1, 0, 0));
+  n = m.add_weighted_rotation(n, jaw, weight, Vec3(0.1, 0.2, -0.4), Vec3(0.3, 1, 0.1));
+  std::vector<std::size_t> pose;
+  for (const char* name : {"rx", "ry", "rz", "tx", "ty", "tz"}) pose.push_back(m.add_parameter({name, 0, -1, 1, ""}));
+  m.add_rigid_transform(n, {pose[0], pose[1], pose[2]}, {pose[3], pose[4], pose[5]});
+  return c;
+}
+
 std::vector<Vec2> random_uv(std::size_t n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
@@ -94,6 +122,7 @@ std::vector<Case> cases() {
   std::vector<Case> v;
   v.push_back(every_kind());
   v.push_back(linear_only());
+  v.push_back(sparse());
   return v;
 }
 
@@ -311,6 +340,39 @@ TEST(SampledModel, ResolutionIndependent) {
       ASSERT_EQ(coarse[ic], fine[jf]);
       ASSERT_EQ(pa[ic], pb[jf]) << "(u,v) = " << coarse[ic].transpose();
     }
+}
+
+bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; }
+
+TEST(SampledModel, BlocksAndSinglePointsAgreeBitForBitAcrossTheRotationsRange) {
+  // The steps run over a block's 16 points at once and over single points with the same
+  // operations: the sparse case's rotation turns by -2.5 .. 2.5 radians (the polynomial sine
+  // within a quarter turn, libm's beyond, and exactly 0 outside the weight's disc), and every
+  // lane of every block, whole or cut by a range, gives the single point's bits.
+  const Case c = sparse();
+  const std::vector<Vec2> uv = random_uv(400, 31);
+  const SampledModel sm(c.model, uv);
+  std::mt19937 rng(32);
+  std::size_t beyond = 0, zero = 0;
+  for (double jaw : {-2.5, -0.7, 0.0, 0.3, 0.78, 1.2, 2.5}) {
+    std::vector<double> q = random_q(c.model, rng);
+    q[c.model.parameter("jaw")] = jaw;
+    std::vector<Vec3> all(uv.size()), part(37);
+    sm.eval(q, all);
+    sm.eval_range(q, 5, part);
+    const FieldPtr weight = c.model.nodes()[c.model.n_nodes() - 2].fields[0];
+    for (std::size_t i = 0; i < uv.size(); ++i) {
+      const double angle = jaw * weight->eval(uv[i]).x();
+      beyond += std::abs(angle) > std::numbers::pi / 4;
+      zero += angle == 0;
+      ASSERT_TRUE(same_bits(all[i], sm.eval(q, static_cast<SampledModel::Slot>(i)))) << "point " << i << ", jaw " << jaw;
+      if (i >= 5 && i < 42) {
+        ASSERT_TRUE(same_bits(all[i], part[i - 5])) << "point " << i;
+      }
+    }
+  }
+  EXPECT_GT(beyond, 100u);
+  EXPECT_GT(zero, 100u);
 }
 
 TEST(SampledModel, SamplesOnlyTheOutputsChain) {

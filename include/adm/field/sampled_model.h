@@ -23,6 +23,12 @@
 // results are bit-identical for any thread count and any point set containing the point
 // (resolution independence). Measured against Eigen's GEMV and a STREAM triad: BENCHMARKS.md.
 //
+// The steps after the lead run over a block's 16 points at once (in double, compiled for AVX2
+// too), with the same operations on each point as for a single one. A weighted rotation whose
+// angle is 0 leaves its point bit for bit (a block whose weights are all zero skips it); its
+// cosine and sine are Taylor polynomials for angles within pi/4 (to the 16th and 15th power:
+// a few ulps), the C library's beyond.
+//
 // Precision: Model::eval is the reference. Samples are float32 (relative rounding
 // u = 2^-24); with n the number of linear terms in the output's chain and
 // gamma_m = m u / (1 - m u), every point satisfies
@@ -164,6 +170,9 @@ class SampledModel {
   // jacobian: nullptr, or 3 x P storage (column-major) that point() overwrites.
   [[nodiscard]] Vec3 point(const Prepared& pre, std::span<const double> q, Slot s, Eigen::Map<Jacobian>* jacobian) const;
   void finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Eigen::Map<Jacobian>* jacobian) const;
+  void finish_block(const Prepared& pre, std::span<const double> q, std::size_t b, double* x, double* y, double* z) const;
+  void block_points(const Prepared& pre, std::span<const double> q, std::size_t b, double* x, double* y,
+                    double* z) const;
   template <class Out>
   void eval_all(std::span<const double> q, std::span<Out> out) const;
 
