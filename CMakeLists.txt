@@ -96,6 +96,11 @@ adm_add_module(adapt
           src/adapt/texture_criterion.cpp
   PUBLIC_DEPS adm::hierarchy adm::field
   PRIVATE_DEPS OpenMP::OpenMP_CXX)  # the contour criterion's re-evaluation
+# The contour criterion's errors are computed by a vectorised loop and a scalar one (AVX2 and
+# default clones) with the same bits: no fused multiply-adds, and a square root that sets no
+# errno (so that it vectorises; nothing reads errno).
+target_compile_options(adm_adapt PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
+set_source_files_properties(src/adapt/criteria.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno>)
 adm_add_module(io
   SOURCES src/io/obj.cpp src/io/ply.cpp src/io/mesh_io.cpp src/io/atomic_file.cpp src/io/tinyobj_impl.cpp
           src/io/svg.cpp src/io/field_io.cpp src/io/model_io.cpp src/io/gltf.cpp src/io/tinygltf_impl.cpp

@@ -186,8 +186,12 @@ class Normals final : public Criterion {
 struct Rule {
   std::vector<Vec2> centroids, lattice;
   std::vector<std::array<double, 3>> weights;  // (c, a, b) of every sample, centroids first
+  std::array<std::vector<double>, 3> lambda;   // the same by coordinate: lambda[j][i] = weights[i][j]
   [[nodiscard]] std::size_t size() const noexcept { return weights.size(); }
 };
+
+/// Samples of the largest rule (level 5: 1024 centroids and 558 lattice points).
+constexpr std::size_t kMaxRuleSize = 1024 + 558;
 
 const Rule& rule(int k) {
   static const std::array<Rule, 6> rules = [] {
@@ -205,29 +209,59 @@ const Rule& rule(int k) {
           if (!((i == 0 && j == 0) || (i == n && j == 0) || (i == 0 && j == n))) q.lattice.emplace_back(double(i) / n, double(j) / n);
       for (const auto* set : {&q.centroids, &q.lattice})
         for (const Vec2& ab : *set) q.weights.push_back({1 - ab.x() - ab.y(), ab.x(), ab.y()});
+      for (std::size_t j = 0; j < 3; ++j)
+        for (const auto& w : q.weights) q.lambda[j].push_back(w[j]);
+      ADM_ASSERT(q.size() <= kMaxRuleSize);
     }
     return r;
   }();
   return rules[std::size_t(k)];
 }
 
-/// A sample's (u,v) and the plane's point there: the same expressions in triangle_error and
-/// the cached path, so both see the same samples.
+/// A sample's (u,v): the same expression in triangle_error and the cached path, so both see
+/// the same samples.
 Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return w[0] * uv[0] + w[1] * uv[1] + w[2] * uv[2]; }
-Vec3 at(const std::array<double, 3>& w, const std::array<Vec3, 3>& p) { return w[0] * p[0] + w[1] * p[1] + w[2] * p[2]; }
 
-/// ē and ê from S at the rule's samples (s[i] for sample i), the same arithmetic as triangle_error.
-TriangleError errors(const Rule& q, const Vec3* s, const std::array<Vec3, 3>& p) {
-  TriangleError t;
-  const std::size_t nc = q.centroids.size();
-  double sum = 0;
-  for (std::size_t i = 0; i < nc; ++i) {
-    const double e = (s[i] - at(q.weights[i], p)).norm();
-    sum += e;
-    t.maximum = std::max(t.maximum, e);
+// x86-64 with ifunc: errors() also compiled for AVX2, chosen when the library loads; both do
+// the same double operations (no contraction: -ffp-contract=off), so give the same bits.
+#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+#define ADM_CRITERIA_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define ADM_CRITERIA_CLONES
+#endif
+
+/// ē and ê from S at the rule's samples (s[i] for sample i; the cached path and
+/// triangle_error share it): each sample's distance to the plane's point at its barycentric
+/// λ, then their mean over the centroids (in four running sums, added pairwise at the end) and
+/// their maximum over every sample.
+ADM_CRITERIA_CLONES TriangleError errors(const Rule& q, const Vec3* s, const std::array<Vec3, 3>& p) {
+  const std::size_t n = q.size(), nc = q.centroids.size();
+  const double* __restrict v = s->data();  // x, y, z of consecutive samples (Vec3 is a packed triple)
+  const double* __restrict l0 = q.lambda[0].data();
+  const double* __restrict l1 = q.lambda[1].data();
+  const double* __restrict l2 = q.lambda[2].data();
+  alignas(32) double e[kMaxRuleSize];
+  for (std::size_t i = 0; i < n; ++i) {
+    const double dx = v[3 * i] - (l0[i] * p[0].x() + l1[i] * p[1].x() + l2[i] * p[2].x());
+    const double dy = v[3 * i + 1] - (l0[i] * p[0].y() + l1[i] * p[1].y() + l2[i] * p[2].y());
+    const double dz = v[3 * i + 2] - (l0[i] * p[0].z() + l1[i] * p[1].z() + l2[i] * p[2].z());
+    e[i] = std::sqrt(dx * dx + dy * dy + dz * dz);
   }
-  t.average = sum / double(nc);
-  for (std::size_t i = nc; i < q.size(); ++i) t.maximum = std::max(t.maximum, (s[i] - at(q.weights[i], p)).norm());
+  std::array<double, 4> sum{}, max{};
+  std::size_t i = 0;
+  for (; i + 4 <= nc; i += 4)
+    for (std::size_t k = 0; k < 4; ++k) {
+      sum[k] += e[i + k];
+      max[k] = std::max(max[k], e[i + k]);
+    }
+  for (; i < nc; ++i) {
+    sum[0] += e[i];
+    max[0] = std::max(max[0], e[i]);
+  }
+  for (; i < n; ++i) max[i % 4] = std::max(max[i % 4], e[i]);
+  TriangleError t;
+  t.average = ((sum[0] + sum[1]) + (sum[2] + sum[3])) / double(nc);
+  t.maximum = std::max(std::max(max[0], max[1]), std::max(max[2], max[3]));
   return t;
 }
 
@@ -520,7 +554,8 @@ class Contour final : public Criterion {
 #pragma omp parallel num_threads(threads) reduction(|| : orphans)
       {
         std::vector<Vec3> buffer;
-#pragma omp for schedule(static)
+        // Dynamic: the triangles to re-evaluate cluster where the changed supports are.
+#pragma omp for schedule(dynamic)
         for (std::size_t c = 0; c < n_chunks; ++c) orphans = run(c, buffer) || orphans;
       }
     } else {
