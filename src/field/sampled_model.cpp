@@ -168,6 +168,18 @@ template <std::size_t N>
   if (cs) cs[0] = ca[0], cs[1] = sa[0];
 }
 
+// The lead run and a weighted rotation, the chain of a face with a jaw, in one pass over a
+// block: combine_block, then rotation_lanes, without the round trip through memory between
+// them (the same operations, so the same bits as the two apart).
+ADM_VECTOR_CLONES void combine_rotation_block(const float* block, const float* c, std::size_t n, const double* w,
+                                              std::size_t stride, double qk, const Vec3& o, const Vec3& a, double* x,
+                                              double* y, double* z) {
+  alignas(64) float acc[kColumn];
+  combine_block(block, c, n, acc);
+  for (std::size_t l = 0; l < kL; ++l) x[l] = acc[l], y[l] = acc[kL + l], z[l] = acc[2 * kL + l];
+  rotation_lanes<kL>(w, stride, qk, o, a, x, y, z);
+}
+
 ADM_VECTOR_CLONES void linear_block(const float* v, double qk, double* x, double* y, double* z) {
   linear_lanes<kL>(v, qk, x, y, z);
 }
@@ -619,6 +631,13 @@ void SampledModel::eval(std::span<const double> q, std::span<Vec3> out, std::spa
 // whatever their zero samples give).
 void SampledModel::block_points(const Prepared& pre, std::span<const double> q, std::size_t b, double* x, double* y,
                                 double* z) const {
+  if (steps_.size() == 1 && steps_[0].kind == Model::Kind::kWeightedRotation) {
+    const Step& st = steps_[0];
+    const std::size_t nw = weight_fields_.size();
+    combine_rotation_block(samples_.data() + b * block_floats(), pre.c.data(), lead_,
+                           weights_.data() + b * kL * nw + st.weight, nw, q[st.ks[0]], st.centre, st.axis, x, y, z);
+    return;
+  }
   alignas(64) float acc[kColumn];
   combine(samples_.data() + b * block_floats(), pre.c.data(), lead_, acc);
   for (std::size_t l = 0; l < kL; ++l) x[l] = acc[l], y[l] = acc[kL + l], z[l] = acc[2 * kL + l];

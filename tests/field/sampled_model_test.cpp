@@ -349,30 +349,34 @@ TEST(SampledModel, BlocksAndSinglePointsAgreeBitForBitAcrossTheRotationsRange) {
   // operations: the sparse case's rotation turns by -2.5 .. 2.5 radians (the polynomial sine
   // within a quarter turn, libm's beyond, and exactly 0 outside the weight's disc), and every
   // lane of every block, whole or cut by a range, gives the single point's bits.
-  const Case c = sparse();
-  const std::vector<Vec2> uv = random_uv(400, 31);
-  const SampledModel sm(c.model, uv);
-  std::mt19937 rng(32);
-  std::size_t beyond = 0, zero = 0;
-  for (double jaw : {-2.5, -0.7, 0.0, 0.3, 0.78, 1.2, 2.5}) {
-    std::vector<double> q = random_q(c.model, rng);
-    q[c.model.parameter("jaw")] = jaw;
-    std::vector<Vec3> all(uv.size()), part(37);
-    sm.eval(q, all);
-    sm.eval_range(q, 5, part);
-    const FieldPtr weight = c.model.nodes()[c.model.n_nodes() - 2].fields[0];
-    for (std::size_t i = 0; i < uv.size(); ++i) {
-      const double angle = jaw * weight->eval(uv[i]).x();
-      beyond += std::abs(angle) > std::numbers::pi / 4;
-      zero += angle == 0;
-      ASSERT_TRUE(same_bits(all[i], sm.eval(q, static_cast<SampledModel::Slot>(i)))) << "point " << i << ", jaw " << jaw;
-      if (i >= 5 && i < 42) {
-        ASSERT_TRUE(same_bits(all[i], part[i - 5])) << "point " << i;
+  // Also without the pose: the lead and the rotation alone (a face with a jaw) run fused.
+  for (bool pose : {true, false}) {
+    Case c = sparse();
+    if (!pose) c.model.set_output(c.model.n_nodes() - 2);
+    const std::vector<Vec2> uv = random_uv(400, 31);
+    const SampledModel sm(c.model, uv);
+    std::mt19937 rng(32);
+    std::size_t beyond = 0, zero = 0;
+    for (double jaw : {-2.5, -0.7, 0.0, 0.3, 0.78, 1.2, 2.5}) {
+      std::vector<double> q = random_q(c.model, rng);
+      q[c.model.parameter("jaw")] = jaw;
+      std::vector<Vec3> all(uv.size()), part(37);
+      sm.eval(q, all);
+      sm.eval_range(q, 5, part);
+      const FieldPtr weight = c.model.nodes()[c.model.n_nodes() - 2].fields[0];
+      for (std::size_t i = 0; i < uv.size(); ++i) {
+        const double angle = jaw * weight->eval(uv[i]).x();
+        beyond += std::abs(angle) > std::numbers::pi / 4;
+        zero += angle == 0;
+        ASSERT_TRUE(same_bits(all[i], sm.eval(q, static_cast<SampledModel::Slot>(i)))) << "point " << i << ", jaw " << jaw;
+        if (i >= 5 && i < 42) {
+          ASSERT_TRUE(same_bits(all[i], part[i - 5])) << "point " << i;
+        }
       }
     }
+    EXPECT_GT(beyond, 100u);
+    EXPECT_GT(zero, 100u);
   }
-  EXPECT_GT(beyond, 100u);
-  EXPECT_GT(zero, 100u);
 }
 
 TEST(SampledModel, SamplesOnlyTheOutputsChain) {
