@@ -267,12 +267,33 @@ static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(Vec3f) == 3 * sizeof(
 double* coordinates(Vec3* p) { return p->data(); }
 float* coordinates(Vec3f* p) { return p->data(); }
 
+// N elements in place, more on the heap: a Prepared costs no allocation for the usual models
+// (eval_range is called per range, thousands of times per frame by the contour criterion).
+template <class T, std::size_t N>
+class SmallBuffer {
+ public:
+  void resize(std::size_t n) {
+    n_ = n;
+    if (n > N) heap_.resize(n);
+  }
+  [[nodiscard]] T* data() noexcept { return n_ > N ? heap_.data() : in_place_.data(); }
+  [[nodiscard]] const T* data() const noexcept { return n_ > N ? heap_.data() : in_place_.data(); }
+  T& operator[](std::size_t i) noexcept { return data()[i]; }
+  const T& operator[](std::size_t i) const noexcept { return data()[i]; }
+
+ private:
+  std::array<T, N> in_place_{};
+  std::vector<T> heap_;
+  std::size_t n_ = 0;
+};
+
 }  // namespace
 
 struct SampledModel::Prepared {
-  std::vector<float> c;                    // float(q_k) of the lead terms
-  std::vector<Eigen::Matrix3d> rotation;   // per step: R of a kRigid step
+  SmallBuffer<float, 64> c;                  // float(q_k) of the lead terms
+  SmallBuffer<Eigen::Matrix3d, 4> rotation;  // per step: R of a kRigid step
 };
+
 
 SampledModel::SampledModel(const Model& model, const SampledModelOptions& options) : model_(model) {
   ADM_CHECK(model_.n_nodes() > 0, "sampled model: the model has no nodes");
