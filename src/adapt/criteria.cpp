@@ -224,7 +224,10 @@ Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return 
 
 // x86-64 with ifunc: errors() also compiled for AVX2, chosen when the library loads; both do
 // the same double operations (no contraction: -ffp-contract=off), so give the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && defined(__ELF__)
+// GCC only: Clang 16 does not emit the inline functions (Eigen's, TriangleError's
+// constructor) that only a target_clones function calls, when it does not inline them (the
+// fuzz build's link fails).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__ELF__)
 #define ADM_CRITERIA_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define ADM_CRITERIA_CLONES
