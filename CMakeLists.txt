@@ -96,9 +96,9 @@ adm_add_module(adapt
           src/adapt/texture_criterion.cpp
   PUBLIC_DEPS adm::hierarchy adm::field
   PRIVATE_DEPS OpenMP::OpenMP_CXX)  # the contour criterion's re-evaluation
-# The contour criterion's errors are computed by a vectorised loop and a scalar one (AVX2 and
-# default clones) with the same bits: no fused multiply-adds, and a square root that sets no
-# errno (so that it vectorises; nothing reads errno).
+# The contour criterion's errors are computed by a vectorised loop, with GCC in AVX2 and
+# default clones that give the same bits: no fused multiply-adds, and a square root that sets
+# no errno (so that it vectorises; nothing reads errno).
 target_compile_options(adm_adapt PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
 set_source_files_properties(src/adapt/criteria.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-math-errno>)
 adm_add_module(io

@@ -66,9 +66,9 @@ Case linear_only() {
   return c;
 }
 
-// Terms of small support (falloff fields: exactly zero outside their discs, so most blocks skip
-// most terms), a weighted rotation that turns by up to 2.5 radians (beyond the polynomial
-// sine's quarter turn) and a rigid pose.
+// Terms of small support (falloff fields: exactly zero outside their discs), a weighted
+// rotation that turns by up to 2.5 radians (beyond the polynomial sine's quarter turn, and by
+// exactly 0 outside its weight's disc) and a rigid pose.
 Case sparse() {
   Case c;
   Model& m = c.model;
