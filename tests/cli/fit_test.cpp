@@ -51,15 +51,22 @@ nlohmann::json read_json(const std::filesystem::path& p) {
   return nlohmann::json::parse(in);
 }
 
-// The fit of the Hopper portrait, shared by the tests below (one detector run).
+// The fit of the Hopper portrait, shared by the tests below (one detector run), removed when
+// the test process exits.
 const std::filesystem::path& hopper_fit() {
-  static const std::filesystem::path out = [] {
-    const auto dir = temp("hopper");
-    const Result r = run(cat({"fit ", quoted(kPhotos / "grace_hopper.jpg"), " --out ", quoted(dir)}));
-    EXPECT_EQ(r.code, 0) << r.out;
-    return dir;
-  }();
-  return out;
+  struct Fit {
+    std::filesystem::path dir = temp("hopper");
+    Fit() {
+      const Result r = run(cat({"fit ", quoted(kPhotos / "grace_hopper.jpg"), " --out ", quoted(dir)}));
+      EXPECT_EQ(r.code, 0) << r.out;
+    }
+    ~Fit() {
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
+    }
+  };
+  static const Fit fit;
+  return fit.dir;
 }
 
 TEST(CliFit, FitsAPhotoAndWritesEveryOutput) {
