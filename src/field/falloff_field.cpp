@@ -246,15 +246,19 @@ Vec3 FalloffField::eval(const Vec2& uv) const {
 
 void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
+  if (uv.empty()) return;
+  eval_batch_within(uv, out, bounds_of(uv));
+}
+
+void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const {
+  ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
+  if (uv.empty()) return;
+  // The box in the scaled frame. Rounding is monotone, so scaling by a positive factor keeps
+  // the order: the scaled bounding box of the points is their bounding box scaled (and a box
+  // that contains theirs scales to one that contains the scaled points).
+  const Vec2 lo = bounds.lo.cwiseProduct(options_.scale), hi = bounds.hi.cwiseProduct(options_.scale);
   // Whether every scaled point lies on or beyond one side of the support box: then weight()
   // returns 0 at each of them by its first test.
-  Vec2 lo = Vec2::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-  for (const Vec2& p : uv) {
-    ADM_CHECK(std::isfinite(p.x()) && std::isfinite(p.y()), "falloff field evaluated at a non-finite (u,v)");
-    const Vec2 ps = p.cwiseProduct(options_.scale);
-    lo = lo.cwiseMin(ps);
-    hi = hi.cwiseMax(ps);
-  }
   if ((hi.array() <= support_lo_.array()).any() || (lo.array() >= support_hi_.array()).any()) {
     std::fill(out.begin(), out.end(), Vec3::Zero());
     return;
@@ -263,7 +267,7 @@ void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) con
   // (c the batch box's centre, r its half-diagonal), and a way around a barrier is never
   // shorter. With a margin far above the rounding of straight(), a batch beyond the radius
   // by that bound is zero, as weight()'s second test would find at each point.
-  if (!uv.empty()) {
+  {
     const Vec2 c = (lo + hi) / 2;
     Vec2 nearest;
     if (straight(c, nearest) - (hi - lo).norm() / 2 >= radius_ * (1 + 1e-9) + 1e-12) {

@@ -1,11 +1,13 @@
 #include "adm/field/model.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
 #include "adm/core/check.h"
 #include "rotation.h"
+#include "small_buffer.h"
 
 namespace adm {
 
@@ -182,65 +184,100 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
   ADM_CHECK(!nodes_.empty(), "model: no nodes");
   check_q(q);
   if (uv.empty()) return;
-  // Node by node over the whole batch, each field evaluated once over all the points (its
-  // eval_batch), each point's arithmetic the expressions and order of run(): bit-identical.
-  const std::size_t n = uv.size();
+  // Node by node over chunks of the batch, each field evaluated once over a chunk's points
+  // (its eval_batch_within, with the chunk's box found once), each point's arithmetic the
+  // expressions and order of run(): bit-identical.
+  //
+  // Where the values live: a node that is its input's last reader updates the input's buffer
+  // in place (a chain, such as the face's, needs one buffer for the values and one for a
+  // field's); any other node has a buffer of its own, freed when no later node reads it.
   const NodeId last = output();
-  std::vector<std::vector<Vec3>> value(last + 1);
-  std::vector<Vec3> field(n);
-  // A node's value is only kept while a later node may read it.
-  std::vector<NodeId> last_use(last + 1, 0);
-  for (NodeId i = 0; i <= last; ++i)
-    if (nodes_[i].kind != Kind::kConstant) last_use[nodes_[i].input] = i;
-  for (NodeId i = 0; i <= last; ++i) {
-    const Node& nd = nodes_[i];
-    std::vector<Vec3>& v = value[i];
-    if (nd.kind != Kind::kConstant) {
-      if (last_use[nd.input] == i) v = std::move(value[nd.input]);  // the input's last reader
-      else v = value[nd.input];
-    }
-    switch (nd.kind) {
-      case Kind::kConstant:
-        v.resize(n);
-        nd.fields[0]->eval_batch(uv, v);
-        break;
-      case Kind::kAddVector:
-      case Kind::kLinear:
-        for (std::size_t m = 0; m < nd.ks.size(); ++m) {
-          nd.fields[m]->eval_batch(uv, field);
-          const double qk = q[nd.ks[m]];
-          for (std::size_t p = 0; p < n; ++p) v[p] += qk * field[p];
-        }
-        break;
-      case Kind::kRigid: {
-        const double rx = q[nd.ks[0]], ry = q[nd.ks[1]], rz = q[nd.ks[2]];
-        const Eigen::Matrix3d R = detail::rot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx);
-        const Vec3 t(q[nd.ks[3]], q[nd.ks[4]], q[nd.ks[5]]);
-        for (std::size_t p = 0; p < n; ++p) v[p] = R * v[p] + t;
-        break;
-      }
-      case Kind::kWeightedRotation: {
-        nd.fields[0]->eval_batch(uv, field);
-        const double qk = q[nd.ks[0]];
-        for (std::size_t p = 0; p < n; ++p) {
-          const double angle = qk * field[p].x();
-          // cos 0 and sin 0 are exactly 1 and 0: the same rotate() without the sincos.
-          v[p] = nd.centre + (angle == 0 ? detail::rotate(v[p] - nd.centre, nd.axis, 1.0, 0.0)
-                                         : detail::rotate(v[p] - nd.centre, nd.axis, angle));
-        }
-        break;
-      }
+  constexpr std::size_t kChunk = 64, kInPlaceBuffers = 4;
+  constexpr auto kNone = static_cast<std::size_t>(-1);
+  detail::SmallBuffer<std::size_t, 32> buffer_of;
+  buffer_of.resize(last + 1);
+  std::size_t n_buffers = 1;  // buffer 0: a field's values
+  {
+    detail::SmallBuffer<NodeId, 32> last_use;  // kNone: never read after it is made
+    detail::SmallBuffer<std::size_t, 32> free;
+    last_use.resize(last + 1);
+    free.resize(last + 1);
+    std::size_t n_free = 0;
+    for (NodeId i = 0; i <= last; ++i) last_use[i] = kNone;
+    for (NodeId i = 0; i <= last; ++i)
+      if (nodes_[i].kind != Kind::kConstant) last_use[nodes_[i].input] = i;
+    for (NodeId i = 0; i <= last; ++i) {
+      const Node& nd = nodes_[i];
+      if (nd.kind != Kind::kConstant && last_use[nd.input] == i) buffer_of[i] = buffer_of[nd.input];
+      else buffer_of[i] = n_free > 0 ? free[--n_free] : n_buffers++;
+      // A value no node reads (other than the output) is made, as eval() makes it (its
+      // fields may throw), and its buffer freed at once.
+      if (last_use[i] == kNone && i != last) free[n_free++] = buffer_of[i];
     }
   }
-  // A node that is not finite leaves the output not finite (these nodes turn an infinity or a
-  // NaN into an infinity or a NaN, never into a number), so only the output is tested; eval()
-  // then names the node.
-  for (std::size_t p = 0; p < n; ++p)
-    if (!value[last][p].allFinite()) {
-      (void)run(q, uv[p], nullptr);
-      ADM_CHECK(false, "model: not finite at (u,v) = (", uv[p].x(), ", ", uv[p].y(), ")");
+  std::array<Vec3, kChunk * kInPlaceBuffers> in_place;  // not initialised: written before read
+  std::vector<Vec3> on_heap(n_buffers > kInPlaceBuffers ? kChunk * n_buffers : 0);
+  Vec3* const store = n_buffers > kInPlaceBuffers ? on_heap.data() : in_place.data();
+  const auto buffer = [&](std::size_t b) { return store + b * kChunk; };
+  for (std::size_t c0 = 0; c0 < uv.size(); c0 += kChunk) {
+    const std::size_t n = std::min(kChunk, uv.size() - c0);
+    const std::span<const Vec2> u = uv.subspan(c0, n);
+    UVBounds box;
+    try {
+      box = bounds_of(u);
+    } catch (const InvalidInput&) {
+      (void)bounds_of(uv);  // names the point by its index in the whole batch
+      throw;
     }
-  std::copy(value[last].begin(), value[last].end(), out.begin());
+    const std::span<Vec3> field(buffer(0), n);
+    for (NodeId i = 0; i <= last; ++i) {
+      const Node& nd = nodes_[i];
+      Vec3* const v = buffer(buffer_of[i]);
+      if (nd.kind != Kind::kConstant && buffer_of[i] != buffer_of[nd.input])
+        std::copy_n(buffer(buffer_of[nd.input]), n, v);
+      switch (nd.kind) {
+        case Kind::kConstant:
+          nd.fields[0]->eval_batch_within(u, std::span(v, n), box);
+          break;
+        case Kind::kAddVector:
+        case Kind::kLinear:
+          for (std::size_t m = 0; m < nd.ks.size(); ++m) {
+            nd.fields[m]->eval_batch_within(u, field, box);
+            const double qk = q[nd.ks[m]];
+            for (std::size_t p = 0; p < n; ++p) v[p] += qk * field[p];
+          }
+          break;
+        case Kind::kRigid: {
+          const double rx = q[nd.ks[0]], ry = q[nd.ks[1]], rz = q[nd.ks[2]];
+          const Eigen::Matrix3d R = detail::rot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx);
+          const Vec3 t(q[nd.ks[3]], q[nd.ks[4]], q[nd.ks[5]]);
+          for (std::size_t p = 0; p < n; ++p) v[p] = R * v[p] + t;
+          break;
+        }
+        case Kind::kWeightedRotation: {
+          nd.fields[0]->eval_batch_within(u, field, box);
+          const double qk = q[nd.ks[0]];
+          for (std::size_t p = 0; p < n; ++p) {
+            const double angle = qk * field[p].x();
+            // cos 0 and sin 0 are exactly 1 and 0: the same rotate() without the sincos.
+            v[p] = nd.centre + (angle == 0 ? detail::rotate(v[p] - nd.centre, nd.axis, 1.0, 0.0)
+                                           : detail::rotate(v[p] - nd.centre, nd.axis, angle));
+          }
+          break;
+        }
+      }
+    }
+    // A node that is not finite leaves the output not finite (these nodes turn an infinity or
+    // a NaN into an infinity or a NaN, never into a number), so only the output is tested;
+    // eval() then names the node.
+    const Vec3* const result = buffer(buffer_of[last]);
+    for (std::size_t p = 0; p < n; ++p)
+      if (!result[p].allFinite()) {
+        (void)run(q, u[p], nullptr);
+        ADM_CHECK(false, "model: not finite at (u,v) = (", u[p].x(), ", ", u[p].y(), ")");
+      }
+    std::copy_n(result, n, out.begin() + static_cast<std::ptrdiff_t>(c0));
+  }
 }
 
 }  // namespace adm

@@ -14,6 +14,7 @@
 
 #include "adm/core/check.h"
 #include "rotation.h"
+#include "small_buffer.h"
 
 namespace adm {
 
@@ -267,31 +268,13 @@ static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(Vec3f) == 3 * sizeof(
 double* coordinates(Vec3* p) { return p->data(); }
 float* coordinates(Vec3f* p) { return p->data(); }
 
-// N elements in place, more on the heap: a Prepared costs no allocation for the usual models
-// (eval_range is called per range, thousands of times per frame by the contour criterion).
-template <class T, std::size_t N>
-class SmallBuffer {
- public:
-  void resize(std::size_t n) {
-    n_ = n;
-    if (n > N) heap_.resize(n);
-  }
-  [[nodiscard]] T* data() noexcept { return n_ > N ? heap_.data() : in_place_.data(); }
-  [[nodiscard]] const T* data() const noexcept { return n_ > N ? heap_.data() : in_place_.data(); }
-  T& operator[](std::size_t i) noexcept { return data()[i]; }
-  const T& operator[](std::size_t i) const noexcept { return data()[i]; }
-
- private:
-  std::array<T, N> in_place_{};
-  std::vector<T> heap_;
-  std::size_t n_ = 0;
-};
-
 }  // namespace
 
+// In place: a Prepared costs no allocation for the usual models (eval_range is called per
+// range, thousands of times per frame by the contour criterion).
 struct SampledModel::Prepared {
-  SmallBuffer<float, 64> c;                  // float(q_k) of the lead terms
-  SmallBuffer<Eigen::Matrix3d, 4> rotation;  // per step: R of a kRigid step
+  detail::SmallBuffer<float, 64> c;                  // float(q_k) of the lead terms
+  detail::SmallBuffer<Eigen::Matrix3d, 4> rotation;  // per step: R of a kRigid step
 };
 
 
@@ -399,8 +382,9 @@ void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec
   std::array<Vec3, kSampleChunk> v;
   const std::span<Vec3> values(v.data(), n);
   bool finite = true;
+  const UVBounds box = bounds_of(uv);  // once for all the fields
   for (std::size_t c = 0; c < fields_.size(); ++c) {
-    fields_[c]->eval_batch(uv, values);
+    fields_[c]->eval_batch_within(uv, values, box);
     for (std::size_t i = 0; i < n; ++i) {
       float* lane = samples_.data() + slots[i] / kL * block_floats() + slots[i] % kL + c * kColumn;
       for (std::size_t a = 0; a < 3; ++a) {
@@ -412,7 +396,7 @@ void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec
   }
   const std::size_t nw = weight_fields_.size();
   for (std::size_t w = 0; w < nw; ++w) {
-    weight_fields_[w]->eval_batch(uv, values);
+    weight_fields_[w]->eval_batch_within(uv, values, box);
     for (std::size_t i = 0; i < n; ++i) {
       finite &= std::isfinite(values[i].x());
       weights_[slots[i] * nw + w] = values[i].x();

@@ -47,6 +47,27 @@ void VectorField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) cons
   for (std::size_t i = 0; i < uv.size(); ++i) out[i] = eval(uv[i]);
 }
 
+void VectorField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds&) const {
+  eval_batch(uv, out);
+}
+
+UVBounds bounds_of(std::span<const Vec2> uv) {
+  ADM_CHECK(!uv.empty(), "bounds_of: no points");
+  UVBounds b{uv.front(), uv.front()};
+  bool finite = true;  // tested after the loop, which then has no exit
+  for (const Vec2& p : uv) {
+    finite &= std::isfinite(p.x());
+    finite &= std::isfinite(p.y());
+    b.lo = b.lo.cwiseMin(p);
+    b.hi = b.hi.cwiseMax(p);
+  }
+  if (!finite)
+    for (std::size_t i = 0; i < uv.size(); ++i)
+      ADM_CHECK(std::isfinite(uv[i].x()) && std::isfinite(uv[i].y()), "point ", i, " of a batch, (", uv[i].x(), ", ",
+                uv[i].y(), "), is not finite");
+  return b;
+}
+
 FieldPtr constant_field(const Vec3& value) {
   ADM_CHECK(value.allFinite(), "constant_field: the value is not finite");
   return std::make_shared<ConstantField>(value);

@@ -83,6 +83,23 @@ TEST(BatchEval, GridFieldBatchThrowsWhereEvalThrows) {
   EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
 }
 
+TEST(BatchEval, BoundsOfIsTheBoundingBoxAndNamesANonFinitePoint) {
+  const std::vector<Vec2> uv{{0.3, 0.9}, {-0.0, 0.2}, {0.7, -1.5}, {0.1, 0.4}};
+  const UVBounds b = bounds_of(uv);
+  EXPECT_EQ(b.lo, Vec2(-0.0, -1.5));
+  EXPECT_EQ(b.hi, Vec2(0.7, 0.9));
+  for (const Vec2& p : uv) EXPECT_TRUE((p.array() >= b.lo.array()).all() && (p.array() <= b.hi.array()).all());
+  std::vector<Vec2> bad = uv;
+  bad[2].y() = std::numeric_limits<double>::quiet_NaN();
+  try {
+    (void)bounds_of(bad);
+    ADD_FAILURE() << "no throw";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("point 2 "), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)bounds_of(std::span<const Vec2>()), InvalidInput);
+}
+
 std::shared_ptr<const FalloffField> jaw_like() {
   // A polygon with a barrier and a per-axis metric: every path of weight().
   const FalloffRegion region{FalloffRegion::Kind::kPolygon, {{0.4, 0.2}, {0.6, 0.2}, {0.55, 0.35}, {0.45, 0.35}}};
@@ -205,6 +222,43 @@ TEST(BatchEval, ModelBatchIsEvalBitForBit) {
   std::vector<Vec3> out(1);
   EXPECT_THROW(m.eval_batch(std::vector<double>(m.parameters().size(), 5.0), std::vector<Vec2>{{0.5, 0.5}}, out),
                InvalidInput);
+}
+
+TEST(BatchEval, ModelBatchOfABranchingModelIsEvalBitForBit) {
+  // Nodes read twice and side branches no node reads (made, as eval() makes them, then
+  // dropped): the batch's buffers are shared and reused, never overwritten while read.
+  std::mt19937 rng(19);
+  Model m;
+  const auto n0 = m.add_constant(std::make_shared<GridField>(6, 8, random_samples(6, 8, rng)));
+  const auto field = [&] { return std::make_shared<GridField>(5, 5, random_samples(5, 5, rng)); };
+  const auto n1 = m.add_vector(n0, m.add_parameter({"a", 0.4, -1, 1, ""}), field());
+  (void)m.add_vector(n1, m.add_parameter({"b", -0.3, -1, 1, ""}), field());  // read by none
+  const auto n3 = m.add_weighted_rotation(n1, m.add_parameter({"c", 0.7, -1, 1, ""}), field(), Vec3(0.5, 0.5, 0),
+                                          Vec3(0, 0, 1));
+  (void)m.add_linear_combination(n0, {m.add_parameter({"d", 0.2, -1, 1, ""})}, {field()});  // n0's last reader
+  std::array<std::size_t, 3> r{}, t{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    r[i] = m.add_parameter({"r" + std::to_string(i), 0.1 * double(i + 1), -1, 1, ""});
+    t[i] = m.add_parameter({"t" + std::to_string(i), -0.2, -1, 1, ""});
+  }
+  const auto out_node = m.add_rigid_transform(n3, r, t);
+  (void)m.add_vector(out_node, m.add_parameter({"e", 0.5, -1, 1, ""}), field());  // after the output
+  m.set_output(out_node);
+  std::uniform_real_distribution<double> d(0, 1);
+  std::vector<Vec2> uv;
+  for (int i = 0; i < 150; ++i) uv.emplace_back(d(rng), d(rng));  // three chunks, the last one cut
+  std::vector<Vec3> out(uv.size());
+  const std::vector<double> q = m.defaults();
+  m.eval_batch(q, uv, out);
+  for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], m.eval(q, uv[i])) << uv[i].transpose();
+  // A non-finite point in the second chunk is named by its index in the batch.
+  uv[100].x() = std::numeric_limits<double>::infinity();
+  try {
+    m.eval_batch(q, uv, out);
+    ADD_FAILURE() << "no throw";
+  } catch (const InvalidInput& e) {
+    EXPECT_NE(std::string(e.what()).find("point 100 "), std::string::npos) << e.what();
+  }
 }
 
 TEST(BatchEval, SampledModelBatchInsertIsPointByPointInsert) {

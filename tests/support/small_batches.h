@@ -37,11 +37,22 @@ inline void expect_small_batches_match(const VectorField& f, unsigned seed, int 
                                        const std::vector<Vec2>& features) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> at(-0.1, 1.1), exponent(-12, -1), angle(0, 6.283185307179586);
+  std::uniform_real_distribution<double> grow(0, 0.05);
   const auto check = [&](const std::vector<Vec2>& uv) {
     std::vector<Vec3> out(uv.size());
     f.eval_batch(uv, out);
     for (std::size_t i = 0; i < uv.size(); ++i)
       ASSERT_EQ(out[i], f.eval(uv[i])) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size();
+    // eval_batch_within's contract: a box larger than the points' bounding box culls less
+    // but gives the same values.
+    UVBounds box = bounds_of(uv);
+    box.lo -= Vec2(grow(rng), grow(rng));
+    box.hi += Vec2(grow(rng), grow(rng));
+    std::fill(out.begin(), out.end(), Vec3::Constant(7));
+    f.eval_batch_within(uv, out, box);
+    for (std::size_t i = 0; i < uv.size(); ++i)
+      ASSERT_EQ(out[i], f.eval(uv[i])) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size()
+                                       << " in a grown box";
   };
   const auto random_triangle = [&](const Vec2& c) {
     const double size = std::pow(10.0, exponent(rng)), t = angle(rng);

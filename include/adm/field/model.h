@@ -88,11 +88,15 @@ class Model {
   /// p and dp/dq (3 x P).
   [[nodiscard]] Vec3 eval(std::span<const double> q, const Vec2& uv, Jacobian& jacobian) const;
   /// eval() at every point (out.size() == uv.size()), bit-identical to it: evaluated node by
-  /// node over the whole batch, each field once over all the points (VectorField::eval_batch:
-  /// the grid's stencils vectorised, a falloff field whose support box misses the batch
-  /// skipped), with eval()'s expressions in eval()'s order per point. q is checked once.
-  /// \throws InvalidInput as eval() would at some point of the batch (the message names one).
-  /// Cost: per node one pass over the points; memory O(points x nodes alive at once).
+  /// node over chunks of the batch, each field once over all of a chunk's points
+  /// (VectorField::eval_batch_within, with the chunk's box found once: the grid's stencils
+  /// vectorised, a falloff field whose support box misses the chunk skipped), with eval()'s
+  /// expressions in eval()'s order per point. q is checked once.
+  /// \throws InvalidInput as eval() would at some point of the batch (the message names one:
+  /// a non-finite uv by its index in the batch).
+  /// Cost: per node one pass over the points, in chunks of 64; memory O(nodes alive at once),
+  /// in place (no allocation) for models of up to 32 nodes of which at most 3 are alive at
+  /// once (a chain, such as the face's, has 1).
   void eval_batch(std::span<const double> q, std::span<const Vec2> uv, std::span<Vec3> out) const;
 
  public:

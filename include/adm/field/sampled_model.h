@@ -162,7 +162,8 @@ class SampledModel {
   [[nodiscard]] Prepared prepare(std::span<const double> q) const;
   void resize_slots(std::size_t slots);
   void sample(Slot s, const Vec2& uv);
-  // sample() for up to kSampleChunk points, each field over all of them (its eval_batch).
+  // sample() for up to kSampleChunk points, each field over all of them (its eval_batch_within,
+  // the chunk's box found once).
   // \throws InvalidInput if any sample fails (without naming which: sample() again does).
   static constexpr std::size_t kSampleChunk = 128;
   void sample_chunk(std::span<const Slot> slots, std::span<const Vec2> uv);

@@ -19,6 +19,16 @@
 
 namespace adm {
 
+/// An axis-aligned box in (u,v) that holds a batch of points: every point p has
+/// lo <= p <= hi in both coordinates.
+struct UVBounds {
+  Vec2 lo, hi;
+};
+
+/// The points' bounding box. \throws InvalidInput for an empty batch or a non-finite point
+/// (named by its index).
+[[nodiscard]] UVBounds bounds_of(std::span<const Vec2> uv);
+
 class VectorField {
  public:
   VectorField() = default;
@@ -31,6 +41,13 @@ class VectorField {
   [[nodiscard]] virtual Vec3 eval(const Vec2& uv) const = 0;
   /// eval() at every point; out.size() must equal uv.size().
   virtual void eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const;
+  /// eval_batch() for points the caller vouches for: every one finite and inside `bounds`
+  /// (bounds_of(uv), or any box that contains it). The same values as eval_batch(uv, out); a
+  /// caller that evaluates several fields over one batch (Model::eval_batch, SampledModel)
+  /// finds the box once instead of once per field. The default ignores the box; a field
+  /// that culls by it (FalloffField) overrides it. Points outside `bounds` are a broken
+  /// precondition (the values are then unspecified, but never undefined behaviour).
+  virtual void eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const;
   /// A short name of the field's kind ("constant", "grid", ...).
   [[nodiscard]] virtual std::string kind() const = 0;
 };
