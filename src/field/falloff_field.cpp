@@ -54,65 +54,6 @@ bool through_joint(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& j, c
   return (da > 0 && db < 0) || (da < 0 && db > 0);
 }
 
-#if defined(ADM_FIELD_AVX2)
-/// eval() of a field whose region is points, without walls, with a constant direction, four
-/// points at a time for the first uv.size() / 4 * 4 points (the caller does the rest): per lane
-/// the operations of weight() and eval() in their order (the support box test, the nearest of
-/// `near` points by (p - q).squaredNorm() = dx dx + dy dy with the first minimum kept, sqrt,
-/// the radius test, d / radius, the profile's expression and its clamp, w * direction, and
-/// +0 where eval() returns Vec3::Zero()), so the values are bit for bit eval()'s. No FMA
-/// (adm_field is built with -ffp-contract=off and these are separate multiplies and adds).
-__attribute__((target("avx2"))) std::size_t points_avx2(std::span<const Vec2> uv, std::span<Vec3> out,
-                                                        const Vec2& scale, const Vec2& slo, const Vec2& shi,
-                                                        const Vec2* near, std::size_t n_near, double radius,
-                                                        const Vec3& direction) {
-  const std::size_t n4 = uv.size() / 4 * 4;
-  const __m256d sx = _mm256_set1_pd(scale.x()), sy = _mm256_set1_pd(scale.y());
-  const __m256d lox = _mm256_set1_pd(slo.x()), loy = _mm256_set1_pd(slo.y());
-  const __m256d hix = _mm256_set1_pd(shi.x()), hiy = _mm256_set1_pd(shi.y());
-  const __m256d r = _mm256_set1_pd(radius), zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1);
-  const __m256d six = _mm256_set1_pd(6), fifteen = _mm256_set1_pd(15), ten = _mm256_set1_pd(10);
-  const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
-  alignas(32) double w[4];
-  for (std::size_t i = 0; i < n4; i += 4) {
-    const double* q = uv[i].data();  // u0 v0 u1 v1 | u2 v2 u3 v3
-    const __m256d a = _mm256_loadu_pd(q), b = _mm256_loadu_pd(q + 4);
-    const __m256d u = _mm256_permute4x64_pd(_mm256_unpacklo_pd(a, b), 0xD8);  // u0 u1 u2 u3
-    const __m256d v = _mm256_permute4x64_pd(_mm256_unpackhi_pd(a, b), 0xD8);
-    const __m256d px = _mm256_mul_pd(u, sx), py = _mm256_mul_pd(v, sy);
-    // weight()'s first test: out where any coordinate is <= lo or >= hi.
-    const __m256d outside = _mm256_or_pd(
-        _mm256_or_pd(_mm256_cmp_pd(px, lox, _CMP_LE_OQ), _mm256_cmp_pd(py, loy, _CMP_LE_OQ)),
-        _mm256_or_pd(_mm256_cmp_pd(px, hix, _CMP_GE_OQ), _mm256_cmp_pd(py, hiy, _CMP_GE_OQ)));
-    __m256d d2 = inf;
-    for (std::size_t k = 0; k < n_near; ++k) {
-      const __m256d dx = _mm256_sub_pd(px, _mm256_set1_pd(near[k].x()));
-      const __m256d dy = _mm256_sub_pd(py, _mm256_set1_pd(near[k].y()));
-      const __m256d e = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-      d2 = _mm256_blendv_pd(d2, e, _mm256_cmp_pd(e, d2, _CMP_LT_OQ));
-    }
-    const __m256d d = _mm256_sqrt_pd(d2);
-    const __m256d beyond = _mm256_cmp_pd(d, r, _CMP_GE_OQ);
-    // falloff_profile(d / radius): 1 where !(t > 0), 0 where t >= 1, else the clamped polynomial.
-    // min(d, radius) leaves t as it is where d < radius (the lanes kept) and keeps the others
-    // from overflowing (d / radius, then t^3), which eval() never computes and which would
-    // raise FE_OVERFLOW in a process that traps it.
-    const __m256d t = _mm256_div_pd(_mm256_min_pd(d, r), r);
-    const __m256d t3 = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
-    const __m256d inner = _mm256_add_pd(_mm256_mul_pd(t, _mm256_sub_pd(_mm256_mul_pd(six, t), fifteen)), ten);
-    const __m256d poly = _mm256_sub_pd(one, _mm256_mul_pd(t3, inner));
-    // std::clamp(x, 0, 1): x < 0 ? 0 : (1 < x ? 1 : x).
-    __m256d prof = _mm256_blendv_pd(poly, one, _mm256_cmp_pd(one, poly, _CMP_LT_OQ));
-    prof = _mm256_blendv_pd(prof, zero, _mm256_cmp_pd(poly, zero, _CMP_LT_OQ));
-    prof = _mm256_blendv_pd(prof, zero, _mm256_cmp_pd(t, one, _CMP_GE_OQ));
-    prof = _mm256_blendv_pd(prof, one, _mm256_cmp_pd(t, zero, _CMP_NGT_UQ));
-    prof = _mm256_blendv_pd(prof, zero, _mm256_or_pd(outside, beyond));
-    _mm256_store_pd(w, prof);
-    for (std::size_t k = 0; k < 4; ++k) out[i + k] = w[k] == 0 ? Vec3::Zero() : Vec3(w[k] * direction);
-  }
-  return n4;
-}
-#endif
 
 }  // namespace
 
@@ -247,12 +188,12 @@ Vec3 FalloffField::eval(const Vec2& uv) const {
 void FalloffField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
   if (uv.empty()) return;
-  eval_batch_within(uv, out, bounds_of(uv));
+  (void)eval_batch_within(uv, out, bounds_of(uv));
 }
 
-void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const {
+bool FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const {
   ADM_CHECK(uv.size() == out.size(), "eval_batch: ", uv.size(), " points but room for ", out.size(), " values");
-  if (uv.empty()) return;
+  if (uv.empty()) return true;
   // The box in the scaled frame. Rounding is monotone, so scaling by a positive factor keeps
   // the order: the scaled bounding box of the points is their bounding box scaled (and a box
   // that contains theirs scales to one that contains the scaled points).
@@ -261,7 +202,7 @@ void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> o
   // returns 0 at each of them by its first test.
   if ((hi.array() <= support_lo_.array()).any() || (lo.array() >= support_hi_.array()).any()) {
     std::fill(out.begin(), out.end(), Vec3::Zero());
-    return;
+    return true;
   }
   // The straight distance is 1-Lipschitz, so every point is at least d(c) - r from the region
   // (c the batch box's centre, r its half-diagonal), and a way around a barrier is never
@@ -272,7 +213,7 @@ void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> o
     Vec2 nearest;
     if (straight(c, nearest) - (hi - lo).norm() / 2 >= radius_ * (1 + 1e-9) + 1e-12) {
       std::fill(out.begin(), out.end(), Vec3::Zero());
-      return;
+      return true;
     }
   }
   const std::size_t n_elements = region_.kind == FalloffRegion::Kind::kPolyline ? scaled_.size() - 1 : scaled_.size();
@@ -281,7 +222,7 @@ void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> o
   if (uv.size() >= kMinCulled && n_elements <= kMaxCulled && walls_.size() <= kMaxCulled &&
       joints_.size() <= kMaxCulled) {
     eval_culled(uv, out, lo, hi);
-    return;
+    return false;
   }
   for (std::size_t i = 0; i < uv.size(); ++i) {
     const Vec2 p = uv[i].cwiseProduct(options_.scale);
@@ -289,7 +230,248 @@ void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> o
     if ((p.array() <= support_lo_.array()).any() || (p.array() >= support_hi_.array()).any()) out[i] = Vec3::Zero();
     else out[i] = eval(uv[i]);
   }
+  return false;
 }
+
+namespace {
+
+constexpr std::size_t kCulledCapacity = 64;  // FalloffField::kMaxCulled (asserted in eval_culled)
+
+// What eval_culled() keeps of a batch's tests (element, edge, wall and joint indices) and
+// the parity of the edges that cross every point's ray.
+struct Culled {
+  bool parity = false;
+  std::array<std::uint8_t, kCulledCapacity> near{};
+  std::size_t n_near = 0;
+  std::array<std::uint8_t, kCulledCapacity> maybe{};
+  std::size_t n_maybe = 0;
+  std::array<std::uint8_t, kCulledCapacity> walls{};
+  std::size_t n_walls = 0;
+  std::array<std::uint8_t, kCulledCapacity> joints{};
+  std::size_t n_joints = 0;
+};
+
+// A falloff field's geometry as eval_culled() sees it: the region's points, walls and joints
+// and the support box in the scaled frame.
+struct Geometry {
+  FalloffRegion::Kind kind;
+  const std::vector<Vec2>* points;
+  const std::vector<std::pair<Vec2, Vec2>>* walls;
+  const std::vector<std::array<Vec2, 3>>* joints;
+  const std::vector<std::pair<Vec2, double>>* ends;  // each wall end and its distance
+  Vec2 scale, lo, hi;
+  double radius;
+  Vec3 direction;
+  const VectorField* field;  // the direction field, or null
+};
+
+#if defined(ADM_FIELD_AVX2)
+// culled_avx2()'s lane operations.
+#define ADM_AVX2_INLINE [[gnu::always_inline]] __attribute__((target("avx2"))) inline
+ADM_AVX2_INLINE __m256d gt(__m256d x, __m256d y) { return _mm256_cmp_pd(x, y, _CMP_GT_OQ); }
+ADM_AVX2_INLINE __m256d lt(__m256d x, __m256d y) { return _mm256_cmp_pd(x, y, _CMP_LT_OQ); }
+// cross2(u, v) = u.x v.y - u.y v.x
+ADM_AVX2_INLINE __m256d cross(__m256d ux, __m256d uy, __m256d vx, __m256d vy) {
+  return _mm256_sub_pd(_mm256_mul_pd(ux, vy), _mm256_mul_pd(uy, vx));
+}
+// (x > 0 && y < 0) || (x < 0 && y > 0)
+ADM_AVX2_INLINE __m256d opposite(__m256d x, __m256d y) {
+  const __m256d zero = _mm256_setzero_pd();
+  return _mm256_or_pd(_mm256_and_pd(gt(x, zero), lt(y, zero)), _mm256_and_pd(lt(x, zero), gt(y, zero)));
+}
+// crosses(p, q, a, b) per lane.
+ADM_AVX2_INLINE __m256d crosses4(__m256d px, __m256d py, __m256d qx, __m256d qy, const Vec2& a, const Vec2& b) {
+  const __m256d ax = _mm256_set1_pd(a.x()), ay = _mm256_set1_pd(a.y());
+  const __m256d bx = _mm256_set1_pd(b.x()), by = _mm256_set1_pd(b.y());
+  const __m256d ex = _mm256_set1_pd(b.x() - a.x()), ey = _mm256_set1_pd(b.y() - a.y());
+  const __m256d dx = _mm256_sub_pd(qx, px), dy = _mm256_sub_pd(qy, py);
+  const __m256d d1 = cross(dx, dy, _mm256_sub_pd(ax, px), _mm256_sub_pd(ay, py));
+  const __m256d d2 = cross(dx, dy, _mm256_sub_pd(bx, px), _mm256_sub_pd(by, py));
+  const __m256d d3 = cross(ex, ey, _mm256_sub_pd(px, ax), _mm256_sub_pd(py, ay));
+  const __m256d d4 = cross(ex, ey, _mm256_sub_pd(qx, ax), _mm256_sub_pd(qy, ay));
+  return _mm256_and_pd(opposite(d1, d2), opposite(d3, d4));
+}
+// through_joint(p, q, a, j, b) per lane.
+ADM_AVX2_INLINE __m256d through_joint4(__m256d px, __m256d py, __m256d qx, __m256d qy, const Vec2& a, const Vec2& j,
+                                       const Vec2& b) {
+  const __m256d zero = _mm256_setzero_pd();
+  const __m256d dx = _mm256_sub_pd(qx, px), dy = _mm256_sub_pd(qy, py);
+  const __m256d jx = _mm256_set1_pd(j.x()), jy = _mm256_set1_pd(j.y());
+  const __m256d jpx = _mm256_sub_pd(jx, px), jpy = _mm256_sub_pd(jy, py);
+  const __m256d on = _mm256_cmp_pd(cross(dx, dy, jpx, jpy), zero, _CMP_EQ_OQ);
+  const __m256d after_p = gt(_mm256_add_pd(_mm256_mul_pd(jpx, dx), _mm256_mul_pd(jpy, dy)), zero);
+  const __m256d before_q =
+      gt(_mm256_add_pd(_mm256_mul_pd(_mm256_sub_pd(qx, jx), dx), _mm256_mul_pd(_mm256_sub_pd(qy, jy), dy)), zero);
+  const __m256d da = cross(dx, dy, _mm256_sub_pd(_mm256_set1_pd(a.x()), px), _mm256_sub_pd(_mm256_set1_pd(a.y()), py));
+  const __m256d db = cross(dx, dy, _mm256_sub_pd(_mm256_set1_pd(b.x()), px), _mm256_sub_pd(_mm256_set1_pd(b.y()), py));
+  return _mm256_and_pd(_mm256_and_pd(on, after_p), _mm256_and_pd(before_q, opposite(da, db)));
+}
+#undef ADM_AVX2_INLINE
+
+// eval_culled()'s per-point loop, four points at a time, for the first uv.size() / 4 * 4
+// points (the caller does the rest). Per lane, the loop's operations in its order on its
+// operands, with no FMA (adm_field is built with -ffp-contract=off, and these are separate
+// multiplies and adds), so every value is the scalar loop's bit for bit:
+//   - the support box test, on the scaled point;
+//   - the parity: ray_crosses() per kept edge, (a.y > p.y) != (b.y > p.y) and
+//     p.x < (b.x - a.x) (p.y - a.y) / (b.y - a.y) + a.x; an edge with a.y == b.y never
+//     crosses (its first test is false at every point), so it is left out;
+//   - the nearest kept element: for a point, the point itself; for a segment,
+//     nearest_on_segment(), t = clamp((p - a).d / l2, 0, 1) (0 when l2 = 0) and a + t d, and
+//     (p - c).squaredNorm() = dx dx + dy dy, the first minimum kept; inside the polygon,
+//     d = 0 and q = p; sqrt; the radius test;
+//   - the walls: crosses() and through_joint() over the kept ones, each cross2 u.x v.y -
+//     u.y v.x and each dot u.x v.x + u.y v.y as planar.h writes them; a lane they block goes
+//     around the walls as around_walls() does, over every wall, joint and end;
+//   - the profile's expression and clamp (as profile()), w * direction, and +0 where the loop
+//     returns Vec3::Zero().
+// Lanes the loop leaves early (outside the support box, beyond the radius) go through the
+// later steps too, on their point clamped into the support box (a lane kept lies strictly
+// inside it, so its point is unchanged), and the profile is taken of min(path, radius): every
+// intermediate is bounded, so a discarded lane raises no floating-point exception that the
+// loop would not (a caller may trap them). Their results are discarded.
+__attribute__((target("avx2"))) std::size_t culled_avx2(std::span<const Vec2> uv, std::span<Vec3> out,
+                                                        const Culled& c, const Geometry& g) {
+  const std::size_t n4 = uv.size() / 4 * 4;
+  const std::vector<Vec2>& pts = *g.points;
+  const std::size_t np = pts.size();
+  const FalloffRegion::Kind kind = g.kind;
+  const bool points = kind == FalloffRegion::Kind::kPoints;
+  // The kept elements: a, d = b - a and l2 = d.squaredNorm() (computed as nearest_on_segment does).
+  struct Element {
+    double ax, ay, dx, dy, l2;
+  };
+  std::array<Element, kCulledCapacity> elements;
+  for (std::size_t k = 0; k < c.n_near; ++k) {
+    const std::size_t e = c.near[k];
+    const Vec2& a = kind == FalloffRegion::Kind::kPolygon ? pts[e == 0 ? np - 1 : e - 1] : pts[e];
+    const Vec2& b = kind == FalloffRegion::Kind::kPolyline ? pts[e + 1] : pts[e];
+    const Vec2 d = b - a;
+    elements[k] = {a.x(), a.y(), d.x(), d.y(), d.squaredNorm()};
+  }
+  // The kept edges that can cross a ray: a = pts[e], b = pts[prev(e)] (ray_crosses' order).
+  std::array<std::array<double, 4>, kCulledCapacity> edges;  // a.x, a.y, b.x, b.y
+  std::size_t n_edges = 0;
+  for (std::size_t k = 0; k < c.n_maybe; ++k) {
+    const std::size_t e = c.maybe[k];
+    const Vec2& a = pts[e];
+    const Vec2& b = pts[e == 0 ? np - 1 : e - 1];
+    if (a.y() != b.y()) edges[n_edges++] = {a.x(), a.y(), b.x(), b.y()};
+  }
+  const Vec2& scale = g.scale;
+  const __m256d sx = _mm256_set1_pd(scale.x()), sy = _mm256_set1_pd(scale.y());
+  const __m256d lox = _mm256_set1_pd(g.lo.x()), loy = _mm256_set1_pd(g.lo.y());
+  const __m256d hix = _mm256_set1_pd(g.hi.x()), hiy = _mm256_set1_pd(g.hi.y());
+  const __m256d r = _mm256_set1_pd(g.radius), zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1);
+  const __m256d six = _mm256_set1_pd(6), fifteen = _mm256_set1_pd(15), ten = _mm256_set1_pd(10);
+  const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+  const __m256d parity = c.parity ? _mm256_castsi256_pd(_mm256_set1_epi64x(-1)) : zero;
+  alignas(32) double w[4];
+  for (std::size_t i = 0; i < n4; i += 4) {
+    const double* q4 = uv[i].data();  // u0 v0 u1 v1 | u2 v2 u3 v3
+    const __m256d ab = _mm256_loadu_pd(q4), cd = _mm256_loadu_pd(q4 + 4);
+    const __m256d u = _mm256_permute4x64_pd(_mm256_unpacklo_pd(ab, cd), 0xD8);  // u0 u1 u2 u3
+    const __m256d v = _mm256_permute4x64_pd(_mm256_unpackhi_pd(ab, cd), 0xD8);
+    const __m256d px0 = _mm256_mul_pd(u, sx), py0 = _mm256_mul_pd(v, sy);
+    // The support box test: out where any coordinate is <= lo or >= hi.
+    const __m256d outside = _mm256_or_pd(
+        _mm256_or_pd(_mm256_cmp_pd(px0, lox, _CMP_LE_OQ), _mm256_cmp_pd(py0, loy, _CMP_LE_OQ)),
+        _mm256_or_pd(_mm256_cmp_pd(px0, hix, _CMP_GE_OQ), _mm256_cmp_pd(py0, hiy, _CMP_GE_OQ)));
+    const __m256d px = _mm256_min_pd(_mm256_max_pd(px0, lox), hix), py = _mm256_min_pd(_mm256_max_pd(py0, loy), hiy);
+    __m256d inside = parity;
+    for (std::size_t k = 0; k < n_edges; ++k) {
+      const auto& [ax, ay, bx, by] = edges[k];
+      const __m256d vax = _mm256_set1_pd(ax), vay = _mm256_set1_pd(ay);
+      const __m256d spans = _mm256_xor_pd(gt(vay, py), gt(_mm256_set1_pd(by), py));
+      const __m256d x = _mm256_add_pd(
+          _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(bx - ax), _mm256_sub_pd(py, vay)), _mm256_set1_pd(by - ay)), vax);
+      inside = _mm256_xor_pd(inside, _mm256_and_pd(spans, lt(px, x)));
+    }
+    __m256d d2 = inf, qx = px, qy = py;
+    // Every lane inside the polygon: the loop finds no nearest element (d = 0, q = p).
+    const std::size_t n_near = _mm256_movemask_pd(inside) == 0xF ? 0 : c.n_near;
+    for (std::size_t k = 0; k < n_near; ++k) {
+      const Element& e = elements[k];
+      const __m256d ax = _mm256_set1_pd(e.ax), ay = _mm256_set1_pd(e.ay);
+      __m256d ex = ax, ey = ay;
+      if (!points) {
+        const __m256d dx = _mm256_set1_pd(e.dx), dy = _mm256_set1_pd(e.dy);
+        __m256d t = zero;
+        if (e.l2 > 0) {
+          const __m256d dot = _mm256_add_pd(_mm256_mul_pd(_mm256_sub_pd(px, ax), dx), _mm256_mul_pd(_mm256_sub_pd(py, ay), dy));
+          t = _mm256_div_pd(dot, _mm256_set1_pd(e.l2));
+          // std::clamp(t, 0, 1): t < 0 ? 0 : (1 < t ? 1 : t)
+          t = _mm256_blendv_pd(_mm256_blendv_pd(t, one, lt(one, t)), zero, lt(t, zero));
+        }
+        ex = _mm256_add_pd(ax, _mm256_mul_pd(t, dx));
+        ey = _mm256_add_pd(ay, _mm256_mul_pd(t, dy));
+      }
+      const __m256d dx = _mm256_sub_pd(px, ex), dy = _mm256_sub_pd(py, ey);
+      const __m256d e2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+      const __m256d nearer = lt(e2, d2);
+      d2 = _mm256_blendv_pd(d2, e2, nearer);
+      qx = _mm256_blendv_pd(qx, ex, nearer);
+      qy = _mm256_blendv_pd(qy, ey, nearer);
+    }
+    const __m256d d = _mm256_blendv_pd(_mm256_sqrt_pd(d2), zero, inside);
+    qx = _mm256_blendv_pd(qx, px, inside);
+    qy = _mm256_blendv_pd(qy, py, inside);
+    const __m256d dead = _mm256_or_pd(outside, _mm256_cmp_pd(d, r, _CMP_GE_OQ));
+    __m256d path = d;
+    // The lanes whose path the walls may block: kept, at d != 0 (the others do not ask).
+    const __m256d ask = _mm256_andnot_pd(dead, _mm256_cmp_pd(d, zero, _CMP_NEQ_UQ));
+    if (c.n_walls + c.n_joints > 0 && _mm256_movemask_pd(ask) != 0) {
+      __m256d blocked = zero;
+      for (std::size_t k = 0; k < c.n_walls; ++k) {
+        const auto& [a, b] = (*g.walls)[c.walls[k]];
+        blocked = _mm256_or_pd(blocked, crosses4(px, py, qx, qy, a, b));
+      }
+      for (std::size_t k = 0; k < c.n_joints; ++k) {
+        const auto& [a, j, b] = (*g.joints)[c.joints[k]];
+        blocked = _mm256_or_pd(blocked, through_joint4(px, py, qx, qy, a, j, b));
+      }
+      // around_barriers(): a kept lane at d != 0 that a wall blocks goes around the walls
+      // (around_walls()): the shortest |p - e| + d(e) over the ends e that p sees, every
+      // wall and joint tested, the minimum as std::min takes it.
+      const __m256d go_around = _mm256_and_pd(ask, blocked);
+      if (_mm256_movemask_pd(go_around) != 0) {
+        __m256d best = inf;
+        for (const auto& [e, de] : *g.ends) {
+          if (!std::isfinite(de)) continue;
+          const __m256d ex = _mm256_set1_pd(e.x()), ey = _mm256_set1_pd(e.y());
+          __m256d hidden = zero;
+          for (const auto& [a, b] : *g.walls) hidden = _mm256_or_pd(hidden, crosses4(px, py, ex, ey, a, b));
+          for (const auto& [a, j, b] : *g.joints) hidden = _mm256_or_pd(hidden, through_joint4(px, py, ex, ey, a, j, b));
+          const __m256d dx = _mm256_sub_pd(px, ex), dy = _mm256_sub_pd(py, ey);
+          const __m256d way = _mm256_add_pd(_mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy))),
+                                            _mm256_set1_pd(de));
+          best = _mm256_blendv_pd(best, way, _mm256_andnot_pd(hidden, lt(way, best)));
+        }
+        path = _mm256_blendv_pd(path, best, go_around);
+      }
+    }
+    // profile(path / radius): 1 where !(t > 0), 0 where t >= 1, else the clamped polynomial.
+    // min(path, radius) leaves t as it is where path < radius and keeps the other lanes from
+    // overflowing (path / radius, then t^3), which the loop never computes.
+    const __m256d t = _mm256_div_pd(_mm256_min_pd(path, r), r);
+    const __m256d t3 = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
+    const __m256d inner = _mm256_add_pd(_mm256_mul_pd(t, _mm256_sub_pd(_mm256_mul_pd(six, t), fifteen)), ten);
+    const __m256d poly = _mm256_sub_pd(one, _mm256_mul_pd(t3, inner));
+    // std::clamp(x, 0, 1): x < 0 ? 0 : (1 < x ? 1 : x).
+    __m256d prof = _mm256_blendv_pd(poly, one, lt(one, poly));
+    prof = _mm256_blendv_pd(prof, zero, lt(poly, zero));
+    prof = _mm256_blendv_pd(prof, zero, _mm256_cmp_pd(t, one, _CMP_GE_OQ));
+    prof = _mm256_blendv_pd(prof, one, _mm256_cmp_pd(t, zero, _CMP_NGT_UQ));
+    prof = _mm256_blendv_pd(prof, zero, dead);
+    _mm256_store_pd(w, prof);
+    for (std::size_t k = 0; k < 4; ++k)
+      out[i + k] = w[k] == 0 ? Vec3::Zero() : Vec3(w[k] * (g.field ? g.field->eval(uv[i + k]) : g.direction));
+  }
+  return n4;
+}
+#endif
+
+}  // namespace
 
 // eval() at every point of a batch whose scaled points lie in the box [lo, hi], with the
 // region's elements, the polygon's edges and the walls that cannot matter anywhere in the box
@@ -312,6 +494,7 @@ void FalloffField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> o
 //     so through_joint() is false. When a kept wall blocks, the way around (around_walls())
 //     is found as around_barriers() finds it, over every wall.
 void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, const Vec2& lo, const Vec2& hi) const {
+  static_assert(kCulledCapacity == kMaxCulled);
   const std::vector<Vec2>& pts = scaled_;
   const FalloffRegion::Kind kind = region_.kind;
   const std::size_t np = pts.size();
@@ -327,30 +510,39 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
   };
   const std::size_t n_elements = kind == FalloffRegion::Kind::kPolyline ? np - 1 : np;
   const std::array<Vec2, 4> corners{lo, Vec2(hi.x(), lo.y()), Vec2(lo.x(), hi.y()), hi};
-  const auto distance_to = [&](const Vec2& c, std::size_t e) {
-    const auto [a, b] = ends(e);
-    return kind == FalloffRegion::Kind::kPoints ? (c - a).norm() : (c - detail::nearest_on_segment(c, a, b)).norm();
-  };
-  std::array<double, kMaxCulled> lower{};
-  double upper = std::numeric_limits<double>::infinity();
+  // In squared distances, so that an element costs no square root: a corner's distance to
+  // the element is taken to a point of it (the nearest, found with 1 / l2: any point of the
+  // element bounds the distance from above, and the rounding is far inside the margin).
+  std::array<double, kMaxCulled> lower2{};
+  double upper2 = std::numeric_limits<double>::infinity();
   for (std::size_t e = 0; e < n_elements; ++e) {
-    double far = 0;
-    for (const Vec2& c : corners) far = std::max(far, distance_to(c, e));
-    upper = std::min(upper, far);
     const auto [a, b] = ends(e);
+    const Vec2 d = b - a;
+    const double l2 = d.squaredNorm(), inv = l2 > 0 ? 1 / l2 : 0;  // a point: d = 0, the point a
+    double far2 = 0;
+    for (const Vec2& c : corners) {
+      const Vec2 x = a + std::clamp((c - a).dot(d) * inv, 0.0, 1.0) * d;
+      far2 = std::max(far2, (c - x).squaredNorm());
+    }
+    upper2 = std::min(upper2, far2);
     const Vec2 smin = a.cwiseMin(b), smax = a.cwiseMax(b);
     const Vec2 gap = (smin - hi).cwiseMax(lo - smax).cwiseMax(Vec2::Zero());
-    lower[e] = gap.norm();
+    lower2[e] = gap.squaredNorm();
   }
-  const double cut = upper * (1 + 1e-9) + 1e-100;
-  std::array<std::uint8_t, kMaxCulled> near{};
-  std::size_t n_near = 0;
+  const double cut = std::sqrt(upper2) * (1 + 1e-9) + 1e-100;
+  Culled lists;
+  bool& parity = lists.parity;
+  auto& near = lists.near;
+  auto& maybe = lists.maybe;
+  auto& walls = lists.walls;
+  auto& joints = lists.joints;
+  std::size_t& n_near = lists.n_near;
+  std::size_t& n_maybe = lists.n_maybe;
+  std::size_t& n_walls = lists.n_walls;
+  std::size_t& n_joints = lists.n_joints;
   for (std::size_t e = 0; e < n_elements; ++e)
-    if (lower[e] <= cut) near[n_near++] = static_cast<std::uint8_t>(e);
+    if (lower2[e] <= cut * cut) near[n_near++] = static_cast<std::uint8_t>(e);
   // The polygon's edges in ray_crosses(p, pts[i], pts[j]) order: j = prev(i).
-  bool parity = false;
-  std::array<std::uint8_t, kMaxCulled> maybe{};
-  std::size_t n_maybe = 0;
   if (kind == FalloffRegion::Kind::kPolygon)
     for (std::size_t i = 0; i < np; ++i) {
       const Vec2& a = pts[i];
@@ -366,8 +558,6 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
       maybe[n_maybe++] = static_cast<std::uint8_t>(i);
     }
   // The walls and joints that a path from the box to its nearest region points may meet.
-  std::array<std::uint8_t, kMaxCulled> walls{}, joints{};
-  std::size_t n_walls = 0, n_joints = 0;
   if (!walls_.empty()) {
     const Vec2 glo = lo.array() - cut, ghi = hi.array() + cut;
     const std::array<Vec2, 4> grown{glo, Vec2(ghi.x(), glo.y()), Vec2(glo.x(), ghi.y()), ghi};
@@ -401,10 +591,10 @@ void FalloffField::eval_culled(std::span<const Vec2> uv, std::span<Vec3> out, co
   };
   std::size_t first = 0;
 #if defined(ADM_FIELD_AVX2)
-  if (kind == FalloffRegion::Kind::kPoints && walls_.empty() && !direction_field_ && detail::has_avx2()) {
-    std::array<Vec2, kMaxCulled> points;
-    for (std::size_t k = 0; k < n_near; ++k) points[k] = pts[near[k]];
-    first = points_avx2(uv, out, options_.scale, support_lo_, support_hi_, points.data(), n_near, radius_, direction_);
+  if (detail::has_avx2()) {
+    const Geometry g{kind,        &pts,        &walls_,     &joints_,   &ends_,     options_.scale,
+                     support_lo_, support_hi_, radius_, direction_, direction_field_.get()};
+    first = culled_avx2(uv, out, lists, g);
   }
 #endif
   for (std::size_t i = first; i < uv.size(); ++i) {

@@ -237,14 +237,23 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
         std::copy_n(buffer(buffer_of[nd.input]), n, v);
       switch (nd.kind) {
         case Kind::kConstant:
-          nd.fields[0]->eval_batch_within(u, std::span(v, n), box);
+          (void)nd.fields[0]->eval_batch_within(u, std::span(v, n), box);
           break;
         case Kind::kAddVector:
         case Kind::kLinear:
+          // v += q_k V, coordinate by coordinate over the packed values (the same operations
+          // per coordinate as run()'s Vec3 expression).
           for (std::size_t m = 0; m < nd.ks.size(); ++m) {
-            nd.fields[m]->eval_batch_within(u, field, box);
+            const bool zero = nd.fields[m]->eval_batch_within(u, field, box);
             const double qk = q[nd.ks[m]];
-            for (std::size_t p = 0; p < n; ++p) v[p] += qk * field[p];
+            double* const x = v->data();
+            const double* const f = field.data()->data();
+            if (!zero) {
+              for (std::size_t j = 0; j < 3 * n; ++j) x[j] += qk * f[j];
+            } else if (!std::signbit(qk)) {
+              // q_k (+0) = +0, and x + (+0) is x but for x = -0, which becomes +0.
+              for (std::size_t j = 0; j < 3 * n; ++j) x[j] += 0.0;
+            }  // else q_k (+0) = -0, and x + (-0) is x
           }
           break;
         case Kind::kRigid: {
@@ -255,7 +264,7 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
           break;
         }
         case Kind::kWeightedRotation: {
-          nd.fields[0]->eval_batch_within(u, field, box);
+          (void)nd.fields[0]->eval_batch_within(u, field, box);
           const double qk = q[nd.ks[0]];
           for (std::size_t p = 0; p < n; ++p) {
             const double angle = qk * field[p].x();

@@ -384,7 +384,7 @@ void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec
   bool finite = true;
   const UVBounds box = bounds_of(uv);  // once for all the fields
   for (std::size_t c = 0; c < fields_.size(); ++c) {
-    fields_[c]->eval_batch_within(uv, values, box);
+    (void)fields_[c]->eval_batch_within(uv, values, box);
     for (std::size_t i = 0; i < n; ++i) {
       float* lane = samples_.data() + slots[i] / kL * block_floats() + slots[i] % kL + c * kColumn;
       for (std::size_t a = 0; a < 3; ++a) {
@@ -396,7 +396,7 @@ void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec
   }
   const std::size_t nw = weight_fields_.size();
   for (std::size_t w = 0; w < nw; ++w) {
-    weight_fields_[w]->eval_batch_within(uv, values, box);
+    (void)weight_fields_[w]->eval_batch_within(uv, values, box);
     for (std::size_t i = 0; i < n; ++i) {
       finite &= std::isfinite(values[i].x());
       weights_[slots[i] * nw + w] = values[i].x();

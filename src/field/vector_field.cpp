@@ -47,25 +47,39 @@ void VectorField::eval_batch(std::span<const Vec2> uv, std::span<Vec3> out) cons
   for (std::size_t i = 0; i < uv.size(); ++i) out[i] = eval(uv[i]);
 }
 
-void VectorField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds&) const {
+bool VectorField::eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds&) const {
   eval_batch(uv, out);
+  return false;
 }
 
 UVBounds bounds_of(std::span<const Vec2> uv) {
   ADM_CHECK(!uv.empty(), "bounds_of: no points");
-  UVBounds b{uv.front(), uv.front()};
-  bool finite = true;  // tested after the loop, which then has no exit
-  for (const Vec2& p : uv) {
-    finite &= std::isfinite(p.x());
-    finite &= std::isfinite(p.y());
-    b.lo = b.lo.cwiseMin(p);
-    b.hi = b.hi.cwiseMax(p);
+  // Two running boxes (the even and the odd points), so that the chains of min and max
+  // overlap; p - p is 0 for a finite p and NaN otherwise, so their sum says whether every
+  // point is finite, and the loop has no exit.
+  Vec2 lo0 = uv.front(), hi0 = lo0, lo1 = lo0, hi1 = lo0, z0 = Vec2::Zero(), z1 = Vec2::Zero();
+  std::size_t i = 0;
+  for (; i + 1 < uv.size(); i += 2) {
+    const Vec2& p = uv[i];
+    const Vec2& q = uv[i + 1];
+    lo0 = lo0.cwiseMin(p);
+    hi0 = hi0.cwiseMax(p);
+    z0 += p - p;
+    lo1 = lo1.cwiseMin(q);
+    hi1 = hi1.cwiseMax(q);
+    z1 += q - q;
   }
-  if (!finite)
-    for (std::size_t i = 0; i < uv.size(); ++i)
-      ADM_CHECK(std::isfinite(uv[i].x()) && std::isfinite(uv[i].y()), "point ", i, " of a batch, (", uv[i].x(), ", ",
-                uv[i].y(), "), is not finite");
-  return b;
+  if (i < uv.size()) {
+    lo0 = lo0.cwiseMin(uv[i]);
+    hi0 = hi0.cwiseMax(uv[i]);
+    z0 += uv[i] - uv[i];
+  }
+  const Vec2 z = z0 + z1;
+  if (!(z.x() == 0 && z.y() == 0))
+    for (std::size_t k = 0; k < uv.size(); ++k)
+      ADM_CHECK(std::isfinite(uv[k].x()) && std::isfinite(uv[k].y()), "point ", k, " of a batch, (", uv[k].x(), ", ",
+                uv[k].y(), "), is not finite");
+  return {lo0.cwiseMin(lo1), hi0.cwiseMax(hi1)};
 }
 
 FieldPtr constant_field(const Vec3& value) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
@@ -170,6 +171,9 @@ TEST(BatchEval, FalloffSmallBatchesAreEvalBitForBitOnEveryRegionKind) {
   test::expect_small_batches_match(concave, 24, 4000, ell.points);
 }
 
+// Bit for bit, the sign of a zero included (== takes -0 for +0).
+bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; }
+
 /// A face-like model: a bicubic rest grid, local muscles (falloffs), a linear combination, a
 /// jaw (weighted rotation) and a head pose.
 Model face_like(std::mt19937& rng) {
@@ -216,12 +220,33 @@ TEST(BatchEval, ModelBatchIsEvalBitForBit) {
     for (const auto& uv : batches) {
       std::vector<Vec3> out(uv.size());
       m.eval_batch(q, uv, out);
-      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], m.eval(q, uv[i])) << uv[i].transpose();
+      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
     }
   }
   std::vector<Vec3> out(1);
   EXPECT_THROW(m.eval_batch(std::vector<double>(m.parameters().size(), 5.0), std::vector<Vec2>{{0.5, 0.5}}, out),
                InvalidInput);
+}
+
+TEST(BatchEval, ModelBatchKeepsTheSignOfZeroWhereAFalloffIsCulled) {
+  // A falloff that culls a whole batch adds q_k (+0): -0 + (+0) is +0 when q_k >= 0, and
+  // -0 + (-0) stays -0 when q_k < 0. The batch must give eval()'s bits, signs of zero too.
+  for (const double qk : {0.5, 0.0, -0.5}) {
+    Model m;
+    auto n = m.add_constant(constant_field(Vec3(-0.0, 1, -0.0)));
+    const auto far = std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {{0.9, 0.9}}}, 0.05,
+                                                    Vec3(1, 1, 1));
+    n = m.add_vector(n, m.add_parameter({"a", 0, -1, 1, ""}), far);
+    std::vector<Vec2> uv;
+    for (int i = 0; i < 40; ++i) uv.emplace_back(0.1 + 0.001 * i, 0.2);
+    std::vector<Vec3> out(uv.size());
+    const std::vector<double> q{qk};
+    m.eval_batch(q, uv, out);
+    for (std::size_t i = 0; i < uv.size(); ++i) {
+      ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << "q = " << qk << ": " << out[i].transpose();
+    }
+    EXPECT_EQ(std::signbit(out[0].x()), qk < 0) << qk;
+  }
 }
 
 TEST(BatchEval, ModelBatchOfABranchingModelIsEvalBitForBit) {
@@ -250,7 +275,7 @@ TEST(BatchEval, ModelBatchOfABranchingModelIsEvalBitForBit) {
   std::vector<Vec3> out(uv.size());
   const std::vector<double> q = m.defaults();
   m.eval_batch(q, uv, out);
-  for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], m.eval(q, uv[i])) << uv[i].transpose();
+  for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
   // A non-finite point in the second chunk is named by its index in the batch.
   uv[100].x() = std::numeric_limits<double>::infinity();
   try {

@@ -49,10 +49,16 @@ inline void expect_small_batches_match(const VectorField& f, unsigned seed, int 
     box.lo -= Vec2(grow(rng), grow(rng));
     box.hi += Vec2(grow(rng), grow(rng));
     std::fill(out.begin(), out.end(), Vec3::Constant(7));
-    f.eval_batch_within(uv, out, box);
-    for (std::size_t i = 0; i < uv.size(); ++i)
+    const bool zero = f.eval_batch_within(uv, out, box);
+    for (std::size_t i = 0; i < uv.size(); ++i) {
+      if (zero) {
+        ASSERT_TRUE(out[i] == Vec3::Zero() && !std::signbit(out[i].x()) && !std::signbit(out[i].y()) &&
+                    !std::signbit(out[i].z()))
+            << "a batch said to be +0 is not, at (" << uv[i].x() << ", " << uv[i].y() << ")";
+      }
       ASSERT_EQ(out[i], f.eval(uv[i])) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size()
                                        << " in a grown box";
+    }
   };
   const auto random_triangle = [&](const Vec2& c) {
     const double size = std::pow(10.0, exponent(rng)), t = angle(rng);

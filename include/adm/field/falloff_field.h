@@ -56,7 +56,8 @@ class FalloffField final : public VectorField {
   /// eval_batch() with the batch's box given (VectorField::eval_batch_within): the box is what
   /// the support and distance tests cull by, so a larger box culls less but gives the same
   /// values.
-  void eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const override;
+  /// \returns true when the support box or the distance bound culled the whole batch.
+  bool eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const override;
   [[nodiscard]] std::string kind() const override { return "falloff"; }
   /// A box in (u,v) outside which the weight (and the value) is exactly 0: the region's
   /// bounding box grown by the radius in the options' metric, and by a relative 1e-12 so that

@@ -47,7 +47,9 @@ class VectorField {
   /// finds the box once instead of once per field. The default ignores the box; a field
   /// that culls by it (FalloffField) overrides it. Points outside `bounds` are a broken
   /// precondition (the values are then unspecified, but never undefined behaviour).
-  virtual void eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const;
+  /// \returns true only if every value written is exactly +0 (a field that culled the whole
+  /// batch says so, so that the caller can skip adding it); false says nothing.
+  virtual bool eval_batch_within(std::span<const Vec2> uv, std::span<Vec3> out, const UVBounds& bounds) const;
   /// A short name of the field's kind ("constant", "grid", ...).
   [[nodiscard]] virtual std::string kind() const = 0;
 };
