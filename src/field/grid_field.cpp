@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <exception>
 #include <cmath>
+#include <limits>
 
 #include "adm/core/check.h"
 #include "avx2.h"
@@ -74,13 +75,14 @@ template <class Stencil>
 }
 
 #if defined(ADM_FIELD_AVX2)
-static_assert(sizeof(Vec3) == 3 * sizeof(double));
+static_assert(sizeof(Vec3) == 3 * sizeof(double) && sizeof(Vec2) == 2 * sizeof(double));
 // The same sums with (x, y, z) in the first three lanes of a vector: per lane the same
 // multiplications and additions in the same order as stencil() (no FMA: none is enabled here
 // and adm_field is built with -ffp-contract=off), so the results are bit-identical. The
-// fourth lane holds whatever follows a sample's z and is never stored.
-__attribute__((target("avx2"))) inline void stencil_avx2(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
-                                                         const std::array<double, 4>& wj, Vec3& out) {
+// fourth lane holds whatever follows a sample's z and is never stored. The weights are
+// wi[a * step] and wj[b * step] (step 1: catmull_rom()'s arrays; step 4: catmull_rom4()'s).
+__attribute__((target("avx2"))) inline void stencil_avx2(const Vec3* first, std::size_t w, const double* wi,
+                                                         const double* wj, std::size_t step, Vec3& out) {
   const __m256i xyz = _mm256_setr_epi64x(-1, -1, -1, 0);
   __m256d v = _mm256_setzero_pd();
   for (std::size_t a = 0; a < 4; ++a) {
@@ -90,25 +92,107 @@ __attribute__((target("avx2"))) inline void stencil_avx2(const Vec3* first, std:
     // (in the stencil, so finite; its lane is never stored). Sample 3: masked, its fourth
     // double may be a sample outside the stencil (masked, any value) or past the grid's end.
     for (std::size_t b = 0; b < 3; ++b)
-      row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[b]), _mm256_loadu_pd(r + 3 * b)));
-    row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[3]), _mm256_maskload_pd(r + 9, xyz)));
-    v = _mm256_add_pd(v, _mm256_mul_pd(_mm256_set1_pd(wi[a]), row));
+      row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[b * step]), _mm256_loadu_pd(r + 3 * b)));
+    row = _mm256_add_pd(row, _mm256_mul_pd(_mm256_set1_pd(wj[3 * step]), _mm256_maskload_pd(r + 9, xyz)));
+    v = _mm256_add_pd(v, _mm256_mul_pd(_mm256_set1_pd(wi[a * step]), row));
   }
   _mm256_maskstore_pd(out.data(), xyz, v);
 }
 
-/// GridField::eval_batch's bicubic loop (below) compiled for AVX2 as a whole, the cell, the
-/// weights and stencil_avx2 inlined.
+/// stencil_avx2 as bicubic_batch() takes it (for the points past the last group of four).
 struct StencilAvx2 {
   __attribute__((target("avx2"))) void operator()(const Vec3* first, std::size_t w, const std::array<double, 4>& wi,
                                                   const std::array<double, 4>& wj, Vec3& out) const {
-    stencil_avx2(first, w, wi, wj, out);
+    stencil_avx2(first, w, wi.data(), wj.data(), 1, out);
   }
 };
+
+// cell() for four coordinates, one per lane, all finite: per lane the operations of cell() in
+// its order, so i and t are bit for bit cell()'s. std::clamp(x, 0.0, 1.0) is
+// x < 0 ? 0 : (1 < x ? 1 : x), and _mm256_max_pd(a, b) is a > b ? a : b, _mm256_min_pd(a, b)
+// a < b ? a : b: so min(1, max(0, x)) is the clamp, -0 kept as -0 as std::clamp keeps it. The
+// floor of s in [0, n - 1] is an integer that converts to int exactly; the min with n - 2 is
+// taken on the ints and t = s - double(i) as in cell() (the conversion to int turns a floor
+// of -0 into 0, so t = -0 - 0 = -0 there as here).
+__attribute__((target("avx2"))) inline __m128i cell4(__m256d x, int n, __m256d& t) {
+  const __m256d c = _mm256_min_pd(_mm256_set1_pd(1.0), _mm256_max_pd(_mm256_setzero_pd(), x));
+  const __m256d s = _mm256_mul_pd(c, _mm256_set1_pd(static_cast<double>(n - 1)));
+  const __m256d f = _mm256_round_pd(s, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  const __m128i i = _mm_min_epi32(_mm256_cvttpd_epi32(f), _mm_set1_epi32(n - 2));
+  t = _mm256_sub_pd(s, _mm256_cvtepi32_pd(i));
+  return i;
+}
+
+// catmull_rom() for four parameters, one per lane: w[4 * b + lane] is weight b. Per lane the
+// operations of catmull_rom() in C++'s order (left to right, unary minus a sign flip, the
+// integer constants converted to double), so the weights are bit for bit catmull_rom()'s.
+__attribute__((target("avx2"))) inline void catmull_rom4(__m256d t, double* w) {
+  const __m256d neg = _mm256_set1_pd(-0.0), half = _mm256_set1_pd(0.5), two = _mm256_set1_pd(2);
+  const __m256d t2 = _mm256_mul_pd(t, t), t3 = _mm256_mul_pd(t2, t);
+  // Weight 0: 0.5 * (-t3 + 2 * t2 - t), that is 0.5 * (((-t3) + (2 * t2)) - t).
+  const __m256d w0 = _mm256_sub_pd(_mm256_add_pd(_mm256_xor_pd(t3, neg), _mm256_mul_pd(two, t2)), t);
+  // Weight 1: 0.5 * (((3 * t3) - (5 * t2)) + 2).
+  const __m256d w1 = _mm256_add_pd(_mm256_sub_pd(_mm256_mul_pd(_mm256_set1_pd(3), t3), _mm256_mul_pd(_mm256_set1_pd(5), t2)), two);
+  // Weight 2: 0.5 * ((((-3) * t3) + (4 * t2)) + t).
+  const __m256d w2 = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(_mm256_set1_pd(-3), t3), _mm256_mul_pd(_mm256_set1_pd(4), t2)), t);
+  // Weight 3: 0.5 * (t3 - t2).
+  const __m256d w3 = _mm256_sub_pd(t3, t2);
+  _mm256_store_pd(w, _mm256_mul_pd(half, w0));
+  _mm256_store_pd(w + 4, _mm256_mul_pd(half, w1));
+  _mm256_store_pd(w + 8, _mm256_mul_pd(half, w2));
+  _mm256_store_pd(w + 12, _mm256_mul_pd(half, w3));
+}
+
+/// GridField::eval_batch's bicubic loop compiled for AVX2: bicubic_batch()'s decisions and
+/// sums, with the cells and the weights of four points at a time in the lanes of cell4() and
+/// catmull_rom4() (bit for bit cell()'s and catmull_rom()'s), then for each of the four in
+/// order stencil_avx2 or eval(), as bicubic_batch() chooses; the last size % 4 points by
+/// bicubic_batch() itself. A point with a non-finite coordinate has both its lanes set to 0
+/// before any arithmetic (no invalid operation, no out-of-range conversion) and goes to
+/// eval(), which throws for it.
 __attribute__((target("avx2"))) void bicubic_batch_avx2(const GridField& g, const Vec3* samples, int h, int w,
                                                          const std::uint8_t* valid, std::span<const Vec2> uv,
                                                          std::span<Vec3> out) {
-  bicubic_batch(g, samples, h, w, valid, uv, out, StencilAvx2{});
+  const auto ws = static_cast<std::size_t>(w);
+  const std::size_t n4 = uv.size() - uv.size() % 4;
+  const __m256d inf = _mm256_set1_pd(std::numeric_limits<double>::infinity());
+  const __m256d abs = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffff));
+  const __m128i lo = _mm_setzero_si128(), hi_i = _mm_set1_epi32(h - 2), hi_j = _mm_set1_epi32(w - 2);
+  alignas(32) double wi[16], wj[16];
+  alignas(16) int ci[4], cj[4];
+  for (std::size_t k = 0; k < n4; k += 4) {
+    // (x0 y0 x1 y1), (x2 y2 x3 y3) -> (x0 x1 x2 x3), (y0 y1 y2 y3).
+    const __m256d p01 = _mm256_loadu_pd(uv[k].data()), p23 = _mm256_loadu_pd(uv[k + 2].data());
+    __m256d x = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p01, p23), 0xd8);
+    __m256d y = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p01, p23), 0xd8);
+    // |x| < inf is false for an infinity and (quietly) for a quiet NaN; a signaling NaN raises
+    // FE_INVALID here as it does in std::isfinite, in bicubic_batch() and eval().
+    const __m256d finite = _mm256_and_pd(_mm256_cmp_pd(_mm256_and_pd(x, abs), inf, _CMP_LT_OQ),
+                                         _mm256_cmp_pd(_mm256_and_pd(y, abs), inf, _CMP_LT_OQ));
+    x = _mm256_and_pd(x, finite);
+    y = _mm256_and_pd(y, finite);
+    __m256d t, s;
+    const __m128i i = cell4(y, h, t), j = cell4(x, w, s);
+    // 1 <= i and i + 2 < h, that is i < h - 2 (i <= h - 2, no overflow); the same for j.
+    const __m128i inside = _mm_and_si128(_mm_and_si128(_mm_cmpgt_epi32(i, lo), _mm_cmpgt_epi32(hi_i, i)),
+                                         _mm_and_si128(_mm_cmpgt_epi32(j, lo), _mm_cmpgt_epi32(hi_j, j)));
+    const int ok = _mm256_movemask_pd(finite) & _mm_movemask_ps(_mm_castsi128_ps(inside));
+    catmull_rom4(t, wi);
+    catmull_rom4(s, wj);
+    _mm_store_si128(reinterpret_cast<__m128i*>(ci), i);
+    _mm_store_si128(reinterpret_cast<__m128i*>(cj), j);
+    for (std::size_t l = 0; l < 4; ++l) {
+      if ((ok >> l) & 1) {
+        const std::size_t first = static_cast<std::size_t>(ci[l] - 1) * ws + static_cast<std::size_t>(cj[l] - 1);
+        if (valid == nullptr || valid[first + ws + 1] != 0) {
+          stencil_avx2(samples + first, ws, wi + l, wj + l, 4, out[k + l]);
+          continue;
+        }
+      }
+      out[k + l] = g.eval(uv[k + l]);
+    }
+  }
+  bicubic_batch(g, samples, h, w, valid, uv.subspan(n4), out.subspan(n4), StencilAvx2{});
 }
 #endif
 

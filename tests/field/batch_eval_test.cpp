@@ -8,6 +8,7 @@
 #include <cstring>
 #include <limits>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "adm/core/error.h"
@@ -82,6 +83,47 @@ TEST(BatchEval, GridFieldBatchThrowsWhereEvalThrows) {
   EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
   bad[1] = Vec2(std::numeric_limits<double>::quiet_NaN(), 0.5);
   EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
+}
+
+TEST(BatchEval, MaskedGridBatchesOfEverySizeAreEvalBitForBitAndThrowAtABadPoint) {
+  // The AVX2 batch takes the points four at a time (their cells and weights in the lanes of a
+  // vector) and the last size % 4 one by one, each either by its stencil or by eval(): every
+  // size from 1 to 13 at several offsets, points inside, on the border and beside the mask's
+  // holes, and a bad point (a masked stencil, a NaN, an infinity) at every place in the batch.
+  std::mt19937 rng(11);
+  constexpr int h = 14, w = 12;
+  const auto at = [](int i, int j) { return static_cast<std::size_t>(i * w + j); };
+  std::vector<Vec3> s = random_samples(h, w, rng);
+  std::vector<std::uint8_t> mask(s.size(), 1);
+  mask[at(5, 4)] = mask[at(9, 8)] = mask[at(0, 11)] = 0;
+  s[at(5, 4)] = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());  // masked samples may hold anything
+  const GridField g(h, w, s, Interpolation::kBicubic, mask);
+  std::vector<Vec2> good;
+  for (const Vec2& p : points(rng, h, w, 600))
+    if (g.is_valid(p)) good.push_back(p);
+  ASSERT_GT(good.size(), 400U);
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const std::vector<Vec2> bad{{4.0 / (w - 1), 5.0 / (h - 1)}, {nan, 0.5}, {0.5, nan}, {inf, 0.5}, {0.5, -inf}};
+  for (const Vec2& p : bad) ASSERT_FALSE(g.is_valid(p));
+  for (std::size_t n = 1; n <= 13; ++n)
+    for (std::size_t offset = 0; offset + n <= good.size(); offset += 37) {
+      std::vector<Vec2> uv(good.begin() + static_cast<std::ptrdiff_t>(offset),
+                           good.begin() + static_cast<std::ptrdiff_t>(offset + n));
+      std::vector<Vec3> out(n);
+      g.eval_batch(uv, out);
+      for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(out[k], g.eval(uv[k])) << "point " << k << " of " << n;
+      if (offset % 3 != 0) continue;
+      for (std::size_t k = 0; k < n; ++k)
+        for (const Vec2& p : bad) {
+          std::vector<Vec2> with_bad = uv;
+          with_bad[k] = p;
+          EXPECT_THROW(g.eval_batch(with_bad, out), InvalidInput) << "point " << k << " of " << n << " at " << p.transpose();
+        }
+    }
+  const std::span<const Vec2> uv(good.data(), good.size() - good.size() % 4 - 1);  // 3 past a multiple of 4
+  std::vector<Vec3> out(uv.size());
+  g.eval_batch(uv, out);
+  for (std::size_t k = 0; k < uv.size(); ++k) ASSERT_EQ(out[k], g.eval(uv[k])) << "point " << k << " of " << uv.size();
 }
 
 TEST(BatchEval, BoundsOfIsTheBoundingBoxAndNamesANonFinitePoint) {
