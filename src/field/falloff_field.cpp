@@ -54,7 +54,6 @@ bool through_joint(const Vec2& p, const Vec2& q, const Vec2& a, const Vec2& j, c
   return (da > 0 && db < 0) || (da < 0 && db > 0);
 }
 
-
 }  // namespace
 
 FalloffField::FalloffField(FalloffRegion region, double radius, Vec3 direction, const FalloffOptions& options)
