@@ -219,6 +219,9 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
   std::vector<Vec3> on_heap(n_buffers > kInPlaceBuffers ? kChunk * n_buffers : 0);
   Vec3* const store = n_buffers > kInPlaceBuffers ? on_heap.data() : in_place.data();
   const auto buffer = [&](std::size_t b) { return store + b * kChunk; };
+  // Per buffer, whether it is known to hold no -0 (see kAddVector below).
+  detail::SmallBuffer<unsigned char, 32> no_negative_zero;
+  no_negative_zero.resize(n_buffers);
   for (std::size_t c0 = 0; c0 < uv.size(); c0 += kChunk) {
     const std::size_t n = std::min(kChunk, uv.size() - c0);
     const std::span<const Vec2> u = uv.subspan(c0, n);
@@ -233,11 +236,15 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
     for (NodeId i = 0; i <= last; ++i) {
       const Node& nd = nodes_[i];
       Vec3* const v = buffer(buffer_of[i]);
-      if (nd.kind != Kind::kConstant && buffer_of[i] != buffer_of[nd.input])
+      unsigned char& clean = no_negative_zero[buffer_of[i]];
+      if (nd.kind != Kind::kConstant && buffer_of[i] != buffer_of[nd.input]) {
         std::copy_n(buffer(buffer_of[nd.input]), n, v);
+        clean = no_negative_zero[buffer_of[nd.input]];
+      }
       switch (nd.kind) {
         case Kind::kConstant:
           (void)nd.fields[0]->eval_batch_within(u, std::span(v, n), box);
+          clean = 0;
           break;
         case Kind::kAddVector:
         case Kind::kLinear:
@@ -249,10 +256,13 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
             double* const x = v->data();
             const double* const f = field.data()->data();
             if (!zero) {
+              // A sum is -0 only when both terms are: a buffer with no -0 keeps none.
               for (std::size_t j = 0; j < 3 * n; ++j) x[j] += qk * f[j];
-            } else if (!std::signbit(qk)) {
-              // q_k (+0) = +0, and x + (+0) is x but for x = -0, which becomes +0.
+            } else if (!std::signbit(qk) && !clean) {
+              // q_k (+0) = +0, and x + (+0) is x but for x = -0, which becomes +0: once done,
+              // the buffer holds no -0, and later such terms leave it as it is.
               for (std::size_t j = 0; j < 3 * n; ++j) x[j] += 0.0;
+              clean = 1;
             }  // else q_k (+0) = -0, and x + (-0) is x
           }
           break;
@@ -261,6 +271,7 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
           const Eigen::Matrix3d R = detail::rot_z(rz) * detail::rot_y(ry) * detail::rot_x(rx);
           const Vec3 t(q[nd.ks[3]], q[nd.ks[4]], q[nd.ks[5]]);
           for (std::size_t p = 0; p < n; ++p) v[p] = R * v[p] + t;
+          clean = 0;
           break;
         }
         case Kind::kWeightedRotation: {
@@ -272,6 +283,7 @@ void Model::eval_batch(std::span<const double> q, std::span<const Vec2> uv, std:
             v[p] = nd.centre + (angle == 0 ? detail::rotate(v[p] - nd.centre, nd.axis, 1.0, 0.0)
                                            : detail::rotate(v[p] - nd.centre, nd.axis, angle));
           }
+          clean = 0;
           break;
         }
       }

@@ -23,7 +23,7 @@ class SmallBuffer {
   const T& operator[](std::size_t i) const noexcept { return data()[i]; }
 
  private:
-  std::array<T, N> in_place_{};
+  std::array<T, N> in_place_;  // not initialised (no memset per call): written before read
   std::vector<T> heap_;
   std::size_t n_ = 0;
 };

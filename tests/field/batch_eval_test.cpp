@@ -273,22 +273,25 @@ TEST(BatchEval, ModelBatchIsEvalBitForBit) {
 TEST(BatchEval, ModelBatchKeepsTheSignOfZeroWhereAFalloffIsCulled) {
   // A falloff that culls a whole batch adds q_k (+0): -0 + (+0) is +0 when q_k >= 0, and
   // -0 + (-0) stays -0 when q_k < 0. The batch must give eval()'s bits, signs of zero too.
-  for (const double qk : {0.5, 0.0, -0.5}) {
-    Model m;
-    auto n = m.add_constant(constant_field(Vec3(-0.0, 1, -0.0)));
-    const auto far = std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {{0.9, 0.9}}}, 0.05,
-                                                    Vec3(1, 1, 1));
-    n = m.add_vector(n, m.add_parameter({"a", 0, -1, 1, ""}), far);
-    std::vector<Vec2> uv;
-    for (int i = 0; i < 40; ++i) uv.emplace_back(0.1 + 0.001 * i, 0.2);
-    std::vector<Vec3> out(uv.size());
-    const std::vector<double> q{qk};
-    m.eval_batch(q, uv, out);
-    for (std::size_t i = 0; i < uv.size(); ++i) {
-      ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << "q = " << qk << ": " << out[i].transpose();
+  // Two culled terms in a row, either sign each: only a +0 term turns the -0 into +0.
+  for (const double qa : {0.5, 0.0, -0.5})
+    for (const double qb : {0.25, -0.25}) {
+      Model m;
+      auto n = m.add_constant(constant_field(Vec3(-0.0, 1, -0.0)));
+      const auto far = std::make_shared<FalloffField>(FalloffRegion{FalloffRegion::Kind::kPoints, {{0.9, 0.9}}},
+                                                      0.05, Vec3(1, 1, 1));
+      n = m.add_vector(n, m.add_parameter({"a", 0, -1, 1, ""}), far);
+      n = m.add_vector(n, m.add_parameter({"b", 0, -1, 1, ""}), far);
+      std::vector<Vec2> uv;
+      for (int i = 0; i < 40; ++i) uv.emplace_back(0.1 + 0.001 * i, 0.2);
+      std::vector<Vec3> out(uv.size());
+      const std::vector<double> q{qa, qb};
+      m.eval_batch(q, uv, out);
+      for (std::size_t i = 0; i < uv.size(); ++i) {
+        ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << "q = " << qa << ", " << qb << ": " << out[i].transpose();
+      }
+      EXPECT_EQ(std::signbit(out[0].x()), qa < 0 && qb < 0) << qa << ", " << qb;
     }
-    EXPECT_EQ(std::signbit(out[0].x()), qk < 0) << qk;
-  }
 }
 
 TEST(BatchEval, ModelBatchOfABranchingModelIsEvalBitForBit) {
