@@ -91,6 +91,11 @@ adm_add_module(field
 # No fused multiply-adds: each point's arithmetic is the same in the vectorised and the
 # scalar code paths of SampledModel whatever -march a user adds.
 target_compile_options(adm_field PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-ffp-contract=off>)
+# SampledModel's combination loops start on a 64-byte boundary, so that their speed does not
+# depend on where unrelated code moves them: a loop of about 110 bytes that starts late in a
+# 64-byte window spans three of the CPU's fetch windows instead of two, and ran EvalLinear
+# 13 % slower on this machine's AMD EPYC when only the code before it had changed.
+set_source_files_properties(src/field/sampled_model.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU,Clang>:-falign-loops=64>)
 adm_add_module(adapt
   SOURCES src/adapt/deformable_surface.cpp src/adapt/criteria.cpp src/adapt/view_camera.cpp src/adapt/view_criterion.cpp
           src/adapt/texture_criterion.cpp
