@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <random>
 #include <span>
@@ -48,7 +47,7 @@ TEST(BatchEval, GridFieldBatchIsEvalBitForBit) {
       const std::vector<Vec2> uv = points(rng, h, w, 500);
       std::vector<Vec3> out(uv.size());
       g.eval_batch(uv, out);
-      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], g.eval(uv[i])) << h << "x" << w << " at " << uv[i].transpose();
+      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(test::same_bits(out[i], g.eval(uv[i]))) << h << "x" << w << " at " << uv[i].transpose();
     }
 }
 
@@ -78,7 +77,7 @@ TEST(BatchEval, GridFieldBatchThrowsWhereEvalThrows) {
   std::vector<Vec2> ok{{0.1, 0.1}, {0.9, 0.15}};
   std::vector<Vec3> out(ok.size());
   g.eval_batch(ok, out);
-  for (std::size_t i = 0; i < ok.size(); ++i) EXPECT_EQ(out[i], g.eval(ok[i]));
+  for (std::size_t i = 0; i < ok.size(); ++i) EXPECT_TRUE(test::same_bits(out[i], g.eval(ok[i])));
   std::vector<Vec2> bad{{0.1, 0.1}, {5.0 / 9, 5.0 / 9}};
   EXPECT_THROW(g.eval_batch(bad, out), InvalidInput);
   bad[1] = Vec2(std::numeric_limits<double>::quiet_NaN(), 0.5);
@@ -111,7 +110,7 @@ TEST(BatchEval, MaskedGridBatchesOfEverySizeAreEvalBitForBitAndThrowAtABadPoint)
                            good.begin() + static_cast<std::ptrdiff_t>(offset + n));
       std::vector<Vec3> out(n);
       g.eval_batch(uv, out);
-      for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(out[k], g.eval(uv[k])) << "point " << k << " of " << n;
+      for (std::size_t k = 0; k < n; ++k) ASSERT_TRUE(test::same_bits(out[k], g.eval(uv[k]))) << "point " << k << " of " << n;
       if (offset % 3 != 0) continue;
       for (std::size_t k = 0; k < n; ++k)
         for (const Vec2& p : bad) {
@@ -123,7 +122,7 @@ TEST(BatchEval, MaskedGridBatchesOfEverySizeAreEvalBitForBitAndThrowAtABadPoint)
   const std::span<const Vec2> uv(good.data(), good.size() - good.size() % 4 - 1);  // 3 past a multiple of 4
   std::vector<Vec3> out(uv.size());
   g.eval_batch(uv, out);
-  for (std::size_t k = 0; k < uv.size(); ++k) ASSERT_EQ(out[k], g.eval(uv[k])) << "point " << k << " of " << uv.size();
+  for (std::size_t k = 0; k < uv.size(); ++k) ASSERT_TRUE(test::same_bits(out[k], g.eval(uv[k]))) << "point " << k << " of " << uv.size();
 }
 
 TEST(BatchEval, BoundsOfIsTheBoundingBoxAndNamesANonFinitePoint) {
@@ -169,7 +168,7 @@ TEST(BatchEval, FalloffBatchIsEvalBitForBitAndZeroOutsideItsSupport) {
     uv.push_back(b);
     std::vector<Vec3> out(uv.size());
     f.eval_batch(uv, out);
-    for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_EQ(out[i], f.eval(uv[i])) << uv[i].transpose();
+    for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(test::same_bits(out[i], f.eval(uv[i]))) << uv[i].transpose();
   }
   // The support box's contract: zero outside it, by eval() itself.
   for (int i = 0; i < 2000; ++i) {
@@ -212,9 +211,6 @@ TEST(BatchEval, FalloffSmallBatchesAreEvalBitForBitOnEveryRegionKind) {
   const FalloffField concave(ell, 0.1, std::make_shared<ConstantField>(Vec3(1, -2, 0.5)), FalloffOptions{Vec2(2, 1), {}});
   test::expect_small_batches_match(concave, 24, 4000, ell.points);
 }
-
-// Bit for bit, the sign of a zero included (== takes -0 for +0).
-bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; }
 
 /// A face-like model: a bicubic rest grid, local muscles (falloffs), a linear combination, a
 /// jaw (weighted rotation) and a head pose.
@@ -262,7 +258,7 @@ TEST(BatchEval, ModelBatchIsEvalBitForBit) {
     for (const auto& uv : batches) {
       std::vector<Vec3> out(uv.size());
       m.eval_batch(q, uv, out);
-      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
+      for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(test::same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
     }
   }
   std::vector<Vec3> out(1);
@@ -288,7 +284,7 @@ TEST(BatchEval, ModelBatchKeepsTheSignOfZeroWhereAFalloffIsCulled) {
       const std::vector<double> q{qa, qb};
       m.eval_batch(q, uv, out);
       for (std::size_t i = 0; i < uv.size(); ++i) {
-        ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << "q = " << qa << ", " << qb << ": " << out[i].transpose();
+        ASSERT_TRUE(test::same_bits(out[i], m.eval(q, uv[i]))) << "q = " << qa << ", " << qb << ": " << out[i].transpose();
       }
       EXPECT_EQ(std::signbit(out[0].x()), qa < 0 && qb < 0) << qa << ", " << qb;
     }
@@ -320,7 +316,7 @@ TEST(BatchEval, ModelBatchOfABranchingModelIsEvalBitForBit) {
   std::vector<Vec3> out(uv.size());
   const std::vector<double> q = m.defaults();
   m.eval_batch(q, uv, out);
-  for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
+  for (std::size_t i = 0; i < uv.size(); ++i) ASSERT_TRUE(test::same_bits(out[i], m.eval(q, uv[i]))) << uv[i].transpose();
   // A non-finite point in the second chunk is named by its index in the batch.
   uv[100].x() = std::numeric_limits<double>::infinity();
   try {

@@ -2,19 +2,24 @@
 // triangle (a split's new faces), of every size from a few ulps to a tenth of the domain,
 // everywhere over it; and batches that sit on the field's own geometry (its region's points
 // and edges, its walls), where a test of eval() flips between neighbouring points. The helper
-// checks VectorField::eval_batch against eval() bit for bit on each.
+// checks VectorField::eval_batch against eval() bit for bit on each (memcmp: the sign of a
+// zero included, which == does not see).
 #pragma once
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <vector>
 
 #include "adm/field/vector_field.h"
 
 namespace adm::test {
+
+/// Whether a and b are the same doubles, bit for bit.
+inline bool same_bits(const Vec3& a, const Vec3& b) { return std::memcmp(a.data(), b.data(), sizeof(Vec3)) == 0; }
 
 /// n points inside the triangle (c, c + a, c + b).
 inline std::vector<Vec2> points_in_triangle(std::mt19937& rng, const Vec2& c, const Vec2& a, const Vec2& b,
@@ -42,7 +47,7 @@ inline void expect_small_batches_match(const VectorField& f, unsigned seed, int 
     std::vector<Vec3> out(uv.size());
     f.eval_batch(uv, out);
     for (std::size_t i = 0; i < uv.size(); ++i)
-      ASSERT_EQ(out[i], f.eval(uv[i])) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size();
+      ASSERT_TRUE(same_bits(out[i], f.eval(uv[i]))) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size();
     // eval_batch_within's contract: a box larger than the points' bounding box culls less
     // but gives the same values.
     UVBounds box = bounds_of(uv);
@@ -56,7 +61,7 @@ inline void expect_small_batches_match(const VectorField& f, unsigned seed, int 
                     !std::signbit(out[i].z()))
             << "a batch said to be +0 is not, at (" << uv[i].x() << ", " << uv[i].y() << ")";
       }
-      ASSERT_EQ(out[i], f.eval(uv[i])) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size()
+      ASSERT_TRUE(same_bits(out[i], f.eval(uv[i]))) << "at (" << uv[i].x() << ", " << uv[i].y() << ") of a batch of " << uv.size()
                                        << " in a grown box";
     }
   };
