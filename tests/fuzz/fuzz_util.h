@@ -20,21 +20,27 @@
 
 namespace adm::fuzz {
 
-/// A directory of this process's own, removed at exit.
+/// A directory of this process's own, removed at exit: by the destructor of the static that
+/// holds its path, so that the path is alive while it is removed. (An atexit() handler
+/// registered while that static was being initialised ran after its destructor, and found an
+/// empty path: every run left its directory in /tmp.)
 inline const std::filesystem::path& scratch_dir() {
-  static const std::filesystem::path dir = [] {
+  struct Scratch {
+    std::filesystem::path path;
+    ~Scratch() {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+  };
+  static const Scratch dir = [] {
     std::string templ = (std::filesystem::temp_directory_path() / "adm-fuzz-XXXXXX").string();
     if (::mkdtemp(templ.data()) == nullptr) {
       std::perror("adm fuzz: mkdtemp");
       std::abort();
     }
-    std::atexit([] {
-      std::error_code ec;
-      std::filesystem::remove_all(scratch_dir(), ec);
-    });
-    return std::filesystem::path(templ);
+    return Scratch{std::filesystem::path(templ)};
   }();
-  return dir;
+  return dir.path;
 }
 
 /// Writes `bytes` to `name` in the scratch directory and returns its path.
