@@ -233,12 +233,13 @@ Vec2 at(const std::array<double, 3>& w, const std::array<Vec2, 3>& uv) { return 
 #define ADM_CRITERIA_CLONES
 #endif
 
-/// ē and ê from S at the rule's samples (s[i] for sample i; the cached path and
+/// ē and ê from S at the rule's first n samples (s[i] for sample i; the cached path and
 /// triangle_error share it): each sample's distance to the plane's point at its barycentric
 /// λ, then their mean over the centroids (in four running sums, added pairwise at the end) and
-/// their maximum over every sample.
-ADM_CRITERIA_CLONES TriangleError errors(const Rule& q, const Vec3* s, const std::array<Vec3, 3>& p) {
-  const std::size_t n = q.size(), nc = q.centroids.size();
+/// their maximum over the n samples. \pre centroids <= n <= size: n = size gives ê; the
+/// centroids alone give ē, the same bits, and the maximum over them only.
+ADM_CRITERIA_CLONES TriangleError errors(const Rule& q, std::size_t n, const Vec3* s, const std::array<Vec3, 3>& p) {
+  const std::size_t nc = q.centroids.size();
   const double* __restrict v = s->data();  // x, y, z of consecutive samples (Vec3 is a packed triple)
   const double* __restrict l0 = q.lambda[0].data();
   const double* __restrict l1 = q.lambda[1].data();
@@ -333,8 +334,9 @@ class Contour final : public Criterion {
               o.quadrature_level, " is outside [1, 5]");
     ADM_CHECK(o.threads >= 0, "contour criterion: ", o.threads, " threads (0 = all cores, 1 = serial)");
     rule_ = &rule(o.quadrature_level);
+    n_ = o.max_error > 0 ? rule_->size() : rule_->centroids.size();
     // Triangles per range of the refresh: a whole number of SampledModel blocks.
-    const std::size_t n = rule_->size();
+    const std::size_t n = n_;
     chunk_ = SampledModel::kLanes / std::gcd(n, SampledModel::kLanes);
     while (chunk_ * n < 2048) chunk_ *= 2;
   }
@@ -431,7 +433,7 @@ class Contour final : public Criterion {
       last_q_.assign(q(s).begin(), q(s).end());
     }
     ADM_ASSERT(model_ == &s.model());
-    const std::size_t n = rule_->size();
+    const std::size_t n = n_;
     std::array<std::uint32_t, 2> ids{};
     for (std::size_t j = 0; j < nf; ++j) {
       if (free_.empty()) {
@@ -462,7 +464,7 @@ class Contour final : public Criterion {
       samples_->eval_range(q(s), std::size_t{ids[j]} * n, values_);
       Triangle& t = tris_[ids[j]];
       t.corners = k;
-      t.error = errors(*rule_, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+      t.error = errors(*rule_, n, values_.data(), {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
       t.live = true;
       *want.id[fresh[j]] = ids[j];
     }
@@ -471,7 +473,7 @@ class Contour final : public Criterion {
   std::span<const double> q(const DeformableSurface& s) const { return s.parameters(); }
 
   void release(std::uint32_t id) {
-    const std::size_t n = rule_->size();
+    const std::size_t n = n_;
     for (std::size_t i = 0; i < n; ++i) samples_->erase(static_cast<SampledModel::Slot>(std::size_t{id} * n + i));
     tris_[id].live = false;
     tris_[id].orphan = false;
@@ -493,7 +495,7 @@ class Contour final : public Criterion {
     // re-evaluated needlessly but harmlessly: a lookup always checks the corners first).
     if (++refreshes_ % kSweepEvery == 0) sweep(h);
     const Mesh& m = h.mesh();
-    const std::size_t n = rule_->size(), n_tris = tris_.size();
+    const std::size_t n = n_, n_tris = tris_.size();
     const std::size_t n_chunks = (n_tris + chunk_ - 1) / chunk_;
     const std::size_t nv = m.vertices_size();
     const std::span<const double> qs = q(s);
@@ -545,7 +547,7 @@ class Contour final : public Criterion {
         for (std::size_t t = a; t < b; ++t) {
           if (!need_[t]) continue;
           const Corners& k = tris_[t].corners;
-          tris_[t].error = errors(*rule_, buffer.data() + (t - a) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
+          tris_[t].error = errors(*rule_, n, buffer.data() + (t - a) * n, {m.point(k.v[0]), m.point(k.v[1]), m.point(k.v[2])});
         }
         a = b;
       }
@@ -600,9 +602,12 @@ class Contour final : public Criterion {
 
   ContourOptions o_;
   const Rule* rule_ = nullptr;
+  // Samples per kept triangle: the rule's centroids, and its lattice points only when τ_max is
+  // tested (ê is read nowhere else).
+  std::size_t n_ = 0;
   std::size_t chunk_ = 1;  // triangles per range of the refresh
   const Model* model_ = nullptr;
-  std::unique_ptr<SampledModel> samples_;  // slot id * rule size + i: sample i of triangle id
+  std::unique_ptr<SampledModel> samples_;  // slot id * n_ + i: sample i of triangle id
   std::vector<Triangle> tris_;
   std::vector<std::uint32_t> free_;
   std::vector<std::uint32_t> face_tri_;                 // per face index
@@ -677,7 +682,7 @@ TriangleError triangle_error(const DeformableSurface& s, const std::array<Vec2, 
   const Rule& q = rule(quadrature_level);
   std::vector<Vec3> values(q.size());
   for (std::size_t i = 0; i < q.size(); ++i) values[i] = s.eval(at(q.weights[i], uv));
-  return errors(q, values.data(), p);
+  return errors(q, q.size(), values.data(), p);
 }
 
 std::unique_ptr<Criterion> uniform_criterion(Level depth) {

@@ -338,13 +338,14 @@ void SampledModel::set_threads(int threads) {
 int SampledModel::threads() const { return options_.threads > 0 ? options_.threads : omp_get_max_threads(); }
 
 std::size_t SampledModel::bytes_per_slot() const noexcept {
-  return 3 * sizeof(float) * fields_.size() + sizeof(double) * weight_fields_.size() + 1;
+  return 3 * sizeof(float) * fields_.size() + sizeof(double) * weight_fields_.size() + sizeof(Columns) + 1;
 }
 
 void SampledModel::reserve(std::size_t slots) {
   const std::size_t blocks = (slots + kL - 1) / kL;
   samples_.reserve(blocks * block_floats());
   weights_.reserve(blocks * kL * weight_fields_.size());
+  written_.reserve(blocks * kL);
   live_.reserve(blocks * kL);
   block_live_.reserve(blocks);
 }
@@ -353,6 +354,7 @@ void SampledModel::resize_slots(std::size_t slots) {
   const std::size_t blocks = (slots + kL - 1) / kL;
   samples_.resize(blocks * block_floats());
   weights_.resize(blocks * kL * weight_fields_.size());
+  written_.resize(blocks * kL);  // new storage is zero: no column written
   live_.resize(blocks * kL);
   block_live_.resize(blocks);
   slot_count_ = slots;
@@ -375,42 +377,64 @@ void SampledModel::sample(Slot s, const Vec2& uv) {
     ADM_CHECK(std::isfinite(x), "sampled model: a rotation weight at (u,v) = (", uv.x(), ", ", uv.y(), ") is not finite");
     weights_[s * nw + w] = x;
   }
+  written_[s] = ~Columns{0};  // conservatively: every column may hold a non-zero
 }
 
 void SampledModel::sample_chunk(std::span<const Slot> slots, std::span<const Vec2> uv) {
   const std::size_t n = slots.size();
   std::array<Vec3, kSampleChunk> v;
   const std::span<Vec3> values(v.data(), n);
+  std::array<std::size_t, kSampleChunk> lane;  // each point's first float in samples_
+  const std::size_t bf = block_floats();
+  for (std::size_t i = 0; i < n; ++i) lane[i] = slots[i] / kL * bf + slots[i] % kL;
   bool finite = true;
   const UVBounds box = bounds_of(uv);  // once for all the fields
+  float* const data = samples_.data();
+  Columns* const written = written_.data();
   for (std::size_t c = 0; c < fields_.size(); ++c) {
-    (void)fields_[c]->eval_batch_within(uv, values, box);
+    const Columns bit = column_bit(c);
+    if (fields_[c]->eval_batch_within(uv, values, box)) {
+      // +0 everywhere: only the slots whose column may hold something else are written.
+      for (std::size_t i = 0; i < n; ++i)
+        if (bit == 0 || (written[slots[i]] & bit) != 0) {
+          float* p = data + lane[i] + c * kColumn;
+          p[0] = p[kL] = p[2 * kL] = 0.0f;
+          written[slots[i]] &= ~bit;
+        }
+      continue;
+    }
     for (std::size_t i = 0; i < n; ++i) {
-      float* lane = samples_.data() + slots[i] / kL * block_floats() + slots[i] % kL + c * kColumn;
-      for (std::size_t a = 0; a < 3; ++a) {
-        const auto f = static_cast<float>(values[i][static_cast<Eigen::Index>(a)]);
-        finite &= std::isfinite(f);
-        lane[a * kL] = f;
-      }
+      float* p = data + lane[i] + c * kColumn;
+      const auto x = static_cast<float>(values[i].x()), y = static_cast<float>(values[i].y()),
+                 z = static_cast<float>(values[i].z());
+      finite &= std::isfinite(x) && std::isfinite(y) && std::isfinite(z);
+      p[0] = x;
+      p[kL] = y;
+      p[2 * kL] = z;
+      written[slots[i]] |= bit;
     }
   }
   const std::size_t nw = weight_fields_.size();
   for (std::size_t w = 0; w < nw; ++w) {
-    (void)weight_fields_[w]->eval_batch_within(uv, values, box);
+    const Columns bit = column_bit(fields_.size() + w);
+    const bool zero = weight_fields_[w]->eval_batch_within(uv, values, box);
     for (std::size_t i = 0; i < n; ++i) {
+      if (zero && bit != 0 && (written[slots[i]] & bit) == 0) continue;
       finite &= std::isfinite(values[i].x());
       weights_[slots[i] * nw + w] = values[i].x();
+      if (zero) written[slots[i]] &= ~bit;
+      else written[slots[i]] |= bit;
     }
   }
   // The point-by-point path names the culprit.
   ADM_CHECK(finite, "sampled model: a sample is not finite in float");
 }
-
 void SampledModel::clear(Slot s) {
   float* lane = samples_.data() + s / kL * block_floats() + s % kL;
   for (std::size_t i = 0; i < 3 * fields_.size(); ++i) lane[i * kL] = 0;
   const std::size_t nw = weight_fields_.size();
   std::fill_n(weights_.begin() + static_cast<std::ptrdiff_t>(s * nw), nw, 0.0);
+  written_[s] = 0;
 }
 
 void SampledModel::insert(Slot s, const Vec2& uv) { insert(std::span<const Slot>(&s, 1), std::span<const Vec2>(&uv, 1)); }
@@ -480,7 +504,8 @@ void SampledModel::insert(std::span<const Slot> slots, std::span<const Vec2> uv)
 
 void SampledModel::erase(Slot s) {
   ADM_CHECK(is_live(s), "sampled model: slot ", s, " is not live");
-  clear(s);
+  // The samples stay (finite, as checked at insert): the next insert into s overwrites them,
+  // and a free lane's results are never written out.
   live_[s] = 0;
   --block_live_[s / kL];
   --n_live_;

@@ -478,5 +478,50 @@ TEST(Contour, SkippingTrianglesOutsideTheChangedSupportsGivesTheMeshesOfFullReev
   EXPECT_GE(fewer, 10u);
 }
 
+TEST(Contour, WithoutAMaximumThresholdOnlyTheCentroidsAreSampledForTheSameMeshes) {
+  // τ_max off: ê is read by no test, so only the rule's centroids are sampled (16 of 28 at
+  // k = 2), and ē is the same bits. Against a τ_max so large that ê never decides (its ratio
+  // is below float's smallest key), which samples all 28: the same meshes through an
+  // adaptation and re-adaptations, with fewer evaluations.
+  const auto run = [](double max_error, std::vector<std::size_t>& evaluations) {
+    ContourOptions o;
+    o.avg_error = 2e-4;
+    o.max_error = max_error;
+    AdaptOptions a;
+    a.max_level = 9;
+    AdaptiveModel am(muscles_model(), base(), contour_criterion(o), a);
+    evaluations.push_back(am.adapt().field_evaluations);
+    std::vector<double> trace;
+    std::vector<double> q(4, 0.0);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> d(0.0, 1.0);
+    for (int frame = 0; frame < 16; ++frame) {
+      for (std::size_t k = 0; k < 3; ++k) q[k] = std::clamp(q[k] + 0.3 * (d(rng) - 0.5), 0.0, 1.0);
+      const AdaptiveStats s = am.set_parameters(q);
+      evaluations.push_back(s.field_evaluations);
+      trace.push_back(double(s.adapt.splits));
+      trace.push_back(double(s.adapt.welds));
+      for (Vertex v : am.mesh().vertices()) {
+        trace.push_back(am.hierarchy().uv(v).x());
+        trace.push_back(am.hierarchy().uv(v).y());
+        for (int c = 0; c < 3; ++c) trace.push_back(am.mesh().point(v)[c]);
+      }
+    }
+    return trace;
+  };
+  std::vector<std::size_t> centroids, all;
+  const std::vector<double> with_centroids = run(0, centroids);
+  EXPECT_EQ(with_centroids, run(1e300, all));
+  ASSERT_EQ(centroids.size(), all.size());
+  std::size_t total_centroids = 0, total_all = 0;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    EXPECT_LT(centroids[i], all[i]) << "step " << i;
+    total_centroids += centroids[i];
+    total_all += all[i];
+  }
+  // 16 / 28 of the triangles' evaluations; the vertices' are the same in both.
+  EXPECT_LT(double(total_centroids), 0.7 * double(total_all));
+}
+
 }  // namespace
 }  // namespace adm

@@ -404,8 +404,8 @@ TEST(SampledModel, SamplesOnlyTheOutputsChain) {
 
 TEST(SampledModel, MemoryPerSlotIsAsDocumented) {
   // n = 5 terms and one weighted rotation: 12 (5 + 1) bytes of samples, 8 of weight, 1 flag.
-  EXPECT_EQ(SampledModel(every_kind().model).bytes_per_slot(), 12u * 6 + 8 + 1);
-  EXPECT_EQ(SampledModel(linear_only().model).bytes_per_slot(), 12u * 13 + 1);
+  EXPECT_EQ(SampledModel(every_kind().model).bytes_per_slot(), 12u * 6 + 8 + 4 + 1);
+  EXPECT_EQ(SampledModel(linear_only().model).bytes_per_slot(), 12u * 13 + 4 + 1);
 }
 
 TEST(SampledModel, ErrorsLeaveItUnchanged) {

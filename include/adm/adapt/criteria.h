@@ -59,13 +59,15 @@ struct ContourOptions {
 /// sub-triangles (the equal-area midpoint rule: exact for e affine in (u,v), error O(h²) for
 /// smooth e); ê (eq. 7) is the maximum of e over those centroids and the sub-triangle corners
 /// ((n+1)(n+2)/2 - 3 lattice points with n = 2^k, which include the edge midpoints where the
-/// next split inserts its vertex; e = 0 at the corners). k = 2: 16 + 12 = 28 evaluations of S.
-/// A front edge is ranked by the worst of its faces, max(ē/τ_avg, ê/τ_max).
+/// next split inserts its vertex; e = 0 at the corners). k = 2: 16 + 12 = 28 evaluations of S;
+/// without τ_max (max_error = 0, the default) ê is not read and only the 16 centroids are
+/// sampled, for the same ē bit for bit. A front edge is ranked by the worst of its faces,
+/// max(ē/τ_avg, ê/τ_max) over the thresholds in use.
 ///
 /// Caching [GVV §3.2]: every triangle the criterion has ranked (each face, and the one or two
 /// coarse faces of each weld candidate) keeps the model's field samples at its rule points
-/// (a SampledModel, one slot per point, taken when the triangle is first ranked, freed when
-/// it is gone) and its errors. A new q (invalidate()) re-evaluates S at every kept point in
+/// (a SampledModel, one slot per point it reads, taken when the triangle is first ranked,
+/// freed when it is gone) and its errors. A new q (invalidate()) re-evaluates S at every kept point in
 /// one streaming pass, in parallel, before the next rank: no field is evaluated again, and
 /// (skip_unchanged) a triangle outside the supports of the parameters that changed keeps its
 /// errors. The triangles a rank needs anew (a split's new faces, a weld's coarse faces) are

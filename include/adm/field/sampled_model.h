@@ -43,7 +43,13 @@
 // ends anyway, and this saves the write-allocate reads.
 //
 // Memory per slot: 12 (n + 1) bytes of samples + 8 bytes per WeightedRotation (its weight,
-// double) + 1 byte (live flag), in whole blocks of 16 slots.
+// double) + 4 bytes (which columns hold a non-zero) + 1 byte (live flag), in whole blocks of
+// 16 slots.
+//
+// Erasing a slot only marks it free: its samples stay (finite), and a free lane's results are
+// computed with its block's but never written. The next insert into the slot overwrites them;
+// a field that is exactly +0 over the inserted points (VectorField::eval_batch_within) writes
+// only the slots whose column held something else, so a small field support costs little.
 // Threads: eval() and the batch insert() run over OpenMP with static scheduling
 // (SampledModelOptions::threads; small sets run serially with the same results).
 #pragma once
@@ -103,8 +109,9 @@ class SampledModel {
   /// \pre slots.size() == uv.size(); the slots are distinct and none is live.
   /// \throws as insert(), for the first failing i; then nothing changed.
   void insert(std::span<const Slot> slots, std::span<const Vec2> uv);
-  /// Frees slot s (its samples are zeroed); the other slots are untouched. Inverse of insert().
-  /// \pre is_live(s). \throws InvalidInput otherwise. Cost: O(n).
+  /// Frees slot s; the other slots are untouched. Inverse of insert().
+  /// \pre is_live(s). \throws InvalidInput otherwise. Cost: O(1) (the samples stay until the
+  /// slot is inserted again).
   void erase(Slot s);
   /// Reserves storage for slots 0 .. slots - 1 (growth reallocates and copies otherwise).
   void reserve(std::size_t slots);
@@ -168,6 +175,10 @@ class SampledModel {
   static constexpr std::size_t kSampleChunk = 128;
   void sample_chunk(std::span<const Slot> slots, std::span<const Vec2> uv);
   void clear(Slot s);
+  // Per slot, bit c set when column c (the fields_, then the weight_fields_) may hold a value
+  // other than +0; columns past the mask's width are not tracked (bit 0: always written).
+  using Columns = std::uint32_t;
+  static constexpr Columns column_bit(std::size_t c) noexcept { return c < 32 ? Columns{1} << c : Columns{0}; }
   // jacobian: nullptr, or 3 x P storage (column-major) that point() overwrites.
   [[nodiscard]] Vec3 point(const Prepared& pre, std::span<const double> q, Slot s, Eigen::Map<Jacobian>* jacobian) const;
   void finish(const Prepared& pre, std::span<const double> q, Slot s, Vec3& p, Eigen::Map<Jacobian>* jacobian) const;
@@ -186,6 +197,7 @@ class SampledModel {
   std::vector<FieldPtr> weight_fields_;
   std::vector<float, detail::CacheLineAllocator<float>> samples_;  // per block: [column][x, y, z][lane]
   std::vector<double> weights_;         // per slot: its weight_fields_.size() weights
+  std::vector<Columns> written_;        // per slot of whole blocks (column_bit)
   std::vector<std::uint8_t> live_;      // per slot of whole blocks: 1 live, 0 free (2 while inserted)
   std::vector<std::uint8_t> block_live_;  // per block: its live slots
   std::size_t slot_count_ = 0;
