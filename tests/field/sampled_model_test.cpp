@@ -247,65 +247,78 @@ TEST(SampledModel, LargeSetsGiveTheSamePoints) {
 }
 
 TEST(SampledModel, IncrementalEqualsBuiltFromScratch) {
-  const Case c = every_kind();
-  std::mt19937 rng(5);
-  std::uniform_real_distribution<double> unit(0, 1);
-  // Slots mirror mesh vertices: they start at 0..999, vertices are born (new or reused
-  // slots) and freed in random order.
-  std::vector<Vec2> uv_of = random_uv(1000, 6);
-  SampledModel sm(c.model, uv_of);
-  std::vector<std::uint8_t> live(1000, 1);
-  std::vector<SampledModel::Slot> free_slots;
-  std::size_t n_live = 1000;
-  for (int step = 0; step < 4000; ++step) {
-    if (n_live == 0 || unit(rng) < 0.5) {
-      SampledModel::Slot s = 0;
-      if (!free_slots.empty() && unit(rng) < 0.8) {  // reuse
-        const std::size_t i = std::uniform_int_distribution<std::size_t>(0, free_slots.size() - 1)(rng);
-        s = free_slots[i];
-        free_slots.erase(free_slots.begin() + static_cast<std::ptrdiff_t>(i));
-      } else {  // grow, possibly past a hole
-        s = static_cast<SampledModel::Slot>(live.size() + std::uniform_int_distribution<std::size_t>(0, 20)(rng));
-        for (std::size_t h = live.size(); h < s; ++h) free_slots.push_back(static_cast<SampledModel::Slot>(h));
-        live.resize(s + 1, 0);
-        uv_of.resize(s + 1, Vec2::Zero());
+  // Slots mirror mesh vertices or a criterion's rule points: they start at 0..999, then are
+  // born (new or reused slots) and freed in random order, born one at a time or in batches
+  // clustered in a small (u,v) disc (where most falloff terms are exactly zero: a reused slot
+  // must not keep the samples of its previous point).
+  for (const Case& c : cases()) {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> unit(0, 1);
+    std::vector<Vec2> uv_of = random_uv(1000, 6);
+    SampledModel sm(c.model, uv_of);
+    std::vector<std::uint8_t> live(1000, 1);
+    std::vector<SampledModel::Slot> free_slots;
+    std::size_t n_live = 1000;
+    for (int step = 0; step < 4000; ++step) {
+      if (n_live == 0 || unit(rng) < 0.5) {
+        const std::size_t batch = unit(rng) < 0.5 ? 1 : std::uniform_int_distribution<std::size_t>(2, 40)(rng);
+        const Vec2 centre(unit(rng), unit(rng));
+        std::vector<SampledModel::Slot> slots;
+        std::vector<Vec2> uv;
+        for (std::size_t j = 0; j < batch; ++j) {
+          SampledModel::Slot s = 0;
+          if (!free_slots.empty() && unit(rng) < 0.8) {  // reuse
+            const std::size_t i = std::uniform_int_distribution<std::size_t>(0, free_slots.size() - 1)(rng);
+            s = free_slots[i];
+            free_slots.erase(free_slots.begin() + static_cast<std::ptrdiff_t>(i));
+          } else {  // grow, possibly past a hole
+            s = static_cast<SampledModel::Slot>(live.size() + std::uniform_int_distribution<std::size_t>(0, 20)(rng));
+            for (std::size_t h = live.size(); h < s; ++h) free_slots.push_back(static_cast<SampledModel::Slot>(h));
+            live.resize(s + 1, 0);
+            uv_of.resize(s + 1, Vec2::Zero());
+          }
+          uv_of[s] = batch == 1 ? Vec2(unit(rng), unit(rng))
+                                : centre + 0.03 * Vec2(unit(rng) - 0.5, unit(rng) - 0.5);
+          slots.push_back(s);
+          uv.push_back(uv_of[s]);
+          live[s] = 1;
+          ++n_live;
+        }
+        if (batch == 1) sm.insert(slots[0], uv[0]);
+        else sm.insert(slots, uv);
+      } else {
+        std::vector<SampledModel::Slot> lv;
+        for (std::size_t s = 0; s < live.size(); ++s)
+          if (live[s]) lv.push_back(static_cast<SampledModel::Slot>(s));
+        const SampledModel::Slot s = lv[std::uniform_int_distribution<std::size_t>(0, lv.size() - 1)(rng)];
+        sm.erase(s);
+        live[s] = 0;
+        --n_live;
+        free_slots.push_back(s);
       }
-      uv_of[s] = Vec2(unit(rng), unit(rng));
-      sm.insert(s, uv_of[s]);
-      live[s] = 1;
-      ++n_live;
-    } else {
-      std::vector<SampledModel::Slot> lv;
-      for (std::size_t s = 0; s < live.size(); ++s)
-        if (live[s]) lv.push_back(static_cast<SampledModel::Slot>(s));
-      const SampledModel::Slot s = lv[std::uniform_int_distribution<std::size_t>(0, lv.size() - 1)(rng)];
-      sm.erase(s);
-      live[s] = 0;
-      --n_live;
-      free_slots.push_back(s);
     }
-  }
-  std::vector<SampledModel::Slot> slots;
-  std::vector<Vec2> uv;
-  for (std::size_t s = 0; s < live.size(); ++s)
-    if (live[s]) {
-      slots.push_back(static_cast<SampledModel::Slot>(s));
-      uv.push_back(uv_of[s]);
-    }
-  ASSERT_EQ(sm.n_points(), slots.size());
-  ASSERT_EQ(sm.slot_count(), live.size());
-  SampledModel scratch(c.model);
-  scratch.insert(slots, uv);
-  const std::vector<double> q = random_q(c.model, rng);
-  const Vec3 sentinel(1e300, -1e300, 1e300);
-  std::vector<Vec3> a(live.size(), sentinel), b(live.size(), sentinel);
-  sm.eval(q, a);
-  scratch.eval(q, b);
-  for (std::size_t s = 0; s < live.size(); ++s) {
-    ASSERT_EQ(sm.is_live(static_cast<SampledModel::Slot>(s)), live[s] == 1) << "slot " << s;
-    ASSERT_EQ(a[s], b[s]) << "slot " << s;
-    if (!live[s]) {
-      ASSERT_EQ(a[s], sentinel) << "free slot " << s << " was written";
+    std::vector<SampledModel::Slot> slots;
+    std::vector<Vec2> uv;
+    for (std::size_t s = 0; s < live.size(); ++s)
+      if (live[s]) {
+        slots.push_back(static_cast<SampledModel::Slot>(s));
+        uv.push_back(uv_of[s]);
+      }
+    ASSERT_EQ(sm.n_points(), slots.size());
+    ASSERT_EQ(sm.slot_count(), live.size());
+    SampledModel scratch(c.model);
+    scratch.insert(slots, uv);
+    const std::vector<double> q = random_q(c.model, rng);
+    const Vec3 sentinel(1e300, -1e300, 1e300);
+    std::vector<Vec3> a(live.size(), sentinel), b(live.size(), sentinel);
+    sm.eval(q, a);
+    scratch.eval(q, b);
+    for (std::size_t s = 0; s < live.size(); ++s) {
+      ASSERT_EQ(sm.is_live(static_cast<SampledModel::Slot>(s)), live[s] == 1) << "slot " << s;
+      ASSERT_EQ(a[s], b[s]) << "slot " << s;
+      if (!live[s]) {
+        ASSERT_EQ(a[s], sentinel) << "free slot " << s << " was written";
+      }
     }
   }
 }
