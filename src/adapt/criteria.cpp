@@ -344,6 +344,26 @@ class Contour final : public Criterion {
   RankScope rank_scope() const override { return RankScope::kFaces; }
   void invalidate() override { stale_ = true; }
 
+  /// A split's children (or a weld's restored faces), sampled in one batch before their ranks
+  /// look them up: 64 points at k = 2 without τ_max, instead of 16 per rank.
+  void will_rank(const DeformableSurface& s, const Hierarchy& h, std::span<const Face> faces) override {
+    refresh_if_stale(s, h);
+    const Mesh& m = h.mesh();
+    std::size_t top = 0;
+    for (Face f : faces) top = std::max(top, std::size_t(f.idx()) + 1);
+    if (top > face_tri_.size()) face_tri_.resize(top, kNone);  // before taking pointers into it
+    Wanted want;
+    for (Face f : faces) {
+      const auto v = m.vertices(f);
+      want.add(face_tri_[f.idx()], {v, {h.uv(v[0]), h.uv(v[1]), h.uv(v[2])}});
+      if (want.n == Wanted::kCapacity) {
+        ensure(s, m, want);
+        want = {};
+      }
+    }
+    if (want.n != 0) ensure(s, m, want);
+  }
+
   double refine_rank(const DeformableSurface& s, const Hierarchy& h, Edge e) override {
     refresh_if_stale(s, h);
     const Mesh& m = h.mesh();
@@ -398,10 +418,11 @@ class Contour final : public Criterion {
     return r;
   }
 
-  /// Up to two triangles a rank needs, each kept in its index entry `id`.
+  /// The triangles a rank (two at most) or will_rank() needs, each kept in its index entry `id`.
   struct Wanted {
-    std::array<std::uint32_t*, 2> id{};
-    std::array<Corners, 2> corners{};
+    static constexpr std::size_t kCapacity = 4;  // a split's children
+    std::array<std::uint32_t*, kCapacity> id{};
+    std::array<Corners, kCapacity> corners{};
     std::size_t n = 0;
     void add(std::uint32_t& i, const Corners& k) {
       id[n] = &i;
@@ -411,10 +432,10 @@ class Contour final : public Criterion {
 
   /// Makes every wanted entry hold its triangle: kept while it holds the same corners
   /// (positions only change with q, i.e. at a refresh), else sampled anew — the new ones
-  /// together, in one insertion of all their rule points (56 at k = 2 for a split's two
-  /// faces), on the calling thread.
+  /// together, in one insertion of all their rule points (64 at k = 2 without τ_max for a
+  /// split's four children, from will_rank()), on the calling thread.
   void ensure(const DeformableSurface& s, const Mesh& m, Wanted& want) {
-    std::array<std::size_t, 2> fresh{};
+    std::array<std::size_t, Wanted::kCapacity> fresh{};
     std::size_t nf = 0;
     for (std::size_t i = 0; i < want.n; ++i) {
       std::uint32_t& id = *want.id[i];
@@ -434,7 +455,7 @@ class Contour final : public Criterion {
     }
     ADM_ASSERT(model_ == &s.model());
     const std::size_t n = n_;
-    std::array<std::uint32_t, 2> ids{};
+    std::array<std::uint32_t, Wanted::kCapacity> ids{};
     for (std::size_t j = 0; j < nf; ++j) {
       if (free_.empty()) {
         ids[j] = static_cast<std::uint32_t>(tris_.size());
@@ -657,6 +678,9 @@ class Combined final : public Criterion {
   }
   void invalidate() override {
     for (const auto& c : c_) c->invalidate();
+  }
+  void will_rank(const DeformableSurface& s, const Hierarchy& h, std::span<const Face> faces) override {
+    for (const auto& c : c_) c->will_rank(s, h, faces);
   }
   bool is_view_dependent() const override {
     return std::any_of(c_.begin(), c_.end(), [](const auto& c) { return c->is_view_dependent(); });

@@ -194,6 +194,7 @@ void AdaptiveMesh::after_split(Vertex v) {
 void AdaptiveMesh::rank_new_faces(std::span<const Face> faces) {
   const Mesh& m = hierarchy_.mesh();
   const RankScope scope = surface_.rank_scope();
+  surface_.will_rank(hierarchy_, faces);
   auto rank = [&](Face f) {
     const Edge e = edge(m.halfedge(f));
     rf_.insert(e.idx(), rank_edge(e));

@@ -45,6 +45,9 @@ class Criterion {
   [[nodiscard]] virtual RankScope rank_scope() const = 0;
   /// The surface's positions changed (new q): forget cached values.
   virtual void invalidate() {}
+  /// Surface::will_rank's hint, passed on: the faces about to be read by ranks (a split's
+  /// children). Ranks must not depend on it. The default ignores it.
+  virtual void will_rank(const DeformableSurface& /*s*/, const Hierarchy& /*h*/, std::span<const Face> /*faces*/) {}
   /// True if the ranks depend on a camera (set_view() then matters).
   [[nodiscard]] virtual bool is_view_dependent() const { return false; }
   /// The camera moved: ranks from now on are for `camera`. Caches of camera-independent
@@ -103,6 +106,7 @@ class DeformableSurface final : public Surface {
   [[nodiscard]] double refine_rank(const Hierarchy& h, Edge e) override;
   [[nodiscard]] double simplify_rank(const Hierarchy& h, Vertex w) override;
   [[nodiscard]] RankScope rank_scope() const override { return criterion_->rank_scope(); }
+  void will_rank(const Hierarchy& h, std::span<const Face> faces) override { criterion_->will_rank(*this, h, faces); }
 
  private:
   std::shared_ptr<const Model> model_;

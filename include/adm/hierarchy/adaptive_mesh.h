@@ -55,6 +55,11 @@ class Surface : public Sampler {
   /// edges whose rank may have changed: the subdivision edges of the faces that the scope
   /// says read the new faces (none for kEdge, whose keys never go stale).
   [[nodiscard]] virtual RankScope rank_scope() const { return RankScope::kVertexNeighbourhood; }
+  /// A hint, just before the AdaptiveMesh ranks the front edges around new faces (a split's
+  /// children, a weld's restored faces): a surface whose ranks sample per face may take all
+  /// of them at once. Ranks must not depend on whether, or with which faces, it is called.
+  /// The default does nothing.
+  virtual void will_rank(const Hierarchy& /*h*/, std::span<const Face> /*faces*/) {}
 };
 
 struct AdaptOptions {
