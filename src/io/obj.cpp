@@ -68,12 +68,15 @@ ObjScan scan_obj(const std::string& name, const std::string& text) {
   struct Ref { long long v, vt; bool has_vt; std::size_t line; long long nv_before, nt_before; };
   std::vector<Ref> refs;
   while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
+    // Lines end as tinyobjloader's safeGetline ends them: at LF, CR LF or a lone CR (a scan
+    // that saw "#\rvw ..." as one comment line let through a 'vw' line that tinyobjloader
+    // reads: found by fuzz_obj). So the line numbers are the same too.
+    std::size_t end = text.find_first_of("\r\n", pos);
     if (end == std::string::npos) end = text.size();
     std::string_view line(text.data() + pos, end - pos);
     pos = end + 1;
+    if (end + 1 < text.size() && text[end] == '\r' && text[end + 1] == '\n') ++pos;
     ++line_no;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     // tinyobjloader's skin-weight extension, "vw VID JOINT WEIGHT ...", which adm ignores:
     // tinyobjloader converts each joint id to int unchecked (undefined for 1e308: found by
     // fuzz_obj), reading the whole line, a comment included. Its numbers must be small.

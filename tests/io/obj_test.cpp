@@ -139,6 +139,14 @@ TEST(Obj, ASkinWeightLineWithAHugeJointIdIsRefusedNamingItsLine) {
     test::write_text(dir / "huge.obj", triangle + line);
     ADM_EXPECT_INVALID((void)io::read_mesh(dir / "huge.obj"), "huge.obj:5: 'vw'");
   }
+  // A lone CR ends a line for tinyobjloader: "#\rvw ..." is a comment, then a 'vw' line
+  // (found by fuzz_obj). Lines are counted the same way, CR LF as one.
+  test::write_text(dir / "cr.obj", "v 0 0 0\r\nv 1 0 0\rv 0 1 0\nf 1 2 3\r#\rvw 0 01e60 1\n");
+  ADM_EXPECT_INVALID((void)io::read_mesh(dir / "cr.obj"), "cr.obj:6: 'vw'");
+  test::write_text(dir / "cr-ok.obj", "v 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r");
+  EXPECT_EQ(io::read_mesh(dir / "cr-ok.obj").n_faces(), 1u);
+  test::write_text(dir / "cr-bad.obj", "v 0 0 0\r\nv 1 0 0\rv 0 1\n");
+  ADM_EXPECT_INVALID((void)io::read_mesh(dir / "cr-bad.obj"), "cr-bad.obj:3:");
 }
 
 }  // namespace
