@@ -17,7 +17,7 @@ endif()
 add_executable(adm main.cpp cmd_info.cpp cmd_split.cpp cmd_svg.cpp cmd_rbmt.cpp cmd_refine.cpp cmd_serve.cpp cmd_demo.cpp
   cmd_detect.cpp cmd_fit.cpp cmd_animate.cpp cmd_track.cpp vision_common.cpp)
 target_link_libraries(adm PRIVATE adm_serve adm::video adm::vision adm::face adm::render adm::io adm::adapt adm::hierarchy adm::mesh CLI11::CLI11
-  nlohmann_json::nlohmann_json)
+  nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)  # OpenMP: adm track --threads
 target_compile_definitions(adm PRIVATE ADM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 adm_target_defaults(adm)
 install(TARGETS adm RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,6 +1,6 @@
 // adm track VIDEO|DIR [--model pca|canonical|astronaut|hopper|MODEL.json] [--strategy S[+S...]] [--budget N]
 //           [--filter imm|kalman|one-euro|none] [--focal PX] [--redetect N] [--max-frames N]
-//           [--no-overlay] --out DIR [--json]
+//           [--threads N] [--no-overlay] --out DIR [--json]
 // Tracks a face through a video (adm::vision::Tracker, docs/vision.md "Tracking"): per frame the
 // landmark detector (cropping around the previous frame's landmarks; the full detector on the
 // first frame, after a loss and every --redetect frames), a fit warm-started from the previous
@@ -26,6 +26,8 @@
 #include <numeric>
 #include <optional>
 #include <sstream>
+
+#include <omp.h>
 
 #include "adm/adapt/criteria.h"
 #include "adm/adapt/deformable_surface.h"
@@ -55,6 +57,7 @@ struct Options {
   double focal = 0;
   std::size_t budget = 0;
   int redetect = 30;
+  int threads = 1;
   long max_frames = -1;
   bool overlay = true;
   bool measure_mesh = false;
@@ -454,6 +457,12 @@ void write_report(const std::filesystem::path& path, const Json& summary, const 
 
 int run(const Options& o) {
   ADM_CHECK(o.redetect >= 1, "--redetect ", o.redetect, " must be at least 1");
+  ADM_CHECK(o.threads >= 0 && o.threads <= 1024, "--threads ", o.threads, " must be in 0 .. 1024 (0: OpenMP's default)");
+  // The per-frame work (the re-adaptation's passes over the samples) on this many threads.
+  // One by default: the detector's process keeps another core busy, and a fork-join whose
+  // worker waits for a time slice on that core took 10 ms where the work takes 1 (on the
+  // 2-core machine, a third of the frames; BENCHMARKS.md, "Tracking a video").
+  if (o.threads > 0) omp_set_num_threads(o.threads);
   ADM_CHECK(o.max_frames == -1 || o.max_frames >= 1, "--max-frames ", o.max_frames, " must be at least 1");
   const bool textured = uses_texture(o.strategy);  // checks --strategy before anything is read
   vision::TrackerOptions topts;
@@ -742,6 +751,9 @@ Command add_track(CLI::App& app) {
   sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated, then held)");
   sub->add_option("--redetect", o->redetect, "run the full face detector every N frames (default 30)");
   sub->add_option("--max-frames", o->max_frames, "stop after N frames");
+  sub->add_option("--threads", o->threads,
+                  "threads for the per-frame re-adaptation (default 1: the detector's process has another core; "
+                  "0: all cores)");
   sub->add_flag("--measure-mesh", o->measure_mesh,
                 "per frame, the mesh against the model through the fitted camera at the landmarks and where the "
                 "texture has detail (pixels; track.json's mesh.error)");

@@ -252,6 +252,9 @@ TEST_F(Track, BadInputExitsTwoNamingTheFile) {
   r = run("track " + (dir_ / "face.mp4").string() + " --filter kalmann --out " + (dir_ / "bad").string());
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--filter"), std::string::npos) << r.out;
+  r = run("track " + (dir_ / "face.mp4").string() + " --threads -1 --out " + (dir_ / "bad").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--threads"), std::string::npos) << r.out;
 }
 
 }  // namespace
