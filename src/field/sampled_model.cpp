@@ -2,6 +2,10 @@
 
 #include <omp.h>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -17,6 +21,30 @@
 #include "small_buffer.h"
 
 namespace adm {
+
+namespace detail {
+
+namespace {
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+constexpr std::size_t kHugeFrom = std::size_t{4} << 20;
+}  // namespace
+
+void* allocate_samples(std::size_t bytes) {
+  void* p = ::operator new(bytes, std::align_val_t{64});
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (bytes >= kHugeFrom) {
+    // The whole 2 MiB pages inside the block (the block itself keeps the usual alignment).
+    const auto a = reinterpret_cast<std::uintptr_t>(p);
+    const std::uintptr_t lo = (a + kHugePage - 1) / kHugePage * kHugePage, hi = (a + bytes) / kHugePage * kHugePage;
+    if (hi > lo) (void)madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);  // a hint; failing changes nothing
+  }
+#endif
+  return p;
+}
+
+void deallocate_samples(void* p, std::size_t /*bytes*/) noexcept { ::operator delete(p, std::align_val_t{64}); }
+
+}  // namespace detail
 
 namespace {
 

@@ -64,15 +64,23 @@
 namespace adm {
 
 namespace detail {
-/// Allocates on 64-byte (cache line) boundaries.
+/// Storage for sample arrays, on 64-byte (cache line) boundaries; from 4 MiB on, the whole
+/// 2 MiB pages inside a block are marked for transparent huge pages (Linux, madvise), so a
+/// fresh store's growth takes a page fault per 2 MiB rather than per 4 KiB (a hint: without
+/// huge pages nothing changes). The blocks are not aligned to 2 MiB: that made the streaming
+/// evaluation 20 % slower (EvalLinear k = 50, measured), the arrays then sharing cache sets.
+void* allocate_samples(std::size_t bytes);
+void deallocate_samples(void* p, std::size_t bytes) noexcept;
+
+/// Allocates through allocate_samples().
 template <class T>
 struct CacheLineAllocator {
   using value_type = T;
   CacheLineAllocator() = default;
   template <class U>
   explicit CacheLineAllocator(const CacheLineAllocator<U>&) noexcept {}
-  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{64})); }
-  void deallocate(T* p, std::size_t) noexcept { ::operator delete(p, std::align_val_t{64}); }
+  T* allocate(std::size_t n) { return static_cast<T*>(allocate_samples(n * sizeof(T))); }
+  void deallocate(T* p, std::size_t n) noexcept { deallocate_samples(p, n * sizeof(T)); }
   friend bool operator==(const CacheLineAllocator&, const CacheLineAllocator&) noexcept { return true; }
 };
 }  // namespace detail
