@@ -439,6 +439,18 @@ std::shared_ptr<const Model> muscles_model() {
   return m;
 }
 
+/// Appends a re-adaptation's outcome to `trace`: its splits and welds, and every vertex's
+/// (u,v) and position, so two runs compare equal exactly when they made the same meshes.
+void record(const AdaptiveModel& am, const AdaptiveStats& s, std::vector<double>& trace) {
+  trace.push_back(double(s.adapt.splits));
+  trace.push_back(double(s.adapt.welds));
+  for (Vertex v : am.mesh().vertices()) {
+    trace.push_back(am.hierarchy().uv(v).x());
+    trace.push_back(am.hierarchy().uv(v).y());
+    for (int c = 0; c < 3; ++c) trace.push_back(am.mesh().point(v)[c]);
+  }
+}
+
 TEST(Contour, SkippingTrianglesOutsideTheChangedSupportsGivesTheMeshesOfFullReevaluation) {
   const auto run = [](bool skip, std::vector<std::size_t>* evaluations) {
     ContourOptions o;
@@ -459,13 +471,7 @@ TEST(Contour, SkippingTrianglesOutsideTheChangedSupportsGivesTheMeshesOfFullReev
       else q[3] = d(rng) - 0.5;  // the global term: everything is re-evaluated
       const AdaptiveStats s = am.set_parameters(q);
       if (evaluations) evaluations->push_back(s.field_evaluations);
-      trace.push_back(double(s.adapt.splits));
-      trace.push_back(double(s.adapt.welds));
-      for (Vertex v : am.mesh().vertices()) {
-        trace.push_back(am.hierarchy().uv(v).x());
-        trace.push_back(am.hierarchy().uv(v).y());
-        for (int c = 0; c < 3; ++c) trace.push_back(am.mesh().point(v)[c]);
-      }
+      record(am, s, trace);
     }
     return trace;
   };
@@ -499,13 +505,7 @@ TEST(Contour, WithoutAMaximumThresholdOnlyTheCentroidsAreSampledForTheSameMeshes
       for (std::size_t k = 0; k < 3; ++k) q[k] = std::clamp(q[k] + 0.3 * (d(rng) - 0.5), 0.0, 1.0);
       const AdaptiveStats s = am.set_parameters(q);
       evaluations.push_back(s.field_evaluations);
-      trace.push_back(double(s.adapt.splits));
-      trace.push_back(double(s.adapt.welds));
-      for (Vertex v : am.mesh().vertices()) {
-        trace.push_back(am.hierarchy().uv(v).x());
-        trace.push_back(am.hierarchy().uv(v).y());
-        for (int c = 0; c < 3; ++c) trace.push_back(am.mesh().point(v)[c]);
-      }
+      record(am, s, trace);
     }
     return trace;
   };
