@@ -22,9 +22,10 @@ def _model():
 
 
 def _adaptive(model):
-    # Fine enough to take a few tenths of a second; threads=1: the criterion's own re-evaluation
+    # Fine enough to take a few tenths of a second (0.3 s on the 2-core VM; 1.2e-4 took 0.05 s once
+    # the contour criterion sampled only the centroids); threads=1: the criterion's own re-evaluation
     # stays on one core.
-    return adm.AdaptiveModel(model, strategy="contour", avg_error=1.2e-4, threads=1, max_faces=0)
+    return adm.AdaptiveModel(model, strategy="contour", avg_error=1.5e-5, threads=1, max_faces=0)
 
 
 def test_the_main_thread_runs_while_adapt_works():
