@@ -130,7 +130,7 @@ target_compile_definitions(adm_face PRIVATE ADM_SOURCE_DATA_DIR="${PROJECT_SOURC
 find_package(Ceres 2.1 REQUIRED)
 adm_add_module(vision
   SOURCES src/vision/camera.cpp src/vision/landmarks.cpp src/vision/fit.cpp src/vision/fit_io.cpp src/vision/camera_io.cpp src/vision/synthetic.cpp
-          src/vision/filter.cpp src/vision/tracker.cpp
+          src/vision/filter.cpp src/vision/tracker.cpp src/vision/appearance.cpp
           src/vision/detector.cpp
   PUBLIC_DEPS adm::face adm::field
   PRIVATE_DEPS adm::io Ceres::ceres $<BUILD_INTERFACE:nlohmann_json::nlohmann_json>)

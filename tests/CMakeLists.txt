@@ -31,7 +31,7 @@ gtest_discover_tests(adm_vision_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS vis
 
 # adm::video: round trips through each container, truncated and corrupt files, atomic writes
 # (small frames, a few seconds in all). Named video.* so `ctest -R video` selects them.
-add_executable(adm_video_tests video/video_test.cpp video/face_render_test.cpp)
+add_executable(adm_video_tests video/video_test.cpp video/face_render_test.cpp video/appearance_test.cpp)
 target_link_libraries(adm_video_tests PRIVATE adm::video adm::render adm::face GTest::gtest_main)
 target_compile_definitions(adm_video_tests PRIVATE ADM_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 adm_target_defaults(adm_video_tests)

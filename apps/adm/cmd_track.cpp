@@ -1,10 +1,11 @@
 // adm track VIDEO|DIR [--model pca|canonical|astronaut|hopper|MODEL.json] [--strategy S[+S...]] [--budget N]
 //           [--filter imm|kalman|one-euro|none] [--focal PX] [--redetect N] [--max-frames N]
-//           [--threads N] [--no-overlay] --out DIR [--json]
+//           [--appearance auto|on|off] [--threads N] [--no-overlay] --out DIR [--json]
 // Tracks a face through a video (adm::vision::Tracker, docs/vision.md "Tracking"): per frame the
 // landmark detector (cropping around the previous frame's landmarks; the full detector on the
 // first frame, after a loss and every --redetect frames), a fit warm-started from the previous
-// one, the temporal filter, and the adaptive mesh re-adapted at the filtered parameters.
+// one and refined against the image by the model's texture (adm::vision::AppearanceModel, when the
+// model has one), the temporal filter, and the adaptive mesh re-adapted at the filtered parameters.
 // Writes, in DIR:
 //   track.json    per frame: time, status, parameters and pose with their standard deviations,
 //                 the fit's residual, the mesh's size and the time of each stage (adm-track v1,
@@ -53,7 +54,7 @@ using Json = nlohmann::ordered_json;
 using Clock = std::chrono::steady_clock;
 
 struct Options {
-  std::string input, model = "pca", strategy = "contour", filter = "imm", out;
+  std::string input, model = "pca", strategy = "contour", filter = "imm", appearance = "auto", out;
   double focal = 0;
   std::size_t budget = 0;
   int redetect = 30;
@@ -491,6 +492,22 @@ int run(const Options& o) {
   std::filesystem::create_directories(out, ec);
   if (ec) throw IOError(detail::concat(out.string(), ": cannot create the directory: ", ec.message()));
 
+  // The texture cue: the model's texture compared with each frame where the model is drawn. It
+  // needs the tracked person's own texture: the shipped people's, or a model file's (adm fit
+  // --new-person writes the person's photo); the PCA face wears Hopper's photo only to be shown.
+  std::unique_ptr<vision::AppearanceModel> appearance;
+  const bool own_texture = !loaded.texture.empty() && o.model != "pca";
+  if (o.appearance == "on" && !own_texture)
+    throw InvalidInput(detail::concat("--appearance on: the model '", o.model, "' has no texture of its own (astronaut, ",
+                                      "hopper and the models adm fit --new-person writes have one)"));
+  if (o.appearance != "off" && own_texture) {
+    const render::Image tex = render::read_image(loaded.texture);
+    vision::AppearanceOptions ao;
+    ao.iterations = 2;  // per level: each frame starts at the previous one's solution
+    appearance =
+        std::make_unique<vision::AppearanceModel>(lm, data, vision::RgbaView{tex.width, tex.height, tex.rgba}, ao);
+    topts.appearance = appearance.get();
+  }
   vision::Detector detector;
   vision::Tracker tracker(lm, topts);
   face::BaseMesh base = face::face_base_mesh(data);
@@ -544,9 +561,12 @@ int run(const Options& o) {
     }
 
     t0 = Clock::now();
-    rec.frame = tracker.track(det ? &det->landmarks : nullptr, frame.time);
+    const vision::RgbaView view{frame.image.width, frame.image.height, frame.image.rgba};
+    rec.frame = tracker.track(det ? &det->landmarks : nullptr, frame.time, &view);
     const double fit_filter = seconds_since(t0);
-    rec.fit = rec.frame.has_fit ? std::min(rec.frame.fit.seconds, fit_filter) : 0;
+    // The fit's time includes its refinement against the image (the texture cue).
+    const double refine = rec.frame.refined ? rec.frame.appearance.seconds : 0;
+    rec.fit = rec.frame.has_fit ? std::min(rec.frame.fit.seconds + refine, fit_filter) : 0;
     rec.filter = fit_filter - rec.fit;
     if (rec.frame.tracked) {
       previous = det->landmarks;
@@ -642,6 +662,10 @@ int run(const Options& o) {
     }
     j["rms"] = f.has_fit ? number(f.fit.rms) : Json(nullptr);
     j["identity_held"] = f.identity_held;
+    j["appearance"] = f.refined ? Json{{"points", f.appearance.points_used},
+                                       {"sigma", number(f.appearance.sigma_intensity)},
+                                       {"steps", f.appearance.steps}}
+                                : Json(nullptr);
     j["detector"] = {{"faces", r.faces}, {"from_previous", r.detector_tracked}};
     j["mesh"] = {{"vertices", r.vertices}, {"faces", r.faces_mesh}};
     if (o.measure_mesh)
@@ -690,6 +714,7 @@ int run(const Options& o) {
   doc["model"] = o.model;
   doc["strategy"] = o.strategy;
   doc["filter"] = o.filter;
+  doc["appearance"] = appearance != nullptr;
   doc["detector"] = vision::kDetectorName;
   doc["redetect"] = o.redetect;
   if (camera) {
@@ -751,6 +776,10 @@ Command add_track(CLI::App& app) {
   sub->add_option("--focal", o->focal, "a known focal length in pixels (default: estimated, then held)");
   sub->add_option("--redetect", o->redetect, "run the full face detector every N frames (default 30)");
   sub->add_option("--max-frames", o->max_frames, "stop after N frames");
+  sub->add_option("--appearance", o->appearance,
+                  "refine each frame's fit against the image by the person's texture: auto (default: when the "
+                  "model is a person with a texture: astronaut, hopper, a model file), on or off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   sub->add_option("--threads", o->threads,
                   "threads for the per-frame re-adaptation (default 1: the detector's process has another core; "
                   "0: all cores)");

@@ -104,7 +104,7 @@ double Tracker::filter(Channel& c, double z, double sd, double dt, double* sd_ou
   return z;
 }
 
-TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
+TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaView* image) {
   ADM_CHECK(std::isfinite(time), "tracker: the frame's time ", time, " is not finite");
   ADM_CHECK(!last_time_ || time > *last_time_, "tracker: the frame's time ", time, " s is not after the previous ",
             last_time_.value_or(0), " s");
@@ -145,11 +145,19 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time) {
     } else {
       out.tracked = true;
       out.status = at_limit ? "tracked (the fit stopped at its iteration limit)" : "tracked";
+      if (o_.appearance && image) {
+        // From the previous frame's refined solution where it explains this image better: the
+        // landmark fit is pulled back to the detector's biases every frame.
+        out.fit = o_.appearance->refine(out.fit, *landmarks, *image, last_ && last_refined_ ? &*last_ : nullptr,
+                                        &out.appearance);
+        out.refined = true;
+      }
     }
   }
 
   if (out.tracked) {
     last_ = out.fit;
+    last_refined_ = out.refined;
     lost_since_.reset();
     // The running median over the last kRmsWindow accepted frames: bounded in memory and time.
     if (rms_.size() == kRmsWindow) rms_.erase(rms_.begin());

@@ -68,6 +68,7 @@ TEST_F(Track, TrackJsonFollowsItsSchema) {
   EXPECT_EQ(j["video"]["height"], 240);
   EXPECT_EQ(j["model"], "hopper");
   EXPECT_EQ(j["strategy"], "contour");
+  EXPECT_EQ(j["appearance"], true) << "Hopper has her texture: --appearance auto uses it";
   EXPECT_TRUE(j["detector"].is_string());
   const json truth = read_json(dir_ / "truth.json");
   const json& frames = j["frames"];
@@ -95,6 +96,10 @@ TEST_F(Track, TrackJsonFollowsItsSchema) {
       EXPECT_EQ(f["pose"]["translation"].size(), 3u);
       EXPECT_EQ(f["pose"]["translation_std"].size(), 3u);
       EXPECT_GT(f["rms"].get<double>(), 0);
+      ASSERT_TRUE(f["appearance"].is_object());
+      EXPECT_GT(f["appearance"]["points"].get<int>(), 100);
+      EXPECT_GT(f["appearance"]["sigma"].get<double>(), 0);
+      EXPECT_GE(f["appearance"]["steps"].get<int>(), 0);
       EXPECT_GT(f["mesh"]["vertices"].get<int>(), 0);
       EXPECT_GT(f["mesh"]["faces"].get<int>(), 0);
     }
@@ -118,6 +123,40 @@ TEST_F(Track, FollowsThePath) {
   EXPECT_GT(last["parameters"]["jaw_open"].get<double>() - first["parameters"]["jaw_open"].get<double>(), 0.3);
   EXPECT_NEAR(first["pose"]["yaw"].get<double>(), 0, 6);
   EXPECT_NEAR(last["pose"]["yaw"].get<double>(), 15, 6);
+}
+
+// The texture cue (--appearance, on by default for a person with a texture) against the
+// landmarks alone, on a video of the model itself: at the path's last keyframe (held for 0.4 s)
+// the jaw, the smiles and the head's turn are those of the truth, which the landmarks alone
+// miss (the smile under an open jaw, the brows: BENCHMARKS.md, "Tracking a video").
+TEST_F(Track, TheTextureCueRecoversWhatTheLandmarksMiss) {
+  ASSERT_EQ(tracked_.code, 0) << tracked_.out;
+  const CommandResult off = run("track " + (dir_ / "face.mp4").string() +
+                                " --model hopper --appearance off --no-overlay --out " + (dir_ / "off").string());
+  ASSERT_EQ(off.code, 0) << off.out;
+  const json on_j = read_json(dir_ / "out" / "track.json"), off_j = read_json(dir_ / "off" / "track.json");
+  const json truth = read_json(dir_ / "truth.json");
+  EXPECT_EQ(off_j["appearance"], false);
+  const std::size_t i = on_j["frames"].size() - 2;
+  const json& on = on_j["frames"][i];
+  const json& landmarks_only = off_j["frames"][i];
+  ASSERT_TRUE(on["tracked"].get<bool>() && landmarks_only["tracked"].get<bool>());
+  EXPECT_TRUE(landmarks_only["appearance"].is_null());
+  double on_error = 0, off_error = 0;
+  for (const char* k : {"jaw_open", "smile_left", "smile_right"}) {
+    const double t = truth["frames"][i]["parameters"][k].get<double>();
+    EXPECT_NEAR(on["parameters"][k].get<double>(), t, 0.1) << k;
+    on_error = std::max(on_error, std::abs(on["parameters"][k].get<double>() - t));
+    off_error = std::max(off_error, std::abs(landmarks_only["parameters"][k].get<double>() - t));
+  }
+  EXPECT_GT(off_error, 2 * on_error) << "the landmarks alone do as well: the test shows nothing";
+  EXPECT_NEAR(on["pose"]["yaw"].get<double>(), 15, 1.5);
+  // A face without a texture of its own cannot have the cue asked for.
+  const CommandResult pca = run("track " + (dir_ / "face.mp4").string() +
+                                " --model pca --appearance on --max-frames 2 --no-overlay --out " +
+                                (dir_ / "bad-appearance").string());
+  EXPECT_EQ(pca.code, 2) << pca.out;
+  EXPECT_NE(pca.out.find("--appearance"), std::string::npos) << pca.out;
 }
 
 TEST_F(Track, GlbAnimationHasTheWeightsAndPoseOfTrackJson) {
@@ -252,6 +291,9 @@ TEST_F(Track, BadInputExitsTwoNamingTheFile) {
   r = run("track " + (dir_ / "face.mp4").string() + " --filter kalmann --out " + (dir_ / "bad").string());
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--filter"), std::string::npos) << r.out;
+  r = run("track " + (dir_ / "face.mp4").string() + " --appearance maybe --out " + (dir_ / "bad").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("--appearance"), std::string::npos) << r.out;
   r = run("track " + (dir_ / "face.mp4").string() + " --threads -1 --out " + (dir_ / "bad").string());
   EXPECT_EQ(r.code, 2) << r.out;
   EXPECT_NE(r.out.find("--threads"), std::string::npos) << r.out;

@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "adm/vision/appearance.h"
 #include "adm/vision/filter.h"
 #include "adm/vision/fit.h"
 
@@ -56,6 +57,10 @@ struct TrackerOptions {
   double lost_factor = 4;    ///< residual RMS over the running median that loses track
   double lost_floor_px = 3;  ///< ... and at least this many pixels (cm for 3D points)
   double reset_seconds = 0.5;
+  /// The texture cue (adm/vision/appearance.h): when set (it must outlive the tracker and be of
+  /// the same LandmarkModel), every tracked frame given its image has its fit refined against
+  /// the image before it is filtered. The loss-of-track test reads the landmark fit's residual.
+  const AppearanceModel* appearance = nullptr;
 };
 
 struct TrackedFrame {
@@ -71,6 +76,8 @@ struct TrackedFrame {
   YawPitchRoll angles_std;      ///< degrees (Kalman, IMM), else the fit's
   Pose pose;
   Vec3 translation_std = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  bool refined = false;        ///< the fit was refined against the image (TrackerOptions::appearance)
+  AppearanceModel::Report appearance;  ///< what the refinement did
   bool identity_held = false;  ///< the identity (and an estimated focal length) pooled and held for this frame's fit
 };
 
@@ -82,7 +89,7 @@ class Tracker {
   /// The frame at `time` (seconds, increasing): its landmarks, or nullptr where the detector
   /// found no face. \throws InvalidInput for a time before the previous frame's or malformed
   /// landmarks (as fit()).
-  TrackedFrame track(const Landmarks* landmarks, double time);
+  TrackedFrame track(const Landmarks* landmarks, double time, const RgbaView* image = nullptr);
 
   /// The pooled identity (per identity parameter of the model, model order), once held.
   [[nodiscard]] const std::optional<std::vector<double>>& identity() const noexcept { return identity_; }
@@ -104,6 +111,7 @@ class Tracker {
   std::vector<Channel> q_ch_;
   Channel angle_ch_[3], t_ch_[3];
   std::optional<FitResult> last_;  // the last accepted fit (the warm start)
+  bool last_refined_ = false;      // ... refined against its image
   std::optional<double> last_time_, lost_since_;
   std::vector<double> rms_;        // residual RMS of the last accepted frames (at most 300)
   std::vector<double> info_, info_sum_;  // identity pooling: sum of 1 / var and of q / var
