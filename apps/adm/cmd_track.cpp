@@ -503,7 +503,9 @@ int run(const Options& o) {
   if (o.appearance != "off" && own_texture) {
     const render::Image tex = render::read_image(loaded.texture);
     vision::AppearanceOptions ao;
-    ao.iterations = 2;  // per level: each frame starts at the previous one's solution
+    // Per level: 2 where each frame starts at the previous one's solution; without a filter each
+    // frame is estimated alone, from its own landmark fit, to convergence.
+    ao.iterations = topts.filter == vision::TrackFilter::kNone ? 10 : 2;
     appearance =
         std::make_unique<vision::AppearanceModel>(lm, data, vision::RgbaView{tex.width, tex.height, tex.rgba}, ao);
     topts.appearance = appearance.get();

@@ -1,6 +1,7 @@
 #include "adm/vision/appearance.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -98,6 +99,21 @@ struct Crop {
   }
 };
 
+// H^-1 V H^-1, H^-1 by its eigen-decomposition without the directions H does not determine
+// (eigenvalues below 1e-12 of the largest: no variance rather than an infinite one).
+Eigen::MatrixXd sandwich(const Eigen::MatrixXd& H, const Eigen::MatrixXd& V) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(H);
+  if (eig.info() != Eigen::Success) return Eigen::MatrixXd::Constant(H.rows(), H.cols(), std::nan(""));
+  const Eigen::VectorXd& ev = eig.eigenvalues();
+  const double cut = 1e-12 * std::max(ev.maxCoeff(), 0.0);
+  Eigen::VectorXd inv(ev.size());
+  for (Eigen::Index i = 0; i < ev.size(); ++i) inv(i) = ev(i) > cut ? 1.0 / ev(i) : 0.0;
+  const Eigen::MatrixXd Hinv = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  return Hinv * V * Hinv;
+}
+
+double square(double x) { return x * x; }
+
 double median_of(std::vector<double> v) {
   if (v.empty()) return 0;
   const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
@@ -127,6 +143,12 @@ AppearanceModel::AppearanceModel(const LandmarkModel& landmarks, const face::Fac
   ADM_CHECK(std::isfinite(o_.min_facing) && o_.min_facing >= 0 && o_.min_facing < 1, "appearance: min_facing ",
             o_.min_facing, " is not in [0, 1)");
   ADM_CHECK(std::isfinite(o_.loss_scale) && o_.loss_scale > 0, "appearance: loss_scale ", o_.loss_scale, " is not > 0");
+  ADM_CHECK(std::isfinite(o_.silhouette_weight) && o_.silhouette_weight >= 0, "appearance: silhouette_weight ",
+            o_.silhouette_weight, " is not finite and >= 0");
+  ADM_CHECK(std::isfinite(o_.focal_prior_sd) && o_.focal_prior_sd > 0, "appearance: focal_prior_sd ", o_.focal_prior_sd,
+            " is not finite and > 0");
+  ADM_CHECK(std::isfinite(o_.vertical_fov_degrees) && o_.vertical_fov_degrees > 0 && o_.vertical_fov_degrees < 180,
+            "appearance: vertical_fov_degrees ", o_.vertical_fov_degrees, " is not in (0, 180)");
   tw_ = texture.width;
   th_ = texture.height;
   texture_.resize(static_cast<std::size_t>(tw_) * static_cast<std::size_t>(th_));
@@ -255,13 +277,12 @@ AppearanceModel::AppearanceModel(const LandmarkModel& landmarks, const face::Fac
 
 AppearanceModel::~AppearanceModel() = default;
 
-const AppearanceModel::Template& AppearanceModel::template_for(double texels_per_pixel) const {
-  static std::mutex mutex;
-  const std::lock_guard<std::mutex> lock(mutex);
+std::shared_ptr<const AppearanceModel::Template> AppearanceModel::template_for(double texels_per_pixel) const {
+  const std::lock_guard<std::mutex> lock(templates_mutex_);
   for (const auto& t : templates_)
-    if (std::abs(std::log(t->texels_per_pixel / texels_per_pixel)) < 0.1) return *t;
+    if (std::abs(std::log(t->texels_per_pixel / texels_per_pixel)) < 0.1) return t;
   if (templates_.size() >= 16) templates_.erase(templates_.begin());
-  auto t = std::make_unique<Template>();
+  auto t = std::make_shared<Template>();
   t->texels_per_pixel = texels_per_pixel;
   const auto W = static_cast<std::size_t>(tw_);
   for (double b : o_.blur_px) {
@@ -283,8 +304,8 @@ const AppearanceModel::Template& AppearanceModel::template_for(double texels_per
     }
     t->t.push_back(std::move(level));
   }
-  templates_.push_back(std::move(t));
-  return *templates_.back();
+  templates_.push_back(t);
+  return t;
 }
 
 FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmarks, const RgbaView& image,
@@ -329,8 +350,12 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   const int cy1 = std::clamp(static_cast<int>(std::ceil(by1 + pad)), cy0 + 1, image.height);
   if (cx1 - cx0 < 8 || cy1 - cy0 < 8) return out;
 
-  const Template& tpl = template_for(texture_iod_ / fit.iod);
+  const std::shared_ptr<const Template> tpl_ptr = template_for(texture_iod_ / fit.iod);
+  const Template& tpl = *tpl_ptr;
   Camera cam = fit.camera;  // the state's focal length
+  // The focal length's prior, as the fit's: log f ~ N(log f_0, s_f^2), f_0 of the default field
+  // of view.
+  const double focal_prior = Camera::from_fov(image.width, image.height, o_.vertical_fov_degrees).focal;
   const double sigma_l = fit.sigma > 0 ? fit.sigma : 1.0;
   const double k_l = fit.loss_scale > 0 ? fit.loss_scale : 1.345 * sigma_l;
 
@@ -344,11 +369,16 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   std::vector<double> jac_j(3 * P * N), jac_l(3 * P * L);
   std::vector<double> lw(L);
   for (std::size_t i = 0; i < L; ++i) {
-    lw[i] = landmarks.points[i].present ? (lm_.is_silhouette()[i] ? 0.25 : 1.0) : 0.0;
+    lw[i] = landmarks.points[i].present ? (lm_.is_silhouette()[i] ? o_.silhouette_weight : 1.0) : 0.0;
   }
 
   int steps = 0;
   std::size_t used = 0;
+  // The last linearisation: its weighted rows, residuals and their clusters.
+  Eigen::MatrixXd last_J;
+  Eigen::VectorXd last_r;
+  std::vector<std::int64_t> last_cluster;
+  Eigen::Index last_rows = 0;
   double sigma_i = 0;
   Eigen::Vector4d light = Eigen::Vector4d::Zero();
 
@@ -424,6 +454,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         const Vec2 e = project(cam, X) - landmarks.points[i].position.head<2>();
         c += lw[i] * rho(e.norm() / sigma_l, k_l / sigma_l);
       }
+      if (free_focal) c += square(std::log(cam.focal / focal_prior) / o_.focal_prior_sd);
       return c;
     };
 
@@ -493,9 +524,10 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
       const double k_i = o_.loss_scale * sigma_i;
 
       // The weighted rows sqrt(s) J and residuals sqrt(s) r, then H = J^T J and g = J^T r.
-      Eigen::MatrixXd J(static_cast<Eigen::Index>(visible + 2 * L), U);
+      Eigen::MatrixXd J(static_cast<Eigen::Index>(visible + 2 * L + 1), U);
       Eigen::VectorXd rv(J.rows());
       Eigen::Index row = 0;
+      std::vector<std::int64_t> cluster(static_cast<std::size_t>(J.rows()));  // per row, for the covariance
       double c0 = 0;  // the cost here
       // d pixel / d X (2 x 3, the camera's projection) at X.
       const auto dxdX = [&](const Vec3& X) {
@@ -526,6 +558,10 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         const Vec3 d = (Eigen::RowVector2d(ph.ix[j], ph.iy[j]) * dxdX(ph.X[j])).transpose();
         rv(row) = s * ph.r[j];
         const Vec2 x = project(cam, ph.X[j]);
+        // Neighbouring pixels' residuals are correlated (the blur, the codec): one cluster per
+        // 8 x 8 pixels of the image.
+        cluster[static_cast<std::size_t>(row)] =
+            static_cast<std::int64_t>(std::floor(x.y() / 8)) * 4096 + static_cast<std::int64_t>(std::floor(x.x() / 8));
         put_row(d, ph.X[j] - t, jac_j.data() + 3 * P * j, s, ph.ix[j] * (x.x() - cam.cx) + ph.iy[j] * (x.y() - cam.cy));
       }
       for (std::size_t i = 0; i < L; ++i) {
@@ -538,9 +574,20 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         const double s = std::sqrt(lw[i] * huber(e.norm(), k_l)) / sigma_l;
         const Eigen::Matrix<double, 2, 3> D = dxdX(X);
         rv(row) = s * e.x();
+        cluster[static_cast<std::size_t>(row)] = -1 - static_cast<std::int64_t>(i);  // a landmark is its own
         put_row(D.row(0).transpose(), X - t, jac_l.data() + 3 * P * i, s, x.x() - cam.cx);
         rv(row) = s * e.y();
+        cluster[static_cast<std::size_t>(row)] = -1 - static_cast<std::int64_t>(i);
         put_row(D.row(1).transpose(), X - t, jac_l.data() + 3 * P * i, s, x.y() - cam.cy);
+      }
+      if (free_focal) {  // the fit's prior on log f: a row of its own (and its own cluster)
+        const double r = std::log(cam.focal / focal_prior) / o_.focal_prior_sd;
+        c0 += r * r;
+        J.row(row).setZero();
+        J(row, fc) = 1 / o_.focal_prior_sd;
+        rv(row) = r;
+        cluster[static_cast<std::size_t>(row)] = std::numeric_limits<std::int64_t>::min();
+        ++row;
       }
       if (pending && !(c0 < cost_prev)) {  // the last step raised the cost: half of it
         step *= 0.5;
@@ -567,6 +614,11 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         pending = false;
         break;
       }
+      // The last linearisation is the covariance's (below): kept by swapping, not copying.
+      last_J.swap(J);
+      last_r.swap(rv);
+      last_cluster.swap(cluster);
+      last_rows = row;
       R_prev = R;
       t_prev = t;
       q_prev = q;
@@ -595,12 +647,56 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
     }
   }
 
+  // The covariance at the last linearisation: the sandwich H^-1 V H^-1 with H = J^T J and V
+  // the sum over clusters of their gradients' outer products (the cluster-robust form).
+  Eigen::MatrixXd covariance;
+  if (last_rows > 0) {
+    const auto Jl = last_J.topRows(last_rows);
+    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(U, U);
+    H.selfadjointView<Eigen::Lower>().rankUpdate(Jl.transpose());
+    H = H.selfadjointView<Eigen::Lower>();
+    std::vector<std::pair<std::int64_t, Eigen::Index>> order;
+    order.reserve(static_cast<std::size_t>(last_rows));
+    for (Eigen::Index r = 0; r < last_rows; ++r) order.emplace_back(last_cluster[static_cast<std::size_t>(r)], r);
+    std::sort(order.begin(), order.end());
+    Eigen::MatrixXd V = Eigen::MatrixXd::Zero(U, U);
+    Eigen::VectorXd gc = Eigen::VectorXd::Zero(U);
+    for (std::size_t k = 0; k < order.size(); ++k) {
+      gc.noalias() += Jl.row(order[k].second).transpose() * last_r(order[k].second);
+      if (k + 1 == order.size() || order[k + 1].first != order[k].first) {
+        V.noalias() += gc * gc.transpose();
+        gc.setZero();
+      }
+    }
+    covariance = sandwich(H, V);
+  }
+
   // The refined solution, as the fit reports it.
   Eigen::Quaterniond qr(R);
   qr.normalize();
   out.pose.rotation = qr.toRotationMatrix();
   out.pose.translation = t;
   out.camera.focal = cam.focal;
+  if (covariance.rows() == U && covariance.allFinite()) {
+    const auto sd = [&](Eigen::Index i) { return std::sqrt(std::max(covariance(i, i), 0.0)); };
+    constexpr double kDeg = 3.14159265358979323846 / 180;
+    const Eigen::Matrix3d Cr = covariance.topLeftCorner<3, 3>();
+    for (int a = 0; a < 3; ++a) out.rotation_std(a) = sd(a) / kDeg;
+    // Yaw, pitch, roll by the delta method, their derivative by central differences.
+    Eigen::Matrix3d G;
+    for (int a = 0; a < 3; ++a) {
+      const double h = 1e-6;
+      const YawPitchRoll p = angles_from_rotation(Eigen::AngleAxisd(h, Vec3::Unit(a)).toRotationMatrix() * out.pose.rotation);
+      const YawPitchRoll m = angles_from_rotation(Eigen::AngleAxisd(-h, Vec3::Unit(a)).toRotationMatrix() * out.pose.rotation);
+      G.col(a) = Vec3(p.yaw - m.yaw, p.pitch - m.pitch, p.roll - m.roll) / (2 * h);  // degrees per radian
+    }
+    const Eigen::Matrix3d Ca = G * Cr * G.transpose();
+    out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
+                      std::sqrt(std::max(Ca(2, 2), 0.0))};
+    for (int a = 0; a < 3; ++a) out.translation_std(a) = sd(3 + a);
+    for (std::size_t e = 0; e < ex.size(); ++e) out.q_std[ex[e]] = sd(static_cast<Eigen::Index>(6 + e));
+    if (free_focal) out.focal_std = cam.focal * sd(fc);
+  }
   out.angles = angles_from_rotation(out.pose.rotation);
   out.q = q;
   lm_.sampled().eval(q, std::span<Vec3>(pl));

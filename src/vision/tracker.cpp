@@ -122,6 +122,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
   } else {
     FitOptions f = o_.fit;
     f.warm_start = last_ ? &*last_ : nullptr;
+    FitResult rescaled;  // the warm start at the focal length just held (below)
     if (identity_) {
       out.identity_held = true;
       for (std::size_t j = 0; j < lm_.identity_parameters().size(); ++j) {
@@ -129,7 +130,18 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
         const auto& p = model.parameters()[k];
         f.fixed[p.name] = std::clamp((*identity_)[j], p.min, p.max);
       }
-      if (focal_ && !f.focal) f.focal = *focal_;
+      if (focal_ && !f.focal) {
+        f.focal = *focal_;
+        // The frame the pooled focal length is first held: the warm start's depth scaled by the
+        // ratio of the focal lengths, so that it draws the face at the same size (X / Z at the
+        // pooled f over the last frame's). Focal length and depth trade off within one frame.
+        if (last_ && last_->camera.focal > 0 && last_->camera.focal != *focal_) {
+          rescaled = *last_;
+          rescaled.pose.translation.z() *= *focal_ / last_->camera.focal;
+          rescaled.camera.focal = *focal_;
+          f.warm_start = &rescaled;
+        }
+      }
     }
     out.fit = fit(lm_, *landmarks, f);
     out.has_fit = true;
@@ -147,9 +159,10 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
       out.status = at_limit ? "tracked (the fit stopped at its iteration limit)" : "tracked";
       if (o_.appearance && image) {
         // From the previous frame's refined solution where it explains this image better: the
-        // landmark fit is pulled back to the detector's biases every frame.
-        out.fit = o_.appearance->refine(out.fit, *landmarks, *image, last_ && last_refined_ ? &*last_ : nullptr,
-                                        &out.appearance);
+        // landmark fit is pulled back to the detector's biases every frame. Without a filter
+        // each frame is estimated alone: from its own landmark fit.
+        const bool from_last = last_ && last_refined_ && o_.filter != TrackFilter::kNone;
+        out.fit = o_.appearance->refine(out.fit, *landmarks, *image, from_last ? &*last_ : nullptr, &out.appearance);
         out.refined = true;
       }
     }

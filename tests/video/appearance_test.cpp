@@ -114,10 +114,18 @@ TEST(Appearance, RefinementUndoesTheLandmarksBias) {
   EXPECT_LT(error(r), 0.08);
   EXPECT_LT(vision::rotation_angle_degrees(r.pose.rotation, pose.rotation), 0.5);
   EXPECT_LT((r.pose.translation - pose.translation).norm(), 0.5);
-  // What refine() keeps: the identity, the camera, the standard deviations.
-  for (std::size_t k : s.lm.identity_parameters()) EXPECT_EQ(r.q[k], f.q[k]);
+  // What refine() keeps: the identity and its standard deviations, a given focal length.
+  for (std::size_t k : s.lm.identity_parameters()) {
+    EXPECT_EQ(r.q[k], f.q[k]);
+    EXPECT_EQ(r.q_std[k], f.q_std[k]);
+  }
   EXPECT_EQ(r.camera.focal, f.camera.focal);
-  EXPECT_EQ(r.q_std, f.q_std);
+  // What it estimates anew: the standard deviations of its unknowns.
+  for (std::size_t k : s.lm.expression_parameters()) {
+    EXPECT_TRUE(std::isfinite(r.q_std[k]) && r.q_std[k] > 0) << k;
+  }
+  EXPECT_TRUE(std::isfinite(r.angles_std.yaw) && r.angles_std.yaw > 0);
+  EXPECT_TRUE(std::isfinite(r.translation_std.z()) && r.translation_std.z() > 0);
   // The residuals it reports are its own solution's.
   const vision::Landmarks refit = s.landmarks(r.q, r.pose, 0);
   for (std::size_t i = 0; i < l.points.size(); i += 50)

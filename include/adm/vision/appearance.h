@@ -25,6 +25,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "adm/face/face_data.h"
@@ -44,6 +45,14 @@ struct AppearanceOptions {
   int iterations = 10;
   double min_facing = 0.3;           ///< cos of the angle between a point's normal and its view ray, at least
   double loss_scale = 1.345;         ///< Huber's threshold in units of sigma_I
+  /// The landmark term's w_i of the face oval (others 1), as FitOptions::silhouette_weight; the
+  /// landmark term's sigma and loss scale are the fit's.
+  double silhouette_weight = 0.25;
+  /// Where the fit estimated the focal length, its prior (as FitOptions': log f around the
+  /// default field of view's f_0, this s.d.), which keeps the focal length and the depth, nearly
+  /// one degree of freedom for a small or distant face, from drifting together.
+  double focal_prior_sd = 0.5;
+  double vertical_fov_degrees = kDefaultVerticalFovDegrees;
 };
 
 /// A face model's texture, sampled at points of (u,v), and the refinement of fits against images.
@@ -69,8 +78,11 @@ class AppearanceModel {
 
   /// `fit` (a pixel fit of `landmarks` by this model, in an image of the same size as `image`)
   /// refined against `image`: its pose, free expression parameters and (where the fit estimated
-  /// it) focal length move; the identity, the principal point, the standard deviations and sigma
-  /// stay the fit's; fitted, residual, rms, nme and iod are those of the refined solution.
+  /// it) focal length move, with their standard deviations (the sandwich covariance of the joint
+  /// objective at the last step's linearisation, the texture residuals clustered by 8 x 8 pixels
+  /// of the image, whose blur and codec correlate them; docs/vision.md); the identity and its
+  /// standard deviations, the principal point and sigma stay the fit's; fitted, residual, rms,
+  /// nme and iod are those of the refined solution.
   /// `start` (tracking: the previous frame's refined fit): its pose, expression and focal length
   /// are the start instead where their joint cost is lower. \throws InvalidInput for a 3D fit, a fit of another
   /// model, or an image of another size than the landmarks'.
@@ -82,7 +94,7 @@ class AppearanceModel {
 
  private:
   struct Template;
-  const Template& template_for(double texels_per_pixel) const;
+  std::shared_ptr<const Template> template_for(double texels_per_pixel) const;
 
   const LandmarkModel& lm_;
   AppearanceOptions o_;
@@ -92,7 +104,8 @@ class AppearanceModel {
   int tw_ = 0, th_ = 0;
   double texture_iod_ = 0;     // the outer eye corners' distance in texels
   SampledModel sampled_;
-  mutable std::vector<std::unique_ptr<Template>> templates_;  // by scale
+  mutable std::mutex templates_mutex_;
+  mutable std::vector<std::shared_ptr<const Template>> templates_;  // by scale (refine() is thread-safe)
 };
 
 }  // namespace adm::vision
