@@ -41,10 +41,11 @@ void blur(std::vector<float>& img, int w, int h, double sigma) {
     std::copy(row, row + W, line.begin() + r);
     std::fill(line.begin(), line.begin() + r, row[0]);
     std::fill(line.end() - r, line.end(), row[W - 1]);
-    for (std::size_t x = 0; x < W; ++x) {
-      float s = 0;
-      for (std::size_t t = 0; t < k.size(); ++t) s += k[t] * line[x + t];
-      row[x] = s;
+    std::fill(row, row + W, 0.0f);
+    for (std::size_t t = 0; t < k.size(); ++t) {  // a tap at a time over the row: vectorised
+      const float kt = k[t];
+      const float* in = line.data() + t;
+      for (std::size_t x = 0; x < W; ++x) row[x] += kt * in[x];
     }
   }
   std::vector<float> out(img.size());
@@ -113,6 +114,9 @@ Eigen::MatrixXd sandwich(const Eigen::MatrixXd& H, const Eigen::MatrixXd& V) {
 }
 
 double square(double x) { return x * x; }
+
+// The weighted Jacobian's rows are written one at a time: row-major.
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 double median_of(std::vector<double> v) {
   if (v.empty()) return 0;
@@ -349,6 +353,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   const int cx1 = std::clamp(static_cast<int>(std::ceil(bx1 + pad)), cx0 + 1, image.width);
   const int cy1 = std::clamp(static_cast<int>(std::ceil(by1 + pad)), cy0 + 1, image.height);
   if (cx1 - cx0 < 8 || cy1 - cy0 < 8) return out;
+  const std::int64_t cells_x = (cx1 - cx0 + 7) / 8;  // the covariance's clusters: 8 x 8 pixels
 
   const std::shared_ptr<const Template> tpl_ptr = template_for(texture_iod_ / fit.iod);
   const Template& tpl = *tpl_ptr;
@@ -375,7 +380,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   int steps = 0;
   std::size_t used = 0;
   // The last linearisation: its weighted rows, residuals and their clusters.
-  Eigen::MatrixXd last_J;
+  RowMatrix last_J;
   Eigen::VectorXd last_r;
   std::vector<std::int64_t> last_cluster;
   Eigen::Index last_rows = 0;
@@ -435,26 +440,37 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
     const auto huber = [](double r, double k) { return std::abs(r) <= k ? 1.0 : k / std::abs(r); };
     const auto rho = [](double r, double k) { return std::abs(r) <= k ? r * r : 2 * k * std::abs(r) - k * k; };
 
-    // The joint cost at a state (its residuals computed afresh).
-    const auto cost_at = [&](const Eigen::Matrix3d& Rs, const Vec3& ts, const std::vector<double>& qs, double sig_i,
-                             const std::vector<double>& w) {
+    // A state's residuals computed afresh (its points without Jacobians): the texture's, and the
+    // landmarks' and the focal prior's cost (which do not depend on sigma_I).
+    struct Evaluation {
+      Photo ph;
+      double rest = 0;
+    };
+    const auto evaluate = [&](const Eigen::Matrix3d& Rs, const Vec3& ts, const std::vector<double>& qs,
+                              const std::vector<double>& w) {
+      Evaluation e;
       std::vector<Vec3> p(N), l(L);
       sampled_.eval(qs, std::span<Vec3>(p));
       lm_.sampled().eval(qs, std::span<Vec3>(l));
-      Photo ph;
       Eigen::Vector4d li;
-      photometric(Rs, ts, p, ph, w, li);
-      double c = 0;
-      for (std::size_t j = 0; j < N; ++j)
-        if (ph.ok[j]) c += o_.weight * rho(ph.r[j] / sig_i, o_.loss_scale);
+      photometric(Rs, ts, p, e.ph, w, li);
       for (std::size_t i = 0; i < L; ++i) {
         if (lw[i] == 0) continue;
         const Vec3 X = Rs * l[i] + ts;
-        if (!(X.z() < 0)) return std::numeric_limits<double>::infinity();
-        const Vec2 e = project(cam, X) - landmarks.points[i].position.head<2>();
-        c += lw[i] * rho(e.norm() / sigma_l, k_l / sigma_l);
+        if (!(X.z() < 0)) {
+          e.rest = std::numeric_limits<double>::infinity();
+          break;
+        }
+        const Vec2 d = project(cam, X) - landmarks.points[i].position.head<2>();
+        e.rest += lw[i] * rho(d.norm() / sigma_l, k_l / sigma_l);
       }
-      if (free_focal) c += square(std::log(cam.focal / focal_prior) / o_.focal_prior_sd);
+      if (free_focal) e.rest += square(std::log(cam.focal / focal_prior) / o_.focal_prior_sd);
+      return e;
+    };
+    const auto cost_of = [&](const Evaluation& e, double sig_i) {
+      double c = e.rest;
+      for (std::size_t j = 0; j < N; ++j)
+        if (e.ph.ok[j]) c += o_.weight * rho(e.ph.r[j] / sig_i, o_.loss_scale);
       return c;
     };
 
@@ -479,19 +495,15 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
       // at this level is lower, at this start's sigma_I.
       std::vector<double> qs = q;
       for (std::size_t k : ex) qs[k] = start->q[k];
-      std::vector<Vec3> p(N);
-      sampled_.eval(q, std::span<Vec3>(p));
-      Photo ph;
-      Eigen::Vector4d li;
-      photometric(R, t, p, ph, w_photo, li);
+      const Evaluation here = evaluate(R, t, q, w_photo);
       std::vector<double> abs_r;
       for (std::size_t j = 0; j < N; ++j)
-        if (ph.ok[j]) abs_r.push_back(std::abs(ph.r[j]));
+        if (here.ph.ok[j]) abs_r.push_back(std::abs(here.ph.r[j]));
       if (abs_r.size() >= 20) {
         const double sig = std::max(1e-4, 1.4826 * median_of(abs_r));
-        const double here = cost_at(R, t, q, sig, w_photo), f_here = cam.focal;
+        const double f_here = cam.focal;
         if (free_focal) cam.focal = start->camera.focal;
-        if (cost_at(start->pose.rotation, start->pose.translation, qs, sig, w_photo) < here) {
+        if (cost_of(evaluate(start->pose.rotation, start->pose.translation, qs, w_photo), sig) < cost_of(here, sig)) {
           R = start->pose.rotation;
           t = start->pose.translation;
           q = std::move(qs);
@@ -524,7 +536,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
       const double k_i = o_.loss_scale * sigma_i;
 
       // The weighted rows sqrt(s) J and residuals sqrt(s) r, then H = J^T J and g = J^T r.
-      Eigen::MatrixXd J(static_cast<Eigen::Index>(visible + 2 * L + 1), U);
+      RowMatrix J(static_cast<Eigen::Index>(visible + 2 * L + 1), U);
       Eigen::VectorXd rv(J.rows());
       Eigen::Index row = 0;
       std::vector<std::int64_t> cluster(static_cast<std::size_t>(J.rows()));  // per row, for the covariance
@@ -561,7 +573,8 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         // Neighbouring pixels' residuals are correlated (the blur, the codec): one cluster per
         // 8 x 8 pixels of the image.
         cluster[static_cast<std::size_t>(row)] =
-            static_cast<std::int64_t>(std::floor(x.y() / 8)) * 4096 + static_cast<std::int64_t>(std::floor(x.x() / 8));
+            1 + static_cast<std::int64_t>(L) +
+            static_cast<std::int64_t>(std::floor((x.y() - cy0) / 8)) * cells_x + static_cast<std::int64_t>(std::floor((x.x() - cx0) / 8));
         put_row(d, ph.X[j] - t, jac_j.data() + 3 * P * j, s, ph.ix[j] * (x.x() - cam.cx) + ph.iy[j] * (x.y() - cam.cy));
       }
       for (std::size_t i = 0; i < L; ++i) {
@@ -574,10 +587,10 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         const double s = std::sqrt(lw[i] * huber(e.norm(), k_l)) / sigma_l;
         const Eigen::Matrix<double, 2, 3> D = dxdX(X);
         rv(row) = s * e.x();
-        cluster[static_cast<std::size_t>(row)] = -1 - static_cast<std::int64_t>(i);  // a landmark is its own
+        cluster[static_cast<std::size_t>(row)] = 1 + static_cast<std::int64_t>(i);  // a landmark is its own
         put_row(D.row(0).transpose(), X - t, jac_l.data() + 3 * P * i, s, x.x() - cam.cx);
         rv(row) = s * e.y();
-        cluster[static_cast<std::size_t>(row)] = -1 - static_cast<std::int64_t>(i);
+        cluster[static_cast<std::size_t>(row)] = 1 + static_cast<std::int64_t>(i);
         put_row(D.row(1).transpose(), X - t, jac_l.data() + 3 * P * i, s, x.y() - cam.cy);
       }
       if (free_focal) {  // the fit's prior on log f: a row of its own (and its own cluster)
@@ -586,7 +599,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         J.row(row).setZero();
         J(row, fc) = 1 / o_.focal_prior_sd;
         rv(row) = r;
-        cluster[static_cast<std::size_t>(row)] = std::numeric_limits<std::int64_t>::min();
+        cluster[static_cast<std::size_t>(row)] = 0;
         ++row;
       }
       if (pending && !(c0 < cost_prev)) {  // the last step raised the cost: half of it
@@ -603,9 +616,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
         continue;
       }
       used = visible;
-      Eigen::MatrixXd H = Eigen::MatrixXd::Zero(U, U);
-      H.selfadjointView<Eigen::Lower>().rankUpdate(J.topRows(row).transpose());
-      H = H.selfadjointView<Eigen::Lower>();
+      Eigen::MatrixXd H = J.topRows(row).transpose() * J.topRows(row);
       const Eigen::VectorXd g = J.topRows(row).transpose() * rv.head(row);
       H.diagonal() *= 1 + 1e-3;
       H.diagonal().array() += 1e-9;
@@ -639,7 +650,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
       }
       if (small) break;
     }
-    if (pending && !(cost_at(R, t, q, sigma_i, w_photo) < cost_prev)) {
+    if (pending && !(cost_of(evaluate(R, t, q, w_photo), sigma_i) < cost_prev)) {
       R = R_prev;
       t = t_prev;
       q = q_prev;
@@ -652,23 +663,22 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   Eigen::MatrixXd covariance;
   if (last_rows > 0) {
     const auto Jl = last_J.topRows(last_rows);
-    Eigen::MatrixXd H = Eigen::MatrixXd::Zero(U, U);
-    H.selfadjointView<Eigen::Lower>().rankUpdate(Jl.transpose());
-    H = H.selfadjointView<Eigen::Lower>();
-    std::vector<std::pair<std::int64_t, Eigen::Index>> order;
-    order.reserve(static_cast<std::size_t>(last_rows));
-    for (Eigen::Index r = 0; r < last_rows; ++r) order.emplace_back(last_cluster[static_cast<std::size_t>(r)], r);
-    std::sort(order.begin(), order.end());
-    Eigen::MatrixXd V = Eigen::MatrixXd::Zero(U, U);
-    Eigen::VectorXd gc = Eigen::VectorXd::Zero(U);
-    for (std::size_t k = 0; k < order.size(); ++k) {
-      gc.noalias() += Jl.row(order[k].second).transpose() * last_r(order[k].second);
-      if (k + 1 == order.size() || order[k + 1].first != order[k].first) {
-        V.noalias() += gc * gc.transpose();
-        gc.setZero();
-      }
+    const Eigen::MatrixXd H = Jl.transpose() * Jl;
+    // The clusters' gradients as the columns of G (ids: 0 the focal prior, 1 + i landmark i,
+    // then the image's 8 x 8 cells), then V = G G^T.
+    std::int64_t max_id = 0;
+    for (Eigen::Index r = 0; r < last_rows; ++r) max_id = std::max(max_id, last_cluster[static_cast<std::size_t>(r)]);
+    std::vector<Eigen::Index> column(static_cast<std::size_t>(max_id) + 1, -1);
+    Eigen::Index n_clusters = 0;
+    for (Eigen::Index r = 0; r < last_rows; ++r) {
+      Eigen::Index& c = column[static_cast<std::size_t>(last_cluster[static_cast<std::size_t>(r)])];
+      if (c < 0) c = n_clusters++;
     }
-    covariance = sandwich(H, V);
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(U, n_clusters);
+    for (Eigen::Index r = 0; r < last_rows; ++r)
+      G.col(column[static_cast<std::size_t>(last_cluster[static_cast<std::size_t>(r)])]).noalias() +=
+          Jl.row(r).transpose() * last_r(r);
+    covariance = sandwich(H, G * G.transpose());
   }
 
   // The refined solution, as the fit reports it.

@@ -36,7 +36,7 @@
 namespace adm::vision {
 
 struct AppearanceOptions {
-  std::size_t points = 1500;         ///< texture points sampled (the most textured, spread over the face)
+  std::size_t points = 1000;         ///< texture points sampled (the most textured, spread over the face)
   double weight = 10.0;              ///< lambda: the texture term against the landmarks', each in its noise units
   std::vector<double> blur_px = {2.0, 1.0};  ///< the image's Gaussian blur per level (pixels), coarse to fine
   /// Gauss-Newton steps per level, at most (fewer once a step is under 0.01 degrees, 0.1 mm and

@@ -1,5 +1,8 @@
 // Model-based tracking of a face through a sequence of landmark frames (docs/vision.md,
-// "Tracking"): per frame, a fit warm-started from the previous frame's, then a temporal filter
+// "Tracking"): per frame, a fit warm-started from the previous frame's, refined against the
+// frame's image by the person's texture when TrackerOptions::appearance is set (from the previous
+// frame's refined solution where that explains the image better; from the frame's own landmark
+// fit with the filter kNone, so that each frame is then estimated alone), then a temporal filter
 // of every estimated parameter and of the pose.
 //
 //   - The filter (TrackerOptions::filter): per parameter, a two-model IMM filter (a still and a
@@ -12,7 +15,9 @@
 //     variance); from then on they are held at the pooled value, so the expressions of later
 //     frames cannot leak into the identity. An estimated focal length (pixel fits with a free
 //     camera) is pooled over the same frames and held with it: the focal length and the depth
-//     trade off in one frame, not over many.
+//     trade off in one frame, not over many. On the frame it is first held the warm start's
+//     depth is scaled by the pooled focal length over its own, so that it starts at the scale
+//     the image shows.
 //   - Loss of track is reported per frame: no landmarks (nullptr, or fewer than half present),
 //     a fit that failed (not one that stopped at its iteration limit: that one is kept when its
 //     residual is normal), or a residual RMS above lost_factor times the median of the
@@ -87,7 +92,8 @@ class Tracker {
   Tracker(const LandmarkModel& model, TrackerOptions options = {});
 
   /// The frame at `time` (seconds, increasing): its landmarks, or nullptr where the detector
-  /// found no face. \throws InvalidInput for a time before the previous frame's or malformed
+  /// found no face, and its image (the landmarks' size; nullptr: not refined, as without
+  /// TrackerOptions::appearance). \throws InvalidInput for a time before the previous frame's or malformed
   /// landmarks (as fit()).
   TrackedFrame track(const Landmarks* landmarks, double time, const RgbaView* image = nullptr);
 
