@@ -290,20 +290,29 @@ std::shared_ptr<const AppearanceModel::Template> AppearanceModel::template_for(d
   t->texels_per_pixel = texels_per_pixel;
   const auto W = static_cast<std::size_t>(tw_);
   for (double b : o_.blur_px) {
+    // The Gaussian of the image's blur in texels, separable: weights per column and per row.
     const double s = std::max(0.5, b * texels_per_pixel);
     const int r = static_cast<int>(std::ceil(3 * s));
+    std::vector<double> wx(static_cast<std::size_t>(2 * r + 1)), wy(wx.size());
     std::vector<float> level(uv_.size());
     for (std::size_t j = 0; j < uv_.size(); ++j) {
       const double cx = uv_[j].x() * tw_ - 0.5, cy = (1 - uv_[j].y()) * th_ - 0.5;
       const int ix = static_cast<int>(std::lround(cx)), iy = static_cast<int>(std::lround(cy));
+      const int x0 = std::max(0, ix - r), x1 = std::min(tw_ - 1, ix + r);
+      const int y0 = std::max(0, iy - r), y1 = std::min(th_ - 1, iy + r);
+      for (int x = x0; x <= x1; ++x) wx[static_cast<std::size_t>(x - x0)] = std::exp(-0.5 * square((x - cx) / s));
+      for (int y = y0; y <= y1; ++y) wy[static_cast<std::size_t>(y - y0)] = std::exp(-0.5 * square((y - cy) / s));
       double sum = 0, wsum = 0;
-      for (int y = std::max(0, iy - r); y <= std::min(th_ - 1, iy + r); ++y)
-        for (int x = std::max(0, ix - r); x <= std::min(tw_ - 1, ix + r); ++x) {
-          const double d2 = (x - cx) * (x - cx) + (y - cy) * (y - cy);
-          const double w = std::exp(-0.5 * d2 / (s * s));
-          sum += w * texture_[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)];
-          wsum += w;
+      for (int y = y0; y <= y1; ++y) {
+        const float* row = texture_.data() + static_cast<std::size_t>(y) * W;
+        double rs = 0, rw = 0;
+        for (int x = x0; x <= x1; ++x) {
+          rs += wx[static_cast<std::size_t>(x - x0)] * row[x];
+          rw += wx[static_cast<std::size_t>(x - x0)];
         }
+        sum += wy[static_cast<std::size_t>(y - y0)] * rs;
+        wsum += wy[static_cast<std::size_t>(y - y0)] * rw;
+      }
       level[j] = static_cast<float>(sum / wsum);
     }
     t->t.push_back(std::move(level));
@@ -325,8 +334,12 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
                 image.rgba.size() == 4 * static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height),
             "appearance: the image is ", image.width, " x ", image.height, ", the landmarks' ", landmarks.image_width,
             " x ", landmarks.image_height);
+  ADM_CHECK(fit.fitted.size() == lm_.size(), "appearance: the fit has ", fit.fitted.size(), " fitted landmarks for ",
+            lm_.size());
   FitResult out = fit;
-  if (!(fit.iod > 0)) return out;
+  // A face whose eyes are under kMinIodPx apart has too few pixels for its texture to say more
+  // than its landmarks: not refined.
+  if (!(fit.iod >= kMinIodPx)) return out;
 
   // Unknowns: the rotation's increment (3, camera axes), the translation (3), the free
   // expression parameters.
@@ -341,6 +354,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   // The crop: the fitted landmarks' box and a margin.
   double bx0 = 1e300, by0 = 1e300, bx1 = -1e300, by1 = -1e300;
   for (const Vec2& p : fit.fitted) {
+    if (!p.allFinite()) continue;
     bx0 = std::min(bx0, p.x());
     by0 = std::min(by0, p.y());
     bx1 = std::max(bx1, p.x());
@@ -348,10 +362,15 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
   }
   // Far enough for the largest blur's support and a few pixels of motion.
   const double pad = 3 * *std::max_element(o_.blur_px.begin(), o_.blur_px.end()) + 8;
-  const int cx0 = std::clamp(static_cast<int>(std::floor(bx0 - pad)), 0, image.width - 1);
-  const int cy0 = std::clamp(static_cast<int>(std::floor(by0 - pad)), 0, image.height - 1);
-  const int cx1 = std::clamp(static_cast<int>(std::ceil(bx1 + pad)), cx0 + 1, image.width);
-  const int cy1 = std::clamp(static_cast<int>(std::ceil(by1 + pad)), cy0 + 1, image.height);
+  if (!(bx0 <= bx1 && by0 <= by1)) return out;
+  // Clamped in double before the conversion: a face far outside the image has far pixels.
+  const auto clamp_to = [](double v, int lo, int hi) {
+    return static_cast<int>(std::clamp(v, static_cast<double>(lo), static_cast<double>(hi)));
+  };
+  const int cx0 = clamp_to(std::floor(bx0 - pad), 0, image.width - 1);
+  const int cy0 = clamp_to(std::floor(by0 - pad), 0, image.height - 1);
+  const int cx1 = clamp_to(std::ceil(bx1 + pad), cx0 + 1, image.width);
+  const int cy1 = clamp_to(std::ceil(by1 + pad), cy0 + 1, image.height);
   if (cx1 - cx0 < 8 || cy1 - cy0 < 8) return out;
   const std::int64_t cells_x = (cx1 - cx0 + 7) / 8;  // the covariance's clusters: 8 x 8 pixels
 

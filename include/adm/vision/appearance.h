@@ -36,7 +36,7 @@
 namespace adm::vision {
 
 struct AppearanceOptions {
-  std::size_t points = 1000;         ///< texture points sampled (the most textured, spread over the face)
+  std::size_t points = 1500;         ///< texture points sampled (the most textured, spread over the face)
   double weight = 10.0;              ///< lambda: the texture term against the landmarks', each in its noise units
   std::vector<double> blur_px = {2.0, 1.0};  ///< the image's Gaussian blur per level (pixels), coarse to fine
   /// Gauss-Newton steps per level, at most (fewer once a step is under 0.01 degrees, 0.1 mm and
@@ -58,6 +58,9 @@ struct AppearanceOptions {
 /// A face model's texture, sampled at points of (u,v), and the refinement of fits against images.
 class AppearanceModel {
  public:
+  /// A fit whose outer eye corners are fewer pixels apart is returned unrefined.
+  static constexpr double kMinIodPx = 8;
+
   /// `texture`: the model's texture (RGBA; texel row (1 - v) height holds v, column u width).
   /// \throws InvalidInput for an empty texture, options out of range (named), a model undefined
   ///   at a chosen point, or a texture with fewer than 100 usable points.
@@ -84,7 +87,11 @@ class AppearanceModel {
   /// standard deviations, the principal point and sigma stay the fit's; fitted, residual, rms,
   /// nme and iod are those of the refined solution.
   /// `start` (tracking: the previous frame's refined fit): its pose, expression and focal length
-  /// are the start instead where their joint cost is lower. \throws InvalidInput for a 3D fit, a fit of another
+  /// are the start instead where their joint cost is lower. Returned as it is: a fit whose eyes
+  /// are under kMinIodPx apart, a face wholly outside the image, or one with fewer than 20
+  /// texture points in view. Cost: about 1.5 ms for a face 90 px between the eyes (BENCHMARKS.md),
+  /// and the texture sampled once more whenever the face's scale changes by 10 %.
+  /// Thread-safe with other const calls. \throws InvalidInput for a 3D fit, a fit of another
   /// model, or an image of another size than the landmarks'.
   [[nodiscard]] FitResult refine(const FitResult& fit, const Landmarks& landmarks, const RgbaView& image,
                                  const FitResult* start = nullptr, Report* report = nullptr) const;
