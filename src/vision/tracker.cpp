@@ -114,6 +114,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
   const Model& model = lm_.model();
   const std::size_t P = model.parameters().size();
 
+  double landmark_rms = 0;  // the accepted landmark fit's residual RMS, before any refinement
   std::size_t present = 0;
   if (landmarks)
     for (const Landmark& l : landmarks->points) present += l.present ? 1 : 0;
@@ -157,6 +158,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
     } else {
       out.tracked = true;
       out.status = at_limit ? "tracked (the fit stopped at its iteration limit)" : "tracked";
+      landmark_rms = out.fit.rms;
       if (o_.appearance && image) {
         // From the previous frame's refined solution where it explains this image better: the
         // landmark fit is pulled back to the detector's biases every frame. Without a filter
@@ -174,7 +176,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
     lost_since_.reset();
     // The running median over the last kRmsWindow accepted frames: bounded in memory and time.
     if (rms_.size() == kRmsWindow) rms_.erase(rms_.begin());
-    rms_.push_back(out.fit.rms);
+    rms_.push_back(landmark_rms);  // the landmark fit's, which the loss test reads
     if (!identity_ && o_.identity_frames > 0) {
       for (std::size_t k : lm_.identity_parameters()) {
         const double sd = out.fit.q_std[k];
