@@ -1,13 +1,13 @@
-// The face's appearance as a second cue (docs/vision.md, "The appearance term"): the model's
+// The face's appearance as a second cue (docs/vision.md, "The texture cue"): the model's
 // texture, which (u,v) maps onto the surface, compared with the image where the fitted model
 // puts it. A landmark fit is refined by Gauss-Newton on the joint objective
 //
 //   sum_i w_i rho(|pi(R p_i + t) - x_i|^2 / sigma^2)                          (the landmarks)
 //     + lambda sum_j rho((I(pi(R p_j + t)) - T_j (l_0 + l . R n_j))^2 / sigma_I^2)  (the texture)
 //
-// over the pose, the free expression parameters and, where the fit estimated it, log f (the
-// identity as the fit left it), with p_j = F(q; u_j, v_j) at points of the texture chosen for their gradient, T_j the
-// texture's luminance there (blurred to the image's blur in texels), n_j the rest shape's normal,
+// over the pose, the free expression parameters and, where the fit estimated it, log f (with the
+// fit's prior on it; the identity as the fit left it), with p_j = F(q; u_j, v_j) at points of the
+// texture chosen for their gradient, T_j the texture's luminance there (blurred to the image's blur in texels), n_j the rest shape's normal,
 // I the image's luminance (Gaussian-blurred, coarse to fine), l = (l_0, l) the lighting (an
 // ambient and a directional term, first-order spherical harmonics without the clamp: the
 // renderer's Lambertian light wherever it faces the surface), solved in closed form at every
