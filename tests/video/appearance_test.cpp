@@ -19,10 +19,7 @@
 #include "adm/vision/fit.h"
 #include "adm/vision/tracker.h"
 
-#if defined(__SANITIZE_ADDRESS__)
-// Mesa 22.3's OSMesa leaks 320 bytes once per process (as in tests/render/render_test.cpp).
-extern "C" const char* __lsan_default_suppressions() { return "leak:libOSMesa.so\n"; }
-#endif
+// (OSMesa's leak is suppressed for this executable in face_render_test.cpp.)
 
 namespace {
 
