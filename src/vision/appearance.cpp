@@ -10,7 +10,9 @@
 #include <mutex>
 #include <numeric>
 
+#include "adm/adapt/texture_criterion.h"
 #include "adm/core/check.h"
+#include "adm/mesh/build.h"
 
 namespace adm::vision {
 
@@ -165,29 +167,16 @@ AppearanceModel::AppearanceModel(const LandmarkModel& landmarks, const face::Fac
   // least `margin` texels inside the closed face's outline (whose texture borders on the
   // photo's background) and away from texels with alpha 0.
   const auto W = static_cast<std::size_t>(tw_), H = static_cast<std::size_t>(th_);
-  const auto raster = [&](const std::vector<std::array<std::uint32_t, 3>>& tris) {
-    std::vector<std::uint8_t> m(W * H, 0);
-    for (const auto& t : tris) {
-      Vec2 p[3];
-      for (int k = 0; k < 3; ++k) p[k] = {data.uv[t[static_cast<std::size_t>(k)]].x() * tw_, (1 - data.uv[t[static_cast<std::size_t>(k)]].y()) * th_};
-      const double x0 = std::min({p[0].x(), p[1].x(), p[2].x()}), x1 = std::max({p[0].x(), p[1].x(), p[2].x()});
-      const double y0 = std::min({p[0].y(), p[1].y(), p[2].y()}), y1 = std::max({p[0].y(), p[1].y(), p[2].y()});
-      const double area = (p[1] - p[0]).x() * (p[2] - p[0]).y() - (p[1] - p[0]).y() * (p[2] - p[0]).x();
-      if (area == 0) continue;
-      for (int y = std::max(0, int(std::floor(y0))); y <= std::min(th_ - 1, int(std::ceil(y1))); ++y)
-        for (int x = std::max(0, int(std::floor(x0))); x <= std::min(tw_ - 1, int(std::ceil(x1))); ++x) {
-          const Vec2 c(x + 0.5, y + 0.5);
-          double b[3];
-          for (int k = 0; k < 3; ++k) {
-            const Vec2 a = p[(k + 1) % 3], bb = p[(k + 2) % 3];
-            b[k] = ((bb - a).x() * (c - a).y() - (bb - a).y() * (c - a).x()) / area;
-          }
-          if (b[0] >= 0 && b[1] >= 0 && b[2] >= 0) m[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] = 1;
-        }
-    }
-    return m;
+  // The faces' (u,v) triangles as a mesh, for texture_domain_mask (the texture criterion's).
+  const auto mask = [&](const std::vector<std::array<std::uint32_t, 3>>& tris) {
+    std::vector<Vec3> points;
+    for (const Vec2& p : data.uv) points.emplace_back(p.x(), p.y(), 0);
+    Mesh m = build_mesh(points, tris, {.keep_isolated_vertices = true});
+    auto uv = m.add_attribute<Vertex, Vec2>("v:uv");
+    for (Vertex v : m.vertices()) uv[v] = m.point(v).head<2>();
+    return texture_domain_mask(m, tw_, th_);
   };
-  std::vector<std::uint8_t> open = raster(data.open_triangles), closed = raster(data.triangles);
+  std::vector<std::uint8_t> open = mask(data.open_triangles), closed = mask(data.triangles);
   for (std::size_t i = 0; i < W * H; ++i)
     if (texture.rgba[4 * i + 3] == 0) closed[i] = 0;
   // The selection's blur: a pixel and a half of a face whose eyes are 90 pixels apart.
@@ -215,23 +204,8 @@ AppearanceModel::AppearanceModel(const LandmarkModel& landmarks, const face::Fac
       }
   }
   // The gradient magnitude of the blurred luminance.
-  std::vector<float> blurred(W * H), tmp(W * H);
-  {
-    const std::vector<float> k = gaussian_kernel(sel_sigma);
-    const int r = static_cast<int>(k.size() / 2);
-    for (int y = 0; y < th_; ++y)
-      for (int x = 0; x < tw_; ++x) {
-        float s = 0;
-        for (int i = -r; i <= r; ++i) s += k[static_cast<std::size_t>(i + r)] * texture_[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(std::clamp(x + i, 0, tw_ - 1))];
-        tmp[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] = s;
-      }
-    for (int y = 0; y < th_; ++y)
-      for (int x = 0; x < tw_; ++x) {
-        float s = 0;
-        for (int i = -r; i <= r; ++i) s += k[static_cast<std::size_t>(i + r)] * tmp[static_cast<std::size_t>(std::clamp(y + i, 0, th_ - 1)) * W + static_cast<std::size_t>(x)];
-        blurred[static_cast<std::size_t>(y) * W + static_cast<std::size_t>(x)] = s;
-      }
-  }
+  std::vector<float> blurred = texture_;
+  blur(blurred, tw_, th_, sel_sigma);
   // Spread: a grid of cells of about two points' share of the face each keeps its most
   // textured candidate; the most textured cells are taken.
   std::size_t inside = 0;
