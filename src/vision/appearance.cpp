@@ -685,17 +685,7 @@ FitResult AppearanceModel::refine(const FitResult& fit, const Landmarks& landmar
     constexpr double kDeg = 3.14159265358979323846 / 180;
     const Eigen::Matrix3d Cr = covariance.topLeftCorner<3, 3>();
     for (int a = 0; a < 3; ++a) out.rotation_std(a) = sd(a) / kDeg;
-    // Yaw, pitch, roll by the delta method, their derivative by central differences.
-    Eigen::Matrix3d G;
-    for (int a = 0; a < 3; ++a) {
-      const double h = 1e-6;
-      const YawPitchRoll p = angles_from_rotation(Eigen::AngleAxisd(h, Vec3::Unit(a)).toRotationMatrix() * out.pose.rotation);
-      const YawPitchRoll m = angles_from_rotation(Eigen::AngleAxisd(-h, Vec3::Unit(a)).toRotationMatrix() * out.pose.rotation);
-      G.col(a) = Vec3(p.yaw - m.yaw, p.pitch - m.pitch, p.roll - m.roll) / (2 * h);  // degrees per radian
-    }
-    const Eigen::Matrix3d Ca = G * Cr * G.transpose();
-    out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
-                      std::sqrt(std::max(Ca(2, 2), 0.0))};
+    out.angles_std = angles_std(out.pose.rotation, Cr);
     for (int a = 0; a < 3; ++a) out.translation_std(a) = sd(3 + a);
     for (std::size_t e = 0; e < ex.size(); ++e) out.q_std[ex[e]] = sd(static_cast<Eigen::Index>(6 + e));
     if (free_focal) out.focal_std = cam.focal * sd(fc);

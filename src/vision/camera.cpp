@@ -34,6 +34,19 @@ Eigen::Matrix3d rotation_from_angles(const YawPitchRoll& a) {
       .toRotationMatrix();
 }
 
+YawPitchRoll angles_std(const Eigen::Matrix3d& R, const Eigen::Matrix3d& C) {
+  Eigen::Matrix3d G;
+  const double h = 1e-6;
+  for (int a = 0; a < 3; ++a) {
+    const Eigen::Matrix3d Rp = Eigen::AngleAxisd(h, Vec3::Unit(a)).toRotationMatrix() * R;
+    const Eigen::Matrix3d Rm = Eigen::AngleAxisd(-h, Vec3::Unit(a)).toRotationMatrix() * R;
+    const YawPitchRoll p = angles_from_rotation(Rp), m = angles_from_rotation(Rm);
+    G.col(a) = Vec3(p.yaw - m.yaw, p.pitch - m.pitch, p.roll - m.roll) / (2 * h);  // degrees per radian
+  }
+  const Eigen::Matrix3d Ca = G * C * G.transpose();
+  return {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)), std::sqrt(std::max(Ca(2, 2), 0.0))};
+}
+
 YawPitchRoll angles_from_rotation(const Eigen::Matrix3d& R) {
   // R = Rz(c) Ry(b) Rx(a):  R(2,0) = -sin b,  R(2,1) = cos b sin a,  R(2,2) = cos b cos a,
   // R(1,0) = sin c cos b,   R(0,0) = cos c cos b.

@@ -1399,19 +1399,7 @@ ADM_FIT_CLONES void Fitter::covariance(FitResult& out, double sigma) {
     // The quaternion manifold's tangent delta rotates by 2 |delta| about delta (camera axes).
     const Eigen::Matrix3d Cr = 4.0 * C.block(T.rotation, T.rotation, 3, 3);
     for (int a = 0; a < 3; ++a) out.rotation_std(a) = std::sqrt(std::max(Cr(a, a), 0.0)) / kDeg;
-    // Yaw, pitch, roll by the delta method, their derivative by central differences.
-    Eigen::Matrix3d G;
-    const Eigen::Matrix3d R = s_.rotation.toRotationMatrix();
-    const double h = 1e-6;
-    for (int a = 0; a < 3; ++a) {
-      const Eigen::Matrix3d Rp = Eigen::AngleAxisd(h, Vec3::Unit(a)).toRotationMatrix() * R;
-      const Eigen::Matrix3d Rm = Eigen::AngleAxisd(-h, Vec3::Unit(a)).toRotationMatrix() * R;
-      const YawPitchRoll p = angles_from_rotation(Rp), m = angles_from_rotation(Rm);
-      G.col(a) = Vec3(p.yaw - m.yaw, p.pitch - m.pitch, p.roll - m.roll) / (2 * h);  // degrees per radian
-    }
-    const Eigen::Matrix3d Ca = G * Cr * G.transpose();
-    out.angles_std = {std::sqrt(std::max(Ca(0, 0), 0.0)), std::sqrt(std::max(Ca(1, 1), 0.0)),
-                      std::sqrt(std::max(Ca(2, 2), 0.0))};
+    out.angles_std = angles_std(s_.rotation.toRotationMatrix(), Cr);
     for (int a = 0; a < 3; ++a) out.translation_std(a) = std::sqrt(var(T.translation + a));
   }
   if (T.scale >= 0) (pixels_ ? out.focal_std : out.scale_std) = std::exp(s_.log_focal) * std::sqrt(var(T.scale));

@@ -55,6 +55,10 @@ struct YawPitchRoll {
 /// The inverse of rotation_from_angles, with yaw in [-90, 90] (at yaw = ±90 pitch and roll
 /// share one degree of freedom; roll is then reported as 0). \pre R is a rotation.
 [[nodiscard]] YawPitchRoll angles_from_rotation(const Eigen::Matrix3d& R);
+/// The standard deviations of R's yaw, pitch and roll (degrees) for a covariance `C` (radians²)
+/// of a rotation increment w in camera axes (R -> exp([w]x) R), by the delta method, the
+/// angles' derivative by central differences. \pre R is a rotation.
+[[nodiscard]] YawPitchRoll angles_std(const Eigen::Matrix3d& R, const Eigen::Matrix3d& C);
 /// The geodesic angle between two rotations, degrees: the angle of A B^T.
 [[nodiscard]] double rotation_angle_degrees(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B);
 
