@@ -90,8 +90,10 @@ double KalmanFilter::update(double z, double variance, double dt) {
 
 ImmFilter::ImmFilter(double still, double moving, double switching) : q_{still * still, moving * moving},
                                                                        switching_(switching) {
-  ADM_CHECK(std::isfinite(still) && std::isfinite(moving) && still >= 0 && still <= moving,
-            "IMM filter: the accelerations ", still, " and ", moving, " are not finite with 0 <= still <= moving");
+  ADM_CHECK(std::isfinite(still) && still >= 0, "IMM filter: the still model's random walk ", still,
+            " is not finite and >= 0");
+  ADM_CHECK(std::isfinite(moving) && moving >= 0, "IMM filter: the moving model's acceleration ", moving,
+            " is not finite and >= 0");
   ADM_CHECK(std::isfinite(switching) && switching > 0, "IMM filter: the switching rate ", switching,
             " is not finite and > 0");
 }
@@ -148,12 +150,19 @@ double ImmFilter::update(double z, double variance, double dt) {
   for (int j = 0; j < 2; ++j) {
     double* x = xm_[j];
     double* p = pm_[j];
-    x[0] = x0[j][0] + dt * x0[j][1];
-    x[1] = x0[j][1];
     const double a = p0[j][0], b = p0[j][1], cc = p0[j][2], q = q_[j];
-    p[0] = a + 2 * dt * b + dt2 * cc + q * dt2 * dt2 / 4;
-    p[1] = b + dt * cc + q * dt2 * dt / 2;
-    p[2] = cc + q * dt2;
+    if (j == 0) {  // still: the position held, a random walk's variance q dt added; no velocity
+      x[0] = x0[j][0];
+      x[1] = 0;
+      p[0] = a + q * dt;
+      p[1] = p[2] = 0;
+    } else {  // moving: constant velocity, F = [1 dt; 0 1], Q = q G G^T
+      x[0] = x0[j][0] + dt * x0[j][1];
+      x[1] = x0[j][1];
+      p[0] = a + 2 * dt * b + dt2 * cc + q * dt2 * dt2 / 4;
+      p[1] = b + dt * cc + q * dt2 * dt / 2;
+      p[2] = cc + q * dt2;
+    }
     if (!measured) continue;
     const double s = p[0] + variance, nu = z - x[0];
     like[j] = std::exp(-0.5 * nu * nu / s) / std::sqrt(2 * std::numbers::pi * s);

@@ -34,6 +34,8 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
   ADM_CHECK(positive(o_.expression_acceleration) && positive(o_.angle_acceleration) &&
                 positive(o_.translation_acceleration),
             "tracker: the accelerations must be finite and >= 0");
+  ADM_CHECK(positive(o_.expression_drift) && positive(o_.angle_drift) && positive(o_.translation_drift),
+            "tracker: the still model's drifts must be finite and >= 0");
   ADM_CHECK(o_.identity_frames >= 0, "tracker: identity_frames ", o_.identity_frames, " is negative");
   ADM_CHECK(std::isfinite(o_.lost_factor) && o_.lost_factor >= 1, "tracker: lost_factor ", o_.lost_factor,
             " is not finite and >= 1");
@@ -41,8 +43,6 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
             " must be finite and >= 0");
   ADM_CHECK((o_.filter != TrackFilter::kKalman && o_.filter != TrackFilter::kImm) || o_.fit.covariance,
             "tracker: the Kalman and IMM filters need the fit's covariance (FitOptions::covariance)");
-  ADM_CHECK(std::isfinite(o_.still_ratio) && o_.still_ratio >= 0 && o_.still_ratio <= 1,
-            "tracker: still_ratio ", o_.still_ratio, " is not in [0, 1]");
   ADM_CHECK(std::isfinite(o_.switching) && o_.switching > 0, "tracker: switching ", o_.switching,
             " is not finite and > 0");
   ADM_CHECK(o_.fit.warm_start == nullptr, "tracker: FitOptions::warm_start is the tracker's own");
@@ -52,17 +52,17 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
   q_ch_.resize(P);
   for (std::size_t k = 0; k < P; ++k) {
     // Identity does not move: its filter (before it is held) is the running weighted mean.
-    set_channel(q_ch_[k], identity[k] ? 0.0 : o_.expression_acceleration);
+    set_channel(q_ch_[k], identity[k] ? 0.0 : o_.expression_acceleration, identity[k] ? 0.0 : o_.expression_drift);
   }
-  for (Channel& c : angle_ch_) set_channel(c, o_.angle_acceleration);
-  for (Channel& c : t_ch_) set_channel(c, o_.translation_acceleration);
+  for (Channel& c : angle_ch_) set_channel(c, o_.angle_acceleration, o_.angle_drift);
+  for (Channel& c : t_ch_) set_channel(c, o_.translation_acceleration, o_.translation_drift);
   info_.assign(P, 0);
   info_sum_.assign(P, 0);
 }
 
-void Tracker::set_channel(Channel& c, double acceleration) const {
+void Tracker::set_channel(Channel& c, double acceleration, double drift) const {
   c.kalman = KalmanFilter(acceleration);
-  c.imm = ImmFilter(o_.still_ratio * acceleration, acceleration, o_.switching);
+  c.imm = ImmFilter(drift, acceleration, o_.switching);
   c.euro = OneEuroFilter(o_.min_cutoff, o_.beta, o_.derivative_cutoff);
 }
 
@@ -71,6 +71,7 @@ void Tracker::reset_filters() {
     c.kalman.reset();
     c.imm.reset();
     c.euro.reset();
+    c.held = kNaN;
   };
   for (Channel& c : q_ch_) reset(c);
   for (Channel& c : angle_ch_) reset(c);
@@ -98,7 +99,11 @@ double Tracker::filter(Channel& c, double z, double sd, double dt, double* sd_ou
       *sd_out = sd;
       return v;
     }
-    case TrackFilter::kNone: break;
+    case TrackFilter::kNone:
+      // The frame's own fit; through a loss, the last one held (as the 1-euro filter holds).
+      if (std::isfinite(z)) c.held = z;
+      *sd_out = sd;
+      return c.held;
   }
   *sd_out = sd;
   return z;

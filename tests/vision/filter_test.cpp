@@ -167,31 +167,43 @@ namespace {
 
 using adm::vision::ImmFilter;
 
-TEST(ImmFilter, OfTwoEqualModelsIsTheKalmanFilter) {
-  std::mt19937_64 rng(3);
-  std::normal_distribution<double> n01(0, 1);
-  ImmFilter imm(2, 2);
-  KalmanFilter kf(2);
-  double x = 0;
-  for (int k = 0; k < 500; ++k) {
-    x += 0.01 * n01(rng);
-    const double z = k % 17 == 5 ? kNaN : x + 0.03 * n01(rng);  // with gaps
-    const double dt = k % 5 == 0 ? 1.0 / 15 : 1.0 / 30;
-    const double a = imm.update(z, 0.03 * 0.03, dt), b = kf.update(z, 0.03 * 0.03, dt);
-    ASSERT_NEAR(a, b, 1e-12) << k;
-    ASSERT_NEAR(imm.p00(), kf.p00(), 1e-12 * kf.p00()) << k;
+// The random walk's Kalman filter (x_{k+1} = x_k + w, var w = q; z = x + v, var v = r) in its
+// steady state: the predicted variance m solves m = m r / (m + r) + q, so
+// m = (q + sqrt(q^2 + 4 q r)) / 2, the gain m / (m + r) and the updated variance m r / (m + r).
+struct RandomWalk {
+  double gain, p00;
+};
+RandomWalk random_walk(double q, double r) {
+  const double m = (q + std::sqrt(q * q + 4 * q * r)) / 2;
+  return {m / (m + r), m * r / (m + r)};
+}
+
+// With (almost) no switching, the still model on a still signal evolves alone and wins: the
+// IMM filter's covariance is the random walk's steady state, in closed form. A still model
+// with no velocity: its output on a constant does not drift.
+TEST(ImmFilter, StillModelIsTheRandomWalksKalmanFilter) {
+  for (const double drift : {0.002, 0.01, 0.05}) {
+    const double sv = 0.01, dt = 1.0 / 30;
+    ImmFilter imm(drift, 20, 1e-12);
+    for (int k = 0; k < 20000; ++k) imm.update(0.4, sv * sv, dt);
+    const RandomWalk rw = random_walk(drift * drift * dt, sv * sv);
+    EXPECT_GT(1 - imm.moving_probability(), 0.999) << drift;
+    EXPECT_NEAR(imm.p00(), rw.p00, 1e-3 * rw.p00) << drift;
+    EXPECT_NEAR(imm.position(), 0.4, 1e-12) << drift;
   }
 }
 
-// A still signal, then a ramp: the IMM filter smooths the still part as its still model does,
-// and follows the ramp as its moving model does.
+// A still signal, then a ramp: the IMM filter smooths the still part as its still model alone
+// does (the random walk's filter, written out here) and follows the ramp as its moving model
+// does, with the default switching rate.
 TEST(ImmFilter, SmoothsWhenStillAndFollowsWhenMoving) {
-  const double sv = 0.03, dt = 1.0 / 30, still = 0.2, moving = 20;
+  const double sv = 0.03, dt = 1.0 / 30, still = 0.01, moving = 20;
   std::mt19937_64 rng(5);
   std::normal_distribution<double> n01(0, 1);
   ImmFilter imm(still, moving);
-  KalmanFilter slow(still), fast(moving);
-  double es_imm = 0, es_fast = 0, er_imm = 0, er_slow = 0;
+  KalmanFilter fast(moving);
+  double slow = 0, slow_p = -1;  // the random walk's filter: position, variance (< 0: empty)
+  double es_imm = 0, es_slow = 0, es_fast = 0, er_imm = 0, er_slow = 0, er_fast = 0;
   int ns = 0, nr = 0;
   double moving_probability_still = 0;
   for (int k = 0; k < 600; ++k) {
@@ -199,31 +211,45 @@ TEST(ImmFilter, SmoothsWhenStillAndFollowsWhenMoving) {
     const double truth = t < 10 ? 0.5 : 0.5 + 0.8 * (t - 10);  // a ramp of 0.8 per second from 10 s
     if (truth > 1.3) break;
     const double z = truth + sv * n01(rng);
-    const double a = imm.update(z, sv * sv, dt), s = slow.update(z, sv * sv, dt), f = fast.update(z, sv * sv, dt);
+    const double a = imm.update(z, sv * sv, dt), f = fast.update(z, sv * sv, dt);
+    if (slow_p < 0) {
+      slow = z;
+      slow_p = sv * sv;
+    } else {
+      const double m = slow_p + still * still * dt, g = m / (m + sv * sv);
+      slow += g * (z - slow);
+      slow_p = m * (1 - g);
+    }
     if (t >= 2 && t < 10) {
       es_imm += (a - truth) * (a - truth);
+      es_slow += (slow - truth) * (slow - truth);
       es_fast += (f - truth) * (f - truth);
       moving_probability_still += imm.moving_probability();
       ++ns;
     }
     if (t >= 10.2) {
       er_imm += (a - truth) * (a - truth);
-      er_slow += (s - truth) * (s - truth);
+      er_slow += (slow - truth) * (slow - truth);
+      er_fast += (f - truth) * (f - truth);
       ++nr;
     }
   }
   ASSERT_GT(ns, 0);
   ASSERT_GT(nr, 0);
-  // Still: the moving model is improbable and the error far below the fast filter's.
-  EXPECT_LT(moving_probability_still / ns, 0.2);
-  EXPECT_LT(std::sqrt(es_imm / ns), 0.5 * std::sqrt(es_fast / ns));
-  // Moving: far below the slow filter's lag.
-  EXPECT_LT(std::sqrt(er_imm / nr), 0.5 * std::sqrt(er_slow / nr));
+  // Still: the moving model is improbable, the error near the still model's alone and far
+  // below the moving model's.
+  EXPECT_LT(moving_probability_still / ns, 0.1);
+  EXPECT_LT(std::sqrt(es_imm / ns), 1.15 * std::sqrt(es_slow / ns));
+  EXPECT_LT(std::sqrt(es_imm / ns), std::sqrt(es_fast / ns) / 3);
+  // Moving: near the moving model's error and far below the still model's lag.
+  EXPECT_LT(std::sqrt(er_imm / nr), 1.1 * std::sqrt(er_fast / nr));
+  EXPECT_LT(std::sqrt(er_imm / nr), 0.2 * std::sqrt(er_slow / nr));
 }
 
 TEST(ImmFilter, RefusesBadInput) {
-  EXPECT_THROW((ImmFilter{2, 1}), adm::InvalidInput);
   EXPECT_THROW((ImmFilter{-1, 1}), adm::InvalidInput);
+  EXPECT_THROW((ImmFilter{1, -1}), adm::InvalidInput);
+  EXPECT_THROW((ImmFilter{kNaN, 1}), adm::InvalidInput);
   EXPECT_THROW((ImmFilter{1, 2, 0}), adm::InvalidInput);
   ImmFilter f(1, 2);
   EXPECT_THROW(f.update(1, 0, 0.1), adm::InvalidInput);

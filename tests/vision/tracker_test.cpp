@@ -145,6 +145,43 @@ TEST(Tracker, ReportsLossAndRecoversOnTheNextDetection) {
   EXPECT_NEAR(t.pose.translation.x(), moved.translation.x(), 0.5);
 }
 
+// Through a loss every filter gives an estimate: the Kalman filters predict, the 1-euro filter
+// and no filter hold the last one (the mesh is re-adapted at it, so it must be a valid parameter
+// vector: a NaN there was an error in adm track --filter none on a face that leaves the frame).
+TEST(Tracker, EveryFilterGivesAnEstimateThroughALoss) {
+  for (const TrackFilter kind : {TrackFilter::kImm, TrackFilter::kKalman, TrackFilter::kOneEuro, TrackFilter::kNone}) {
+    std::mt19937_64 rng(21);
+    const SyntheticCase truth = start(rng);
+    TrackerOptions o;
+    o.filter = kind;
+    Tracker tracker(pca(), o);
+    TrackedFrame last;
+    int f = 0;
+    for (; f < 10; ++f) {
+      const Landmarks l = frame(truth, truth.q, truth.pose, rng);
+      last = tracker.track(&l, f / 30.0);
+      ASSERT_TRUE(last.tracked) << static_cast<int>(kind);
+    }
+    for (; f < 14; ++f) {  // lost for less than reset_seconds: the estimate goes on
+      const TrackedFrame t = tracker.track(nullptr, f / 30.0);
+      EXPECT_FALSE(t.tracked);
+      ASSERT_EQ(t.q.size(), last.q.size());
+      const auto& ps = pca().model().parameters();
+      for (std::size_t k = 0; k < t.q.size(); ++k) {
+        EXPECT_TRUE(std::isfinite(t.q[k]) && t.q[k] >= ps[k].min && t.q[k] <= ps[k].max)
+            << static_cast<int>(kind) << " " << ps[k].name << " " << t.q[k];
+        if (kind == TrackFilter::kNone || kind == TrackFilter::kOneEuro) {
+          EXPECT_EQ(t.q[k], last.q[k]) << ps[k].name;
+        }
+      }
+      EXPECT_TRUE(t.pose.translation.allFinite() && t.pose.rotation.allFinite()) << static_cast<int>(kind);
+      if (kind == TrackFilter::kNone) {
+        EXPECT_EQ(t.pose.translation, last.pose.translation);
+      }
+    }
+  }
+}
+
 TEST(Tracker, LosesTrackOnAResidualFarAboveNormal) {
   std::mt19937_64 rng(14);
   const SyntheticCase truth = start(rng);

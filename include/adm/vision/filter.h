@@ -8,9 +8,9 @@
 //     With a constant dt and measurement variance r its gain tends to the alpha-beta filter's of
 //     Kalata's tracking index lambda = s_a dt^2 / sqrt(r) (Bar-Shalom, Li & Kirubarajan 2001,
 //     §6.5), and its updated position variance to alpha r.
-//   - ImmFilter: two such Kalman filters, a still and a moving one, combined by the
-//     interacting multiple model algorithm, smoothing like the first at rest and following
-//     like the second in motion.
+//   - ImmFilter: a still model (constant position, a random walk) and a moving one (the
+//     constant-velocity model above), combined by the interacting multiple model algorithm,
+//     smoothing like the first at rest and following like the second in motion.
 //   - OneEuroFilter: Casiez, Roussel & Vogel's 1-euro filter (CHI 2012), an exponential
 //     smoother whose cut-off frequency rises with the signal's speed,
 //       f_c = min_cutoff + beta |dx/dt|,  a = 1 / (1 + tau / dt),  tau = 1 / (2 pi f_c),
@@ -61,20 +61,27 @@ class KalmanFilter {
 };
 
 /// A two-model interacting multiple model (IMM) filter (Blom & Bar-Shalom 1988; Bar-Shalom,
-/// Li & Kirubarajan §11.6): two constant-velocity Kalman filters as above, one for a still
-/// signal (acceleration s.d. `still`) and one for a moving one (`moving`), with Markov
-/// switching between them (`switching`: the probability per second of leaving a model). Each
-/// step mixes the two estimates by the model probabilities, runs both filters, re-weighs the
-/// models by how well each predicted the measurement (its Gaussian likelihood), and returns
-/// their probability-weighted combination. On a still signal the still model dominates and the
-/// output is smoothed as by its filter; a motion raises the moving model's probability within a
-/// frame or two, so the lag stays that of the moving filter.
+/// Li & Kirubarajan §11.6) with Markov switching between its models (`switching`: the
+/// probability per second of leaving a model):
+///   - still: constant position, x_{k+1} = x_k + w_k with w_k ~ N(0, s_d^2 dt) (a random walk of
+///     `still` = s_d units per sqrt(s)), its velocity 0;
+///   - moving: the constant-velocity model of KalmanFilter (acceleration s.d. `moving`).
+/// Each step mixes the two estimates by the model probabilities, runs both filters, re-weighs
+/// the models by how well each predicted the measurement (its Gaussian likelihood), and
+/// returns their probability-weighted combination. On a still signal the still model
+/// dominates and the output is smoothed as by its filter; a motion raises the moving model's
+/// probability within a frame or two, so the lag stays that of the moving filter.
+/// Why the still model has no velocity: a constant-velocity model with a small acceleration
+/// estimates a velocity from the noise and extrapolates it, so at rest its output wanders like
+/// a line fitted through the recent measurements (the position gain of a growing-memory line
+/// fit is about 4 / n after n samples, an average's 1 / n): a still face's parameters drift.
 class ImmFilter {
  public:
-  /// \throws InvalidInput unless 0 <= still <= moving, both finite, and 0 < switching.
-  /// The default switching rate, 0.1 per second, keeps the still model's smoothing on a
-  /// still signal (tests/vision/filter_test.cpp: within 10 % of it, 2.5x below the moving
-  /// model's error) and switches within a few frames of a motion.
+  /// still: the still model's random walk s_d (units per sqrt(s)); moving: the moving model's
+  /// acceleration s.d. (units per s^2). \throws InvalidInput unless both are finite and >= 0
+  /// and 0 < switching. The default switching rate, 0.1 per second, keeps the still model's
+  /// smoothing on a still signal (tests/vision/filter_test.cpp) and switches within a few
+  /// frames of a motion.
   ImmFilter(double still, double moving, double switching = 0.1);
   /// As KalmanFilter::update (the same initialisation and missing samples).
   double update(double z, double variance, double dt);
@@ -88,7 +95,7 @@ class ImmFilter {
   void reset() noexcept;
 
  private:
-  double q_[2], switching_;
+  double q_[2], switching_;  // s_d^2 (still), s_a^2 (moving)
   int stage_ = 0;
   double mu_[2] = {0.5, 0.5};
   double xm_[2][2] = {}, pm_[2][3] = {};  // per model: state, covariance (p00, p01, p11)

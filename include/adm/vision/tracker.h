@@ -49,12 +49,18 @@ struct TrackerOptions {
   /// The motion model's acceleration s.d. per group: expression parameters (their units per
   /// s^2: at 20, one s.d. of acceleration takes a muscle across its range 0..1 in about
   /// 0.3 s), angles (degrees per s^2), translation (cm per s^2). kKalman uses these; kImm uses
-  /// them for its moving model and still_ratio times them for its still model, switching at
-  /// `switching` per second. Identity is held, not filtered, once pooled.
+  /// them for its moving model. Identity is held, not filtered, once pooled.
   double expression_acceleration = 20;
   double angle_acceleration = 200;
   double translation_acceleration = 50;
-  double still_ratio = 0.01;
+  /// kImm's still model per group: a random walk of this s.d. per sqrt(s) (its units per
+  /// sqrt(s)): at 0.002 a still muscle is expected to wander 0.002 of its range in a second,
+  /// 0.02 degrees, 0.005 cm, well under what one frame's fit resolves, so at rest the filter
+  /// averages over about a second of frames (docs/vision.md, "Filters"). The models switch at
+  /// `switching` per second.
+  double expression_drift = 0.002;
+  double angle_drift = 0.02;
+  double translation_drift = 0.005;
   double switching = 0.1;
   /// 1-euro: min cut-off (Hz), beta (per unit of speed), derivative cut-off (Hz).
   double min_cutoff = 1.5, beta = 0.05, derivative_cutoff = 1.0;
@@ -107,9 +113,10 @@ class Tracker {
     KalmanFilter kalman{0};
     ImmFilter imm{0, 0};
     OneEuroFilter euro{1, 0};
+    double held = std::numeric_limits<double>::quiet_NaN();  // kNone: the last measurement
   };
   double filter(Channel& c, double z, double sd, double dt, double* sd_out) const;
-  void set_channel(Channel& c, double acceleration) const;
+  void set_channel(Channel& c, double acceleration, double drift) const;
   void reset_filters();
 
   const LandmarkModel& lm_;
