@@ -19,9 +19,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <numeric>
@@ -66,6 +68,14 @@ struct Options {
 };
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// This process's CPU time (all its threads), seconds: against the wall clock it tells the work
+// from the time the process waited for a core.
+double cpu_seconds() {
+  timespec ts{};
+  if (::clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts) != 0) return std::numeric_limits<double>::quiet_NaN();
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 Json number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
@@ -217,6 +227,7 @@ struct Record {
   std::size_t vertices = 0, faces_mesh = 0;
   MeshError mesh_error;  // with --measure-mesh
   double decode = 0, detect = 0, fit = 0, filter = 0, adapt = 0;
+  double work_cpu = 0;  // the process's CPU time over fit, filter and adapt
 };
 
 // The shown face (eyes closed, the mouth's cavity) at parameters q in the model's frame: the
@@ -468,6 +479,11 @@ int run(const Options& o) {
   const bool textured = uses_texture(o.strategy);  // checks --strategy before anything is read
   vision::TrackerOptions topts;
   topts.filter = vision::track_filter_from_name(o.filter, "--filter");
+  if (const char* e = std::getenv("XS")) { topts.expression_drift = std::atof(e); }  // EXPERIMENT
+  if (const char* e = std::getenv("XA")) { topts.angle_drift = std::atof(e); }  // EXPERIMENT
+  if (const char* e = std::getenv("XT")) { topts.translation_drift = std::atof(e); }  // EXPERIMENT
+  if (const char* e = std::getenv("XQ")) topts.switching = std::atof(e);  // EXPERIMENT
+  if (const char* e = std::getenv("XE")) topts.expression_acceleration = std::atof(e);  // EXPERIMENT
   topts.fit.solver = vision::FitSolver::kDense;
   if (o.focal != 0) {
     ADM_CHECK(std::isfinite(o.focal) && o.focal > 0, "--focal ", o.focal, " must be a positive number of pixels");
@@ -506,6 +522,8 @@ int run(const Options& o) {
     // Per level: 2 where each frame starts at the previous one's solution; without a filter each
     // frame is estimated alone, from its own landmark fit, to convergence.
     ao.iterations = topts.filter == vision::TrackFilter::kNone ? 10 : 2;
+    if (const char* e = std::getenv("XW")) ao.weight = std::atof(e);  // EXPERIMENT
+    if (const char* e = std::getenv("XI")) ao.iterations = std::atoi(e);  // EXPERIMENT
     appearance =
         std::make_unique<vision::AppearanceModel>(lm, data, vision::RgbaView{tex.width, tex.height, tex.rgba}, ao);
     topts.appearance = appearance.get();
@@ -524,7 +542,14 @@ int run(const Options& o) {
     if (o.budget < base_faces)
       throw InvalidInput(detail::concat("--budget ", o.budget, ": below the base's ", base_faces, " faces"));
   }
-  std::unique_ptr<AdaptiveModel> am;
+  // The adaptive mesh, built at start-up at the model's rest parameters and re-adapted there
+  // once: the first frame then re-adapts it like every later frame instead of paying its
+  // construction and the first re-adaptation's allocations (18-25 ms together, BENCHMARKS.md).
+  auto am = std::make_unique<AdaptiveModel>(loaded.model, base.rbmt, make_criterion(o.strategy, texture), adapt,
+                                            model.defaults());
+  if (o.budget > 0) am->set_budget(o.budget);
+  am->adapt();
+  am->set_parameters(model.defaults());  // the first re-adaptation's one-time cost (9 ms on the face), here
   std::optional<video::VideoWriter> writer;
   video::WriterOptions wo;
   wo.fps = info.fps > 0 ? info.fps : 30;
@@ -562,6 +587,7 @@ int run(const Options& o) {
       rec.faces = det->faces;
     }
 
+    const double cpu0 = cpu_seconds();
     t0 = Clock::now();
     const vision::RgbaView view{frame.image.width, frame.image.height, frame.image.rgba};
     rec.frame = tracker.track(det ? &det->landmarks : nullptr, frame.time, &view);
@@ -580,15 +606,11 @@ int run(const Options& o) {
     Mesh posed;
     if (!rec.frame.q.empty()) {
       t0 = Clock::now();
-      if (!am) {
-        am = std::make_unique<AdaptiveModel>(loaded.model, base.rbmt, make_criterion(o.strategy, texture), adapt,
-                                             rec.frame.q);
-        if (o.budget > 0) am->set_budget(o.budget);
-        am->adapt();
-      } else {
-        am->set_parameters(rec.frame.q);
-      }
+      am->set_parameters(rec.frame.q);
       rec.adapt = seconds_since(t0);
+    }
+    rec.work_cpu = cpu_seconds() - cpu0;
+    if (!rec.frame.q.empty()) {
       rec.vertices = am->mesh().n_vertices();
       rec.faces_mesh = am->mesh().n_faces();
       if (o.measure_mesh && camera)
@@ -673,7 +695,8 @@ int run(const Options& o) {
     if (o.measure_mesh)
       j["mesh"]["error"] = {{"landmark_px", number(r.mesh_error.landmark_px)},
                             {"texture_px", number(r.mesh_error.texture_px)}};
-    j["seconds"] = {{"decode", r.decode}, {"detect", r.detect}, {"fit", r.fit}, {"filter", r.filter}, {"adapt", r.adapt}};
+    j["seconds"] = {{"decode", r.decode}, {"detect", r.detect}, {"fit", r.fit}, {"filter", r.filter}, {"adapt", r.adapt},
+                      {"work_cpu", number(r.work_cpu)}};
     const double st[] = {r.decode, r.detect, r.fit, r.filter, r.adapt};
     for (int i = 0; i < 5; ++i) stage[i].push_back(st[i]);
     frames.push_back(std::move(j));

@@ -267,27 +267,34 @@ std::shared_ptr<const AppearanceModel::Template> AppearanceModel::template_for(d
     // The Gaussian of the image's blur in texels, separable: weights per column and per row.
     const double s = std::max(0.5, b * texels_per_pixel);
     const int r = static_cast<int>(std::ceil(3 * s));
-    std::vector<double> wx(static_cast<std::size_t>(2 * r + 1)), wy(wx.size());
+    // A row's weighted sum in float (at most 2r + 1 terms: Eigen's vectorised dot product), the
+    // rows' in double; the window's weight is the product of its two 1D sums.
+    std::vector<float> wx(static_cast<std::size_t>(2 * r + 1));
+    std::vector<double> wy(wx.size());
     std::vector<float> level(uv_.size());
     for (std::size_t j = 0; j < uv_.size(); ++j) {
       const double cx = uv_[j].x() * tw_ - 0.5, cy = (1 - uv_[j].y()) * th_ - 0.5;
       const int ix = static_cast<int>(std::lround(cx)), iy = static_cast<int>(std::lround(cy));
       const int x0 = std::max(0, ix - r), x1 = std::min(tw_ - 1, ix + r);
       const int y0 = std::max(0, iy - r), y1 = std::min(th_ - 1, iy + r);
-      for (int x = x0; x <= x1; ++x) wx[static_cast<std::size_t>(x - x0)] = std::exp(-0.5 * square((x - cx) / s));
-      for (int y = y0; y <= y1; ++y) wy[static_cast<std::size_t>(y - y0)] = std::exp(-0.5 * square((y - cy) / s));
-      double sum = 0, wsum = 0;
-      for (int y = y0; y <= y1; ++y) {
-        const float* row = texture_.data() + static_cast<std::size_t>(y) * W;
-        double rs = 0, rw = 0;
-        for (int x = x0; x <= x1; ++x) {
-          rs += wx[static_cast<std::size_t>(x - x0)] * row[x];
-          rw += wx[static_cast<std::size_t>(x - x0)];
-        }
-        sum += wy[static_cast<std::size_t>(y - y0)] * rs;
-        wsum += wy[static_cast<std::size_t>(y - y0)] * rw;
+      const auto nx = static_cast<std::size_t>(x1 - x0 + 1);
+      double wxsum = 0, wysum = 0;
+      for (std::size_t x = 0; x < nx; ++x) {
+        wx[x] = static_cast<float>(std::exp(-0.5 * square((x0 + static_cast<double>(x) - cx) / s)));
+        wxsum += wx[x];
       }
-      level[j] = static_cast<float>(sum / wsum);
+      for (int y = y0; y <= y1; ++y) {
+        wy[static_cast<std::size_t>(y - y0)] = std::exp(-0.5 * square((y - cy) / s));
+        wysum += wy[static_cast<std::size_t>(y - y0)];
+      }
+      double sum = 0;
+      for (int y = y0; y <= y1; ++y) {
+        const float* row = texture_.data() + static_cast<std::size_t>(y) * W + x0;
+        const float rs = Eigen::Map<const Eigen::VectorXf>(row, static_cast<Eigen::Index>(nx))
+                             .dot(Eigen::Map<const Eigen::VectorXf>(wx.data(), static_cast<Eigen::Index>(nx)));
+        sum += wy[static_cast<std::size_t>(y - y0)] * rs;
+      }
+      level[j] = static_cast<float>(sum / (wxsum * wysum));
     }
     t->t.push_back(std::move(level));
   }

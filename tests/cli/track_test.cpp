@@ -104,6 +104,10 @@ TEST_F(Track, TrackJsonFollowsItsSchema) {
       EXPECT_GT(f["mesh"]["faces"].get<int>(), 0);
     }
     for (const std::string& s : stages) EXPECT_GE(f["seconds"][s].get<double>(), 0) << s;
+    EXPECT_GE(f["seconds"]["work_cpu"].get<double>(), 0);  // CPU time: no more than the clock allows
+    EXPECT_LE(f["seconds"]["work_cpu"].get<double>(),
+              1.5 * (f["seconds"]["fit"].get<double>() + f["seconds"]["filter"].get<double>() +
+                     f["seconds"]["adapt"].get<double>()) + 0.002);
   }
   EXPECT_GE(tracked, frames.size() - 1) << "a rendered face in view all along";
   EXPECT_EQ(j["summary"]["frames"], frames.size());
