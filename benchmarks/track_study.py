@@ -14,7 +14,10 @@ Metrics (the tracking issue's table):
     --baseline (the same video tracked with --filter none) also the ratio baseline / filtered;
   - lag: the shift, in frames, in -8 .. 8, that minimises the RMS between the tracked
     expression and the truth shifted by it (positive: the track is late);
-  - recovery: for each return of the face into view, the frames until a frame is tracked.
+  - recovery: for each return of the face into view, the frames until a frame is tracked;
+  - the per-frame work, fit + filter + adapt: its wall-clock median, 90th and 99th percentile
+    and the frames over 5 ms, and the same of its CPU time (seconds.work_cpu, where recorded),
+    which leaves out the time the process waited for a core.
 Only the standard library and NumPy.
 """
 import argparse
@@ -142,6 +145,15 @@ def score(track_path, truth_path, baseline_path=None):
                 j += 1
             recoveries.append(j - i if j < len(pairs) else None)
     out["recovery_frames"] = recoveries
+    def spread(values):
+        v = np.array(values) * 1e3
+        return {"median_ms": float(np.median(v)), "p90_ms": float(np.percentile(v, 90)),
+                "p99_ms": float(np.percentile(v, 99)), "max_ms": float(v.max()), "over_5ms": int((v > 5).sum())}
+    frames = track["frames"]
+    if frames and "seconds" in frames[0]:
+        out["work_wall"] = spread([f["seconds"]["fit"] + f["seconds"]["filter"] + f["seconds"]["adapt"] for f in frames])
+        if all(f["seconds"].get("work_cpu") is not None for f in frames):
+            out["work_cpu"] = spread([f["seconds"]["work_cpu"] for f in frames])
     s = track.get("summary", {})
     out["frames_per_second"] = s.get("frames_per_second")
     out["seconds_median"] = s.get("seconds_median")
@@ -169,6 +181,11 @@ def main():
         line += f" (unfiltered {out['jitter_unfiltered']:.4f}: {out['jitter_ratio']:.2f}x lower)"
     print(line)
     print(f"lag {out['lag_frames']} frames; recovery after the face returns: {out['recovery_frames']} frames")
+    for key, what in (("work_wall", "wall-clock"), ("work_cpu", "CPU time")):
+        if key in out:
+            w = out[key]
+            print(f"fit + filter + adapt, {what}: median {w['median_ms']:.2f} ms, p90 {w['p90_ms']:.2f}, "
+                  f"p99 {w['p99_ms']:.2f}, max {w['max_ms']:.2f}; over 5 ms: {w['over_5ms']} of {out['frames']} frames")
     if out["seconds_median"]:
         sm = out["seconds_median"]
         print(f"{out['frames_per_second']:.1f} frames/s; median ms: " +

@@ -479,11 +479,6 @@ int run(const Options& o) {
   const bool textured = uses_texture(o.strategy);  // checks --strategy before anything is read
   vision::TrackerOptions topts;
   topts.filter = vision::track_filter_from_name(o.filter, "--filter");
-  if (const char* e = std::getenv("XS")) { topts.expression_drift = std::atof(e); }  // EXPERIMENT
-  if (const char* e = std::getenv("XA")) { topts.angle_drift = std::atof(e); }  // EXPERIMENT
-  if (const char* e = std::getenv("XT")) { topts.translation_drift = std::atof(e); }  // EXPERIMENT
-  if (const char* e = std::getenv("XQ")) topts.switching = std::atof(e);  // EXPERIMENT
-  if (const char* e = std::getenv("XE")) topts.expression_acceleration = std::atof(e);  // EXPERIMENT
   topts.fit.solver = vision::FitSolver::kDense;
   if (o.focal != 0) {
     ADM_CHECK(std::isfinite(o.focal) && o.focal > 0, "--focal ", o.focal, " must be a positive number of pixels");
@@ -522,8 +517,6 @@ int run(const Options& o) {
     // Per level: 2 where each frame starts at the previous one's solution; without a filter each
     // frame is estimated alone, from its own landmark fit, to convergence.
     ao.iterations = topts.filter == vision::TrackFilter::kNone ? 10 : 2;
-    if (const char* e = std::getenv("XW")) ao.weight = std::atof(e);  // EXPERIMENT
-    if (const char* e = std::getenv("XI")) ao.iterations = std::atoi(e);  // EXPERIMENT
     appearance =
         std::make_unique<vision::AppearanceModel>(lm, data, vision::RgbaView{tex.width, tex.height, tex.rgba}, ao);
     topts.appearance = appearance.get();

@@ -194,11 +194,12 @@ struct Detector::Impl {
     posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETSIGMASK);
 
     const std::string script = (directory / "detect.mjs").string();
-    // V8's garbage collector on the worker's own thread: its background GC threads (4 by
-    // default) otherwise run after each frame's reply, beside the caller's fit and
-    // re-adaptation, and on a 2-core machine preempt them (BENCHMARKS.md, "Tracking a video":
-    // frames over 5 ms 24 -> 6 of 436, and the detection itself 40 -> 31 ms).
-    std::vector<std::string> args{node, "--single-threaded-gc", script};
+    // V8 without background threads (--single-threaded): its garbage collector's and
+    // compilers' worker threads otherwise run after each frame's reply, beside the caller's fit
+    // and re-adaptation, and on a 2-core machine preempt them (BENCHMARKS.md, "Tracking a
+    // video": frames whose fit + filter + adapt take over 5 ms, 24 -> 0-1 of 436; the
+    // detection itself 40 -> 31 ms a frame).
+    std::vector<std::string> args{node, "--single-threaded", script};
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);

@@ -6,8 +6,8 @@
 // A Detector owns one Node.js child process (web/detector/detect.mjs, installed as
 // share/adm/detector/detect.mjs) that loads the models once and then answers one request per
 // image over pipes, so a video pays the model load once. It runs with V8's
-// --single-threaded-gc, so that between frames its garbage collector does not take the cores
-// the caller's per-frame work runs on. The pipeline itself is
+// --single-threaded, so that between frames its garbage collector and compilers do not take
+// the core the caller's per-frame work runs on. The pipeline itself is
 // web/detector/facemesh.js (BlazeFace boxes, the largest face, square crops turned so the eyes
 // are level, the face-mesh network re-run on crops around its own landmarks).
 //
