@@ -2,7 +2,7 @@
 """Scores an `adm track` run against the truth `adm animate --truth` wrote (docs/vision.md,
 "Measuring tracking").
 
-    benchmarks/track_study.py TRACK.json TRUTH.json [--baseline TRACK_NONE.json] [--json]
+    benchmarks/track_study.py TRACK.json TRUTH.json [--baseline TRACK_NONE.json] [--runs TRACK2.json ...] [--json]
 
 Metrics (the tracking issue's table):
   - muscle RMS: the expression parameters' RMS error over the frames where the face is in view
@@ -17,7 +17,10 @@ Metrics (the tracking issue's table):
   - recovery: for each return of the face into view, the frames until a frame is tracked;
   - the per-frame work, fit + filter + adapt: its wall-clock median, 90th and 99th percentile
     and the frames over 5 ms, and the same of its CPU time (seconds.work_cpu, where recorded),
-    which leaves out the time the process waited for a core.
+    which leaves out the time the process waited for a core; with --runs (other runs of the
+    same video), also each frame's median over all the runs: a frame slow in one run only is
+    the machine (a VM's host can take the core without the guest seeing it, in either
+    clock), a frame slow in every run is the work.
 Only the standard library and NumPy.
 """
 import argparse
@@ -100,7 +103,14 @@ def jitter(est, segments):
     return float(np.mean(sds)) if sds else float("nan")
 
 
-def score(track_path, truth_path, baseline_path=None):
+def work(frames):
+    """Per frame: fit + filter + adapt by the wall clock, and its CPU time (None if absent)."""
+    wall = [f["seconds"]["fit"] + f["seconds"]["filter"] + f["seconds"]["adapt"] for f in frames]
+    cpu = [f["seconds"].get("work_cpu") for f in frames]
+    return wall, (cpu if all(c is not None for c in cpu) else None)
+
+
+def score(track_path, truth_path, baseline_path=None, runs=()):
     track, truth, pairs = load(track_path, truth_path)
     names = expression_names(pairs)
     est, tru = series(pairs, names)
@@ -151,9 +161,21 @@ def score(track_path, truth_path, baseline_path=None):
                 "p99_ms": float(np.percentile(v, 99)), "max_ms": float(v.max()), "over_5ms": int((v > 5).sum())}
     frames = track["frames"]
     if frames and "seconds" in frames[0]:
-        out["work_wall"] = spread([f["seconds"]["fit"] + f["seconds"]["filter"] + f["seconds"]["adapt"] for f in frames])
-        if all(f["seconds"].get("work_cpu") is not None for f in frames):
-            out["work_cpu"] = spread([f["seconds"]["work_cpu"] for f in frames])
+        wall, cpu = work(frames)
+        out["work_wall"] = spread(wall)
+        if cpu is not None:
+            out["work_cpu"] = spread(cpu)
+        if runs:
+            walls = [wall]
+            for path in runs:
+                other = json.load(open(path))["frames"]
+                if [f["index"] for f in other] != [f["index"] for f in frames]:
+                    sys.exit(f"{path}: not a run of the same frames as {track_path}")
+                walls.append(work(other)[0])
+            out["runs"] = len(walls)
+            out["work_wall_median_of_runs"] = spread(np.median(np.array(walls), axis=0))
+            slow = np.median(np.array(walls), axis=0) > 0.005
+            out["frames_over_5ms_in_the_median"] = [frames[i]["index"] for i in np.flatnonzero(slow)]
     s = track.get("summary", {})
     out["frames_per_second"] = s.get("frames_per_second")
     out["seconds_median"] = s.get("seconds_median")
@@ -166,9 +188,10 @@ def main():
     ap.add_argument("track")
     ap.add_argument("truth")
     ap.add_argument("--baseline", help="the same video tracked with --filter none")
+    ap.add_argument("--runs", nargs="+", default=[], help="other runs of the same video, for the per-frame median")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
-    out = score(a.track, a.truth, a.baseline)
+    out = score(a.track, a.truth, a.baseline, a.runs)
     if a.json:
         print(json.dumps(out, indent=2))
         return
@@ -181,11 +204,14 @@ def main():
         line += f" (unfiltered {out['jitter_unfiltered']:.4f}: {out['jitter_ratio']:.2f}x lower)"
     print(line)
     print(f"lag {out['lag_frames']} frames; recovery after the face returns: {out['recovery_frames']} frames")
-    for key, what in (("work_wall", "wall-clock"), ("work_cpu", "CPU time")):
+    for key, what in (("work_wall", "wall-clock"), ("work_cpu", "CPU time"),
+                      ("work_wall_median_of_runs", f"each frame's median over {out.get('runs')} runs")):
         if key in out:
             w = out[key]
             print(f"fit + filter + adapt, {what}: median {w['median_ms']:.2f} ms, p90 {w['p90_ms']:.2f}, "
                   f"p99 {w['p99_ms']:.2f}, max {w['max_ms']:.2f}; over 5 ms: {w['over_5ms']} of {out['frames']} frames")
+    if "frames_over_5ms_in_the_median" in out:
+        print(f"frames over 5 ms in the median of the runs: {out['frames_over_5ms_in_the_median']}")
     if out["seconds_median"]:
         sm = out["seconds_median"]
         print(f"{out['frames_per_second']:.1f} frames/s; median ms: " +

@@ -37,6 +37,7 @@ Tracker::Tracker(const LandmarkModel& model, TrackerOptions options) : lm_(model
   ADM_CHECK(positive(o_.expression_drift) && positive(o_.angle_drift) && positive(o_.translation_drift),
             "tracker: the still model's drifts must be finite and >= 0");
   ADM_CHECK(o_.identity_frames >= 0, "tracker: identity_frames ", o_.identity_frames, " is negative");
+  ADM_CHECK(o_.warm_iterations >= 0, "tracker: warm_iterations ", o_.warm_iterations, " is negative");
   ADM_CHECK(std::isfinite(o_.lost_factor) && o_.lost_factor >= 1, "tracker: lost_factor ", o_.lost_factor,
             " is not finite and >= 1");
   ADM_CHECK(positive(o_.lost_floor_px) && positive(o_.reset_seconds), "tracker: lost_floor_px and reset_seconds",
@@ -128,6 +129,7 @@ TrackedFrame Tracker::track(const Landmarks* landmarks, double time, const RgbaV
   } else {
     FitOptions f = o_.fit;
     f.warm_start = last_ ? &*last_ : nullptr;
+    if (last_ && o_.warm_iterations > 0) f.max_iterations = std::min(f.max_iterations, o_.warm_iterations);
     FitResult rescaled;  // the warm start at the focal length just held (below)
     if (identity_) {
       out.identity_held = true;

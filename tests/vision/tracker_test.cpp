@@ -223,9 +223,35 @@ TEST(Tracker, KeepsAFitStoppedAtItsIterationLimit) {
   EXPECT_GT(at_limit, 0u) << "two iterations must stop some fits short";
 }
 
+// warm_iterations bounds the warm-started fits only: the first frame's (from the closed-form
+// start) runs to convergence, the later ones stop at the bound and go on from each other.
+TEST(Tracker, WarmIterationsBoundTheWarmStartedFitsOnly) {
+  std::mt19937_64 rng(6);
+  const SyntheticCase truth = start(rng);
+  TrackerOptions o;
+  o.warm_iterations = 1;
+  Tracker tracker(pca(), o);
+  for (int f = 0; f < 10; ++f) {
+    const Landmarks l = frame(truth, truth.q, truth.pose, rng);
+    const TrackedFrame t = tracker.track(&l, f / 30.0);
+    ASSERT_TRUE(t.tracked) << f << ": " << t.status;
+    if (f == 0) {
+      EXPECT_GT(t.fit.iterations, 1) << "the cold fit is not bounded";
+    } else {
+      EXPECT_LE(t.fit.iterations, 1) << f;
+    }
+  }
+}
+
 TEST(Tracker, RefusesBadInput) {
   TrackerOptions o;
   o.lost_factor = 0.5;
+  EXPECT_THROW(Tracker(pca(), o), InvalidInput);
+  o = {};
+  o.warm_iterations = -1;
+  EXPECT_THROW(Tracker(pca(), o), InvalidInput);
+  o = {};
+  o.expression_drift = -1;
   EXPECT_THROW(Tracker(pca(), o), InvalidInput);
   o = {};
   o.fit.covariance = false;  // the Kalman filter needs the fit's variances

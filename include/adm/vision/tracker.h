@@ -65,6 +65,11 @@ struct TrackerOptions {
   /// 1-euro: min cut-off (Hz), beta (per unit of speed), derivative cut-off (Hz).
   double min_cutoff = 1.5, beta = 0.05, derivative_cutoff = 1.0;
   int identity_frames = 30;  ///< tracked frames pooled for the identity (0: never held)
+  /// A warm-started fit's iterations, at most (0: FitOptions::max_iterations, as a cold fit's):
+  /// the per-frame work stays bounded where the solution moves slowly along a shallow valley
+  /// (a real face's identity and focal length before they are held: 20-100 iterations a frame,
+  /// against 5-8 on renders), and the next frame goes on from where this one stopped.
+  int warm_iterations = 20;
   double lost_factor = 4;    ///< residual RMS over the running median that loses track
   double lost_floor_px = 3;  ///< ... and at least this many pixels (cm for 3D points)
   double reset_seconds = 0.5;
