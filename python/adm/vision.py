@@ -127,7 +127,8 @@ def tracker(model="pca", **options) -> Tracker:
     """A Tracker (adm/vision/tracker.h) of a face model: its track(landmarks_or_None, time)
     returns a dict per frame. model as fit()'s; options: filter ("imm", "kalman", "one-euro",
     "none"), free, focal, identity_frames, expression_acceleration, angle_acceleration,
-    translation_acceleration, lost_factor, reset_seconds (docs/vision.md, "Tracking")."""
+    translation_acceleration, expression_drift, angle_drift, translation_drift (the IMM filter's
+    still model), warm_iterations, lost_factor, reset_seconds (docs/vision.md, "Tracking")."""
     return Tracker(landmark_model(model), **options)
 
 

@@ -354,7 +354,8 @@ parameter and of the pose; the identity (and an estimated focal length) pooled o
 identity_frames tracked frames, then held. track() returns a dict per frame.)doc")
       .def(py::init([](const std::shared_ptr<LandmarkModel>& lm, const std::string& filter, const std::string& free,
                        std::optional<double> focal, int identity_frames, double expression_acceleration,
-                       double angle_acceleration, double translation_acceleration, double lost_factor,
+                       double angle_acceleration, double translation_acceleration, double expression_drift,
+                       double angle_drift, double translation_drift, int warm_iterations, double lost_factor,
                        double reset_seconds) {
              ADM_CHECK(lm != nullptr, "Tracker: expected a LandmarkModel");
              vision::TrackerOptions o;
@@ -364,6 +365,10 @@ identity_frames tracked frames, then held. track() returns a dict per frame.)doc
              o.expression_acceleration = expression_acceleration;
              o.angle_acceleration = angle_acceleration;
              o.translation_acceleration = translation_acceleration;
+             o.expression_drift = expression_drift;
+             o.angle_drift = angle_drift;
+             o.translation_drift = translation_drift;
+             o.warm_iterations = warm_iterations;
              o.lost_factor = lost_factor;
              o.reset_seconds = reset_seconds;
              auto t = std::make_unique<PyTracker>();
@@ -374,6 +379,10 @@ identity_frames tracked frames, then held. track() returns a dict per frame.)doc
            py::arg("model"), py::kw_only(), py::arg("filter") = "imm", py::arg("free") = "pose,camera,expression,identity",
            py::arg("focal") = py::none(), py::arg("identity_frames") = 30, py::arg("expression_acceleration") = 20.0,
            py::arg("angle_acceleration") = 200.0, py::arg("translation_acceleration") = 50.0,
+           py::arg("expression_drift") = vision::TrackerOptions{}.expression_drift,
+           py::arg("angle_drift") = vision::TrackerOptions{}.angle_drift,
+           py::arg("translation_drift") = vision::TrackerOptions{}.translation_drift,
+           py::arg("warm_iterations") = vision::TrackerOptions{}.warm_iterations,
            py::arg("lost_factor") = 4.0, py::arg("reset_seconds") = 0.5)
       .def(
           "track",

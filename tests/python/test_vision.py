@@ -143,3 +143,11 @@ def test_track_a_still_head_pools_the_identity_and_reports_loss(case):
         t.track(landmarks, 0.5)
     with pytest.raises(ValueError, match="filter"):
         adm.vision.tracker("pca", filter="kalmann")
+    # the IMM filter's still model and the warm fits' bound (TrackerOptions), checked as in C++
+    with pytest.raises(ValueError, match="drift"):
+        adm.vision.tracker("pca", expression_drift=-1.0)
+    with pytest.raises(ValueError, match="warm_iterations"):
+        adm.vision.tracker("pca", warm_iterations=-1)
+    bounded = adm.vision.tracker("pca", warm_iterations=1)
+    first, second = bounded.track(landmarks, 0.0), bounded.track(landmarks, 1 / 30)
+    assert first["fit"].iterations > 1 and second["fit"].iterations <= 1
