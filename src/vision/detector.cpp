@@ -197,8 +197,8 @@ struct Detector::Impl {
     // V8 without background threads (--single-threaded): its garbage collector's and
     // compilers' worker threads otherwise run after each frame's reply, beside the caller's fit
     // and re-adaptation, and on a 2-core machine preempt them (BENCHMARKS.md, "Tracking a
-    // video": frames whose fit + filter + adapt take over 5 ms, 24 -> 0-1 of 436; the
-    // detection itself 40 -> 31 ms a frame).
+    // video": frames whose fit + filter + adapt take over 5 ms, 24-27 -> 0-3 of 436 in a run;
+    // the detection itself 40 -> 31 ms a frame).
     std::vector<std::string> args{node, "--single-threaded", script};
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
