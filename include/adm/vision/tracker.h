@@ -5,11 +5,14 @@
 // fit with the filter kNone, so that each frame is then estimated alone), then a temporal filter
 // of every estimated parameter and of the pose.
 //
-//   - The filter (TrackerOptions::filter): per parameter, a two-model IMM filter (a still and a
-//     moving constant-velocity Kalman filter) or a single Kalman filter, whose measurement
-//     variance is the fit's own (its standard deviation squared), which is the temporal prior:
-//     the filtered estimate is the Gaussian prediction from the previous frames combined with
-//     this frame's fit by their information; or a 1-euro filter; or none.
+//   - The filter (TrackerOptions::filter): per parameter, a two-model IMM filter (a still,
+//     constant-position model and a moving, constant-velocity one) or a single Kalman filter,
+//     whose measurement variance is the fit's own (its standard deviation squared), which is
+//     the temporal prior: the filtered estimate is the Gaussian prediction from the previous
+//     frames combined with this frame's fit by their information; or a 1-euro filter; or none
+//     (each frame's own fit; through a loss, the last one held).
+//   - A warm-started fit stops after TrackerOptions::warm_iterations; the next frame goes on
+//     from it, so the work per frame stays bounded.
 //   - Identity is pooled: over the first identity_frames tracked frames the identity
 //     coefficients are estimated per frame and combined by their information (inverse
 //     variance); from then on they are held at the pooled value, so the expressions of later
